@@ -1,0 +1,40 @@
+//! Criterion benchmark of the DEM step on the LAMMPS peer scene (shared/peers/lammps): 4000
+//! grains + glued walls, settled dense pack, μ = 0.5, g = 1, dt = 1e-4, skin 0.3; 1 and 2 threads,
+//! and the same pack without friction (what an absent effect saves). Under `cargo test` (debug
+//! assertions) a 400-grain pack keeps the setup short.
+#![expect(clippy::unwrap_used)]
+#![allow(missing_docs)]
+
+use std::path::PathBuf;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use shearcell_sim::bench_scene;
+
+const GRAINS_PER_SPECIES: usize = if cfg!(debug_assertions) { 200 } else { 2000 };
+const STEPS: u64 = 100;
+
+fn cache() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/bench-cache")
+        .join(format!("peer-settled-{}.snap", 2 * GRAINS_PER_SPECIES))
+}
+
+fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step");
+    for threads in [1, 2] {
+        let mut world = bench_scene::settled_world(GRAINS_PER_SPECIES, threads, Some(&cache())).unwrap();
+        group.throughput(Throughput::Elements(STEPS * world.state().particles.len() as u64));
+        group.bench_function(format!("peer_{threads}_thread"), |b| b.iter(|| world.run_steps(STEPS).unwrap()));
+    }
+    let world = bench_scene::settled_world(GRAINS_PER_SPECIES, 1, Some(&cache())).unwrap();
+    let mut frictionless = bench_scene::without_friction(&world).unwrap();
+    group.bench_function("peer_frictionless_1_thread", |b| b.iter(|| frictionless.run_steps(STEPS).unwrap()));
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20);
+    targets = step
+}
+criterion_main!(benches);

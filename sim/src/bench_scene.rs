@@ -1,0 +1,136 @@
+//! The DEM peer benchmark (shared/peers/lammps): 2000 + 2000 disks (d = 1 and 1.4, m = 1) in a
+//! periodic cell L_x = 60, a bottom wall of glued particles d ∈ [1, 2] at y = 0 and a frozen top
+//! row at y = 161, gravity 1, μ = 0.5, rotation; settled into a static dense pack, then stepped
+//! at dt = 1e-4 with skin 0.3, as LAMMPS's `in.bench_dense` does.
+
+use std::path::Path;
+
+use crate::error::Result;
+use crate::scene::spec::{CellSpec, EffectSpec, GrainsSpec, IntegrationSpec, RowSpec, RunSpec, SceneSpec, SpeciesSpec};
+use crate::scene::Scene;
+use crate::snapshot::Snapshot;
+use crate::world::World;
+
+/// The benchmark's timestep (LAMMPS `in.bench_dense`).
+pub const BENCH_DT: f64 = 1e-4;
+/// The benchmark's Verlet skin.
+pub const BENCH_SKIN: f64 = 0.3;
+
+/// The peer scene with `grains_per_species` of each size (2000 for the real benchmark), with
+/// velocity damping `damping` (used only while settling).
+pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec {
+    let mut effects = vec![
+        EffectSpec::Gravity { accel: 1.0, tilt_deg: 0.0 },
+        EffectSpec::Friction { coefficient: 0.5 },
+        EffectSpec::Rotation,
+        EffectSpec::PeriodicX,
+        EffectSpec::BottomWall { row: RowSpec::default() },
+        EffectSpec::Lid { row: RowSpec::default() },
+    ];
+    if let Some(rate) = damping {
+        effects.push(EffectSpec::Damping { rate, angular_rate: None });
+    }
+    // Keep the paper's packing density: the cell height scales with the number of grains.
+    let height = 1.0 + 160.0 * grains_per_species as f64 / 2000.0;
+    SceneSpec {
+        name: format!("lammps-peer-{}", 2 * grains_per_species),
+        seed: 12345,
+        units: Default::default(),
+        cell: CellSpec { width: 60.0, height },
+        grains: GrainsSpec::Random {
+            species: vec![
+                SpeciesSpec { diameter: 1.0, mass: 1.0, count: grains_per_species },
+                SpeciesSpec { diameter: 1.4, mass: 1.0, count: grains_per_species },
+            ],
+        },
+        contact: Default::default(),
+        effects,
+        integration: IntegrationSpec { skin: BENCH_SKIN, ..Default::default() },
+        run: RunSpec::default(),
+    }
+}
+
+/// Settle the peer scene into a static pack: fall and settle under velocity damping at the
+/// default dt, then return the world without damping at the benchmark's dt. With `cache`, the
+/// settled snapshot is read from there if present and written there otherwise.
+pub fn settled_world(grains_per_species: usize, threads: usize, cache: Option<&Path>) -> Result<World> {
+    let snapshot = match cache.filter(|p| p.exists()).map(Snapshot::load) {
+        Some(Ok(s)) => s,
+        _ => {
+            let scene = Scene::from_spec(peer_scene(grains_per_species, Some(0.5)))?;
+            let mut world = World::new(&scene)?;
+            world.set_threads(threads)?;
+            world.relax(1e-8, 1.0, 200.0)?;
+            let bench = Scene::from_spec(peer_scene(grains_per_species, None))?;
+            let mut snapshot = world.snapshot();
+            snapshot.config.effects = bench.config.effects;
+            snapshot.config.timestep.dt = BENCH_DT;
+            if let Some(path) = cache {
+                if let Some(dir) = path.parent() {
+                    let _ = std::fs::create_dir_all(dir);
+                }
+                snapshot.save(path)?;
+            }
+            snapshot
+        }
+    };
+    let mut world = World::restore(snapshot)?;
+    world.set_threads(threads)?;
+    world.recompute_forces()?;
+    Ok(world)
+}
+
+/// Timing of the step on a world: the median over segments, in ns per particle-step (all disks,
+/// grains and wall particles, as LAMMPS counts atom-steps).
+#[derive(Debug, Clone)]
+pub struct StepTiming {
+    /// Disks in the world (grains + wall particles).
+    pub particles: usize,
+    /// Mobile grains.
+    pub grains: usize,
+    /// Steps per segment.
+    pub steps_per_segment: u64,
+    /// ns per particle-step of each segment.
+    pub segments_ns_per_particle_step: Vec<f64>,
+    /// Median over segments.
+    pub ns_per_particle_step: f64,
+}
+
+/// Time `segments` runs of `steps` steps each.
+pub fn time_steps(world: &mut World, steps: u64, segments: usize) -> Result<StepTiming> {
+    let particles = world.state().particles.len();
+    let mut per = Vec::with_capacity(segments);
+    for _ in 0..segments.max(1) {
+        let started = std::time::Instant::now();
+        world.run_steps(steps)?;
+        let ns = started.elapsed().as_secs_f64() * 1e9;
+        per.push(ns / (steps as f64 * particles as f64));
+    }
+    let mut sorted = per.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    Ok(StepTiming {
+        particles,
+        grains: world.state().particles.n_grains,
+        steps_per_segment: steps,
+        segments_ns_per_particle_step: per,
+        ns_per_particle_step: median,
+    })
+}
+
+/// The same pack with friction and rotation switched off: for measuring what those effects cost
+/// on identical geometry (the frictionless world stores no springs and no spins).
+pub fn without_friction(world: &World) -> Result<World> {
+    let mut s = world.snapshot();
+    s.config.effects.friction = false;
+    s.config.effects.rotation = false;
+    s.config.law.mu = 0.0;
+    let p = &mut s.state.particles;
+    p.omega = Vec::new();
+    p.torque = Vec::new();
+    p.inv_inertia = Vec::new();
+    s.list.history = Vec::new();
+    let mut w = World::restore(s)?;
+    w.recompute_forces()?;
+    Ok(w)
+}

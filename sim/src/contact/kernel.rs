@@ -1,0 +1,192 @@
+//! The contact force loop over the Verlet list. It is generic over which effects exist, so a
+//! frictionless scene compiles to a loop with no tangential code and no history, and a scene
+//! without rotation has no torque code.
+
+use super::law::ContactLaw;
+
+/// Read-only inputs of the force loop: positions, velocities and properties of all disks.
+pub struct KernelInput<'a> {
+    /// Centre x.
+    pub x: &'a [f64],
+    /// Centre y.
+    pub y: &'a [f64],
+    /// Velocity x.
+    pub vx: &'a [f64],
+    /// Velocity y.
+    pub vy: &'a [f64],
+    /// Angular velocity (empty without rotation).
+    pub omega: &'a [f64],
+    /// Radius.
+    pub radius: &'a [f64],
+    /// Inverse mass (0 for wall particles).
+    pub inv_mass: &'a [f64],
+    /// The contact law.
+    pub law: ContactLaw,
+    /// Periodic length in x, if periodic.
+    pub period_x: Option<f64>,
+    /// Timestep (the tangential spring integrates v_t dt).
+    pub dt: f64,
+    /// The output arrays start at this disk index (a worker's buffer covers disks from its
+    /// first grain on).
+    pub index_offset: usize,
+}
+
+/// Where the force loop accumulates: one set per worker.
+pub struct KernelOutput<'a> {
+    /// Force x.
+    pub fx: &'a mut [f64],
+    /// Force y.
+    pub fy: &'a mut [f64],
+    /// Torque (empty without rotation).
+    pub torque: &'a mut [f64],
+}
+
+/// What the force loop saw, for observables and checks.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactStats {
+    /// Contacts between two grains.
+    pub grain_grain: usize,
+    /// Contacts between a grain and a wall particle.
+    pub grain_wall: usize,
+    /// Largest overlap Δ.
+    pub max_overlap: f64,
+    /// Largest normal force.
+    pub max_normal_force: f64,
+}
+
+impl ContactStats {
+    /// Combine the stats of two workers.
+    pub fn merge(self, other: ContactStats) -> ContactStats {
+        ContactStats {
+            grain_grain: self.grain_grain + other.grain_grain,
+            grain_wall: self.grain_wall + other.grain_wall,
+            max_overlap: self.max_overlap.max(other.max_overlap),
+            max_normal_force: self.max_normal_force.max(other.max_normal_force),
+        }
+    }
+}
+
+/// Accumulate contact forces of grains `grains` (their list entries `start[i]..start[i+1]`, with
+/// `pair[k]` = [R_eff, m_eff] of entry k) into `out`. `history` holds the tangential springs of
+/// exactly those entries (empty without friction); `n_grains` tells grains from wall particles for
+/// the stats.
+///
+/// In 2D the tangent plane is a line, t̂ = ẑ × n, so the spring is the scalar ξ along t̂. Storing
+/// ξ is the same as keeping the spring vector in the current tangent plane by rigid rotation
+/// (its length is preserved exactly), and costs no projection at all.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
+    input: &KernelInput<'_>,
+    start: &[u32],
+    neighbors: &[u32],
+    pair: &[[f64; 2]],
+    grains: std::ops::Range<usize>,
+    n_grains: usize,
+    history: &mut [f64],
+    out: &mut KernelOutput<'_>,
+) -> ContactStats {
+    let KernelInput { x, y, vx, vy, omega, radius, law, period_x, dt, index_offset, .. } = *input;
+    // Slicing every array to one length lets the compiler check an index once for all of them.
+    let n = x.len();
+    let (y, vx, vy, radius) = (&y[..n], &vx[..n], &vy[..n], &radius[..n]);
+    let omega = if ROTATION { &omega[..n] } else { omega };
+    let m = n - index_offset;
+    let fx = &mut out.fx[..m];
+    let fy = &mut out.fy[..m];
+    let torque: &mut [f64] = if ROTATION { &mut out.torque[..m] } else { &mut out.torque[..] };
+    let periodic = period_x.is_some();
+    let period = period_x.unwrap_or(0.0);
+    let half_period = 0.5 * period;
+    let history_base = start[grains.start] as usize;
+    let mut stats = ContactStats::default();
+    for i in grains {
+        let (xi, yi, vxi, vyi, ri) = (x[i], y[i], vx[i], vy[i], radius[i]);
+        let wi = if ROTATION { omega[i] } else { 0.0 };
+        let (mut fxi, mut fyi, mut ti) = (0.0, 0.0, 0.0);
+        // This grain's entries, sliced once so that the loop indexes them without checks.
+        let (s, e) = (start[i] as usize, start[i + 1] as usize);
+        let len = e - s;
+        let nb = &neighbors[s..e];
+        let pr = &pair[s..s + len];
+        let hs: &mut [f64] = if FRICTION { &mut history[s - history_base..e - history_base] } else { &mut [] };
+        for m in 0..len {
+            let j = nb[m] as usize;
+            let mut dx = xi - x[j];
+            if periodic {
+                if dx > half_period {
+                    dx -= period;
+                } else if dx < -half_period {
+                    dx += period;
+                }
+            }
+            let dy = yi - y[j];
+            let rj = radius[j];
+            let rsum = ri + rj;
+            let r2 = dx * dx + dy * dy;
+            if r2 >= rsum * rsum {
+                if FRICTION {
+                    // The contact (if any) broke: the spring starts from zero at the next one.
+                    hs[m] = 0.0;
+                }
+                continue;
+            }
+            let r = r2.sqrt();
+            // Coincident centres have no normal; any unit vector will do to push them apart.
+            let (nx, ny) = if r > 1e-12 * rsum {
+                let inv_r = 1.0 / r;
+                (dx * inv_r, dy * inv_r)
+            } else {
+                (0.0, 1.0)
+            };
+            let overlap = rsum - r;
+            let [reff, meff] = pr[m];
+            let sq = (overlap * reff).sqrt();
+            let dvx = vxi - vx[j];
+            let dvy = vyi - vy[j];
+            let vn = dvx * nx + dvy * ny;
+            let fn_mag = law.normal_force(overlap, sq, meff, vn);
+            let mut fpx = fn_mag * nx;
+            let mut fpy = fn_mag * ny;
+            if FRICTION {
+                // Tangential velocity of the contact point along t̂ = (−n_y, n_x).
+                let wsum = if ROTATION { ri * wi + rj * omega[j] } else { 0.0 };
+                let vt = dvy * nx - dvx * ny - wsum;
+                let h = &mut hs[m];
+                let mut xi_t = *h + vt * dt;
+                let kt = law.kt * sq;
+                let gt = meff * law.gamma_t * sq;
+                let mut ft = -(kt * xi_t + gt * vt);
+                let limit = law.mu * fn_mag;
+                if ft.abs() > limit {
+                    // Coulomb slip: the force is μ F_n; the spring is reset to give exactly that.
+                    ft = limit.copysign(ft);
+                    xi_t = if kt > 0.0 { -(ft + gt * vt) / kt } else { 0.0 };
+                }
+                *h = xi_t;
+                fpx -= ft * ny;
+                fpy += ft * nx;
+                if ROTATION {
+                    // τ = −R n × F_t, and n × (ft t̂) = ft.
+                    ti -= ri * ft;
+                    torque[j - index_offset] -= rj * ft;
+                }
+            }
+            fxi += fpx;
+            fyi += fpy;
+            fx[j - index_offset] -= fpx;
+            fy[j - index_offset] -= fpy;
+            let with_wall = (j >= n_grains) as usize;
+            stats.grain_wall += with_wall;
+            stats.grain_grain += 1 - with_wall;
+            stats.max_overlap = stats.max_overlap.max(overlap);
+            stats.max_normal_force = stats.max_normal_force.max(fn_mag);
+        }
+        fx[i - index_offset] += fxi;
+        fy[i - index_offset] += fyi;
+        if ROTATION {
+            torque[i - index_offset] += ti;
+        }
+    }
+    stats
+}

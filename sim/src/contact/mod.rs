@@ -1,0 +1,9 @@
+//! Contacts: the force law, the neighbour list with tangential history, and the force loop.
+
+pub mod kernel;
+pub mod law;
+pub mod neighbor;
+
+pub use kernel::ContactStats;
+pub use law::ContactLaw;
+pub use neighbor::NeighborList;

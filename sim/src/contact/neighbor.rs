@@ -1,0 +1,325 @@
+//! Verlet neighbour list built from a cell list, with the tangential history carried across
+//! rebuilds.
+//!
+//! The list is a half list over grains: for grain i it holds the grains j > i and every wall
+//! particle within R_i + R_j + skin, sorted by j. Wall–wall pairs never appear (walls are rigid).
+//! Sorting makes the order of force accumulation independent of the skin: pairs that are not in
+//! contact add nothing, so two skins give bit-identical trajectories. The list is rebuilt when
+//! some disk has moved more than skin/2 since the last build, which guarantees that no pair can
+//! come into contact unseen.
+
+use serde::{Deserialize, Serialize};
+
+/// The neighbour list and its tangential history.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct NeighborList {
+    /// For grain i, its entries are `start[i]..start[i + 1]` (length n_grains + 1).
+    pub start: Vec<u32>,
+    /// Neighbour indices, sorted within each grain's range.
+    pub neighbors: Vec<u32>,
+    /// [R_eff, m_eff] of each entry, computed once per build (spares two divisions per contact).
+    pub pair: Vec<[f64; 2]>,
+    /// Tangential spring ξ of each entry (along t̂ = ẑ × n); empty when the scene has no friction.
+    pub history: Vec<f64>,
+    /// Positions at the last build (all disks).
+    ref_x: Vec<f64>,
+    ref_y: Vec<f64>,
+    /// How many times the list was built.
+    pub builds: u64,
+}
+
+/// The geometry the list needs: periodic length and the skin.
+#[derive(Debug, Clone, Copy)]
+pub struct ListGeometry {
+    /// Periodic length in x, if periodic.
+    pub period_x: Option<f64>,
+    /// The Verlet skin.
+    pub skin: f64,
+    /// Whether to keep tangential history.
+    pub friction: bool,
+}
+
+impl NeighborList {
+    /// True when a disk of `range` (whose positions are `x`, `y`) moved more than skin/2 since the
+    /// last build, or has a non-finite position (which the caller then reports).
+    pub fn moved_too_far(&self, range: std::ops::Range<usize>, x: &[f64], y: &[f64], geometry: &ListGeometry) -> bool {
+        let (Some(ref_x), Some(ref_y)) = (self.ref_x.get(range.clone()), self.ref_y.get(range)) else {
+            return true;
+        };
+        let limit = 0.25 * geometry.skin * geometry.skin;
+        let period = geometry.period_x.unwrap_or(0.0);
+        let half = 0.5 * period;
+        let mut moved = false;
+        for (((x, y), rx), ry) in x.iter().zip(y).zip(ref_x).zip(ref_y) {
+            let mut dx = x - rx;
+            if geometry.period_x.is_some() {
+                if dx > half {
+                    dx -= period;
+                } else if dx < -half {
+                    dx += period;
+                }
+            }
+            let dy = y - ry;
+            // NaN also counts as moved; no early exit keeps the loop vectorisable.
+            let d2 = dx * dx + dy * dy;
+            moved |= d2 > limit || d2.is_nan();
+        }
+        moved
+    }
+
+    /// Rebuild from the current positions; history of pairs present before and after is kept.
+    #[allow(clippy::too_many_arguments)]
+    pub fn rebuild(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        radius: &[f64],
+        inv_mass: &[f64],
+        n_grains: usize,
+        geometry: &ListGeometry,
+    ) {
+        let cells = CellGrid::new(x, y, radius, geometry);
+        let mut start = Vec::with_capacity(n_grains + 1);
+        let mut neighbors = Vec::with_capacity(self.neighbors.len().max(4 * n_grains));
+        let mut candidates: Vec<u32> = Vec::with_capacity(32);
+        let period = geometry.period_x.unwrap_or(0.0);
+        start.push(0u32);
+        for i in 0..n_grains {
+            candidates.clear();
+            let (cx, cy) = cells.cell_of(x[i], y[i]);
+            for (ncx, ncy) in cells.stencil(cx, cy) {
+                for &p in cells.members(ncx, ncy) {
+                    let j = p as usize;
+                    if j == i || (j < n_grains && j < i) {
+                        continue;
+                    }
+                    let mut dx = x[i] - x[j];
+                    if geometry.period_x.is_some() {
+                        dx -= period * (dx / period).round();
+                    }
+                    let dy = y[i] - y[j];
+                    let cut = radius[i] + radius[j] + geometry.skin;
+                    if dx * dx + dy * dy < cut * cut {
+                        candidates.push(p);
+                    }
+                }
+            }
+            candidates.sort_unstable();
+            neighbors.extend_from_slice(&candidates);
+            start.push(neighbors.len() as u32);
+        }
+        let pair = (0..n_grains)
+            .flat_map(|i| {
+                neighbors[start[i] as usize..start[i + 1] as usize].iter().map(move |&j| {
+                    let j = j as usize;
+                    [radius[i] * radius[j] / (radius[i] + radius[j]), 1.0 / (inv_mass[i] + inv_mass[j])]
+                })
+            })
+            .collect();
+        let history = if geometry.friction {
+            carry_history(&self.start, &self.neighbors, &self.history, &start, &neighbors)
+        } else {
+            Vec::new()
+        };
+        self.start = start;
+        self.neighbors = neighbors;
+        self.pair = pair;
+        self.history = history;
+        self.ref_x = x.to_vec();
+        self.ref_y = y.to_vec();
+        self.builds += 1;
+    }
+
+    /// Force a rebuild at the next check (history is still carried).
+    pub fn invalidate(&mut self) {
+        self.ref_x.clear();
+        self.ref_y.clear();
+    }
+
+    /// Number of tangential springs stored (0 without friction).
+    pub fn history_len(&self) -> usize {
+        self.history.len()
+    }
+}
+
+/// Map each old entry's spring onto the same pair in the new list (both sorted per grain).
+fn carry_history(
+    old_start: &[u32],
+    old_neighbors: &[u32],
+    old_history: &[f64],
+    new_start: &[u32],
+    new_neighbors: &[u32],
+) -> Vec<f64> {
+    let mut history = vec![0.0; new_neighbors.len()];
+    if old_history.len() != old_neighbors.len() || old_start.len() != new_start.len() {
+        return history;
+    }
+    for i in 0..new_start.len() - 1 {
+        let (mut a, a_end) = (old_start[i] as usize, old_start[i + 1] as usize);
+        let (mut b, b_end) = (new_start[i] as usize, new_start[i + 1] as usize);
+        while a < a_end && b < b_end {
+            match old_neighbors[a].cmp(&new_neighbors[b]) {
+                std::cmp::Ordering::Less => a += 1,
+                std::cmp::Ordering::Greater => b += 1,
+                std::cmp::Ordering::Equal => {
+                    history[b] = old_history[a];
+                    a += 1;
+                    b += 1;
+                }
+            }
+        }
+    }
+    history
+}
+
+/// A uniform cell grid over all disks, cells at least as wide as the largest cut-off.
+struct CellGrid {
+    x0: f64,
+    y0: f64,
+    width: f64,
+    height: f64,
+    nx: usize,
+    ny: usize,
+    periodic: bool,
+    cell_start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl CellGrid {
+    fn new(x: &[f64], y: &[f64], radius: &[f64], geometry: &ListGeometry) -> CellGrid {
+        let r_max = radius.iter().copied().fold(0.0_f64, f64::max);
+        let size = (2.0 * r_max + geometry.skin).max(1e-9);
+        let (y_lo, y_hi) = min_max(y);
+        let (x_lo, x_hi) = match geometry.period_x {
+            Some(l) => (0.0, l),
+            None => min_max(x),
+        };
+        let periodic = geometry.period_x.is_some();
+        let span_x = (x_hi - x_lo).max(size);
+        let mut nx = (span_x / size).floor().max(1.0) as usize;
+        // A periodic grid needs three distinct columns for its 3×3 stencil; fewer means one.
+        if periodic && nx < 3 {
+            nx = 1;
+        }
+        let width = if periodic { span_x / nx as f64 } else { size };
+        let ny = (((y_hi - y_lo) / size).floor() as usize + 1).max(1);
+        let nx = if periodic { nx } else { ((x_hi - x_lo) / size).floor() as usize + 1 };
+        let mut grid = CellGrid {
+            x0: x_lo,
+            y0: y_lo,
+            width,
+            height: size,
+            nx,
+            ny,
+            periodic,
+            cell_start: vec![0; nx * ny + 1],
+            items: vec![0; x.len()],
+        };
+        let cell_index: Vec<usize> = (0..x.len())
+            .map(|p| {
+                let (cx, cy) = grid.cell_of(x[p], y[p]);
+                cy * nx + cx
+            })
+            .collect();
+        for &c in &cell_index {
+            grid.cell_start[c + 1] += 1;
+        }
+        for c in 0..nx * ny {
+            grid.cell_start[c + 1] += grid.cell_start[c];
+        }
+        let mut fill = grid.cell_start.clone();
+        for (p, &c) in cell_index.iter().enumerate() {
+            grid.items[fill[c] as usize] = p as u32;
+            fill[c] += 1;
+        }
+        grid
+    }
+
+    fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
+        let cx = ((x - self.x0) / self.width).floor();
+        let cy = ((y - self.y0) / self.height).floor();
+        // Clamping keeps wrapped round-off (x == L_x) and NaN in range; NaN is reported elsewhere.
+        let cx = if cx.is_nan() { 0.0 } else { cx.clamp(0.0, (self.nx - 1) as f64) };
+        let cy = if cy.is_nan() { 0.0 } else { cy.clamp(0.0, (self.ny - 1) as f64) };
+        (cx as usize, cy as usize)
+    }
+
+    /// The distinct cells of the 3×3 block around (cx, cy).
+    fn stencil(&self, cx: usize, cy: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let ys = cy.saturating_sub(1)..=(cy + 1).min(self.ny - 1);
+        ys.flat_map(move |ny| {
+            let xs: [Option<usize>; 3] = if self.periodic {
+                if self.nx == 1 {
+                    [Some(0), None, None]
+                } else {
+                    [Some((cx + self.nx - 1) % self.nx), Some(cx), Some((cx + 1) % self.nx)]
+                }
+            } else {
+                [cx.checked_sub(1), Some(cx), (cx + 1 < self.nx).then_some(cx + 1)]
+            };
+            xs.into_iter().flatten().map(move |nx| (nx, ny))
+        })
+    }
+
+    fn members(&self, cx: usize, cy: usize) -> &[u32] {
+        let c = cy * self.nx + cx;
+        &self.items[self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
+    }
+}
+
+fn min_max(v: &[f64]) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for &a in v {
+        if a.is_finite() {
+            lo = lo.min(a);
+            hi = hi.max(a);
+        }
+    }
+    if lo > hi {
+        (0.0, 1.0)
+    } else {
+        (lo, hi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn history_follows_pairs_across_rebuilds() {
+        let old_start = [0, 2, 3];
+        let old_nb = [1, 5, 7];
+        let old_h = [1.0, 2.0, 3.0];
+        let new_start = [0, 3, 4];
+        let new_nb = [1, 4, 5, 7];
+        let h = carry_history(&old_start, &old_nb, &old_h, &new_start, &new_nb);
+        assert_eq!(h, vec![1.0, 0.0, 2.0, 3.0]);
+    }
+
+    #[test]
+    fn finds_every_pair_within_the_cutoff_brute_force() {
+        // 60 disks in a periodic strip; compare with an O(N²) search.
+        let n = 60;
+        let x: Vec<f64> = (0..n).map(|k| (k as f64 * 7.31) % 10.0).collect();
+        let y: Vec<f64> = (0..n).map(|k| (k as f64 * 3.17) % 12.0).collect();
+        let r = vec![0.5; n];
+        let geom = ListGeometry { period_x: Some(10.0), skin: 0.3, friction: false };
+        let mut list = NeighborList::default();
+        list.rebuild(&x, &y, &r, &vec![1.0; n], n, &geom);
+        for i in 0..n {
+            let mut expect = Vec::new();
+            for j in i + 1..n {
+                let mut dx = x[i] - x[j];
+                dx -= 10.0 * (dx / 10.0).round();
+                let dy = y[i] - y[j];
+                if (dx * dx + dy * dy).sqrt() < 1.3 {
+                    expect.push(j as u32);
+                }
+            }
+            let got = &list.neighbors[list.start[i] as usize..list.start[i + 1] as usize];
+            assert_eq!(got, &expect[..], "grain {i}");
+        }
+    }
+}

@@ -1,0 +1,106 @@
+//! Observables sampled during a run.
+//!
+//! Packing fraction: Φ = Σ_grains π R² / (L_x h), where h is the free height between the walls,
+//! from the bottom wall's centre line plus its mean particle radius to the top wall's centre line
+//! minus its mean particle radius (without a wall: the lowest grain bottom / highest grain top).
+//! The wall gap L_y is the distance between the two walls' centre lines, the quantity the
+//! paper's δ(t) = L_y(t) − L_y(0) is built from.
+
+use serde::Serialize;
+
+use crate::state::WallRole;
+use crate::world::World;
+
+/// One sample of the observables, dimensionless.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Observables {
+    /// Time.
+    pub t: f64,
+    /// Wall gap L_y between the walls' centre lines (None without a top wall).
+    pub wall_gap: Option<f64>,
+    /// Force per length the grains exert on the top wall, m g / d.
+    pub top_pressure: Option<f64>,
+    /// Force per length the grains exert on the bottom wall, m g / d.
+    pub bottom_pressure: Option<f64>,
+    /// Packing fraction Φ (see the module doc).
+    pub packing_fraction: f64,
+    /// Kinetic energy of the grains, translational plus rotational, m g d.
+    pub kinetic_energy: f64,
+    /// Number of contacts (grain–grain and grain–wall).
+    pub contacts: usize,
+    /// Coordination number Z = (2 N_gg + N_gw) / N_grains.
+    pub coordination: f64,
+    /// Largest overlap, d.
+    pub max_overlap: f64,
+}
+
+impl World {
+    /// The observables now.
+    pub fn observe(&self) -> Observables {
+        let s = &self.state;
+        let p = &s.particles;
+        let width = self.config.width;
+        let grains = p.grains();
+        let mut ke = 0.0;
+        let mut area = 0.0;
+        let (mut lowest, mut highest) = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in grains.clone() {
+            ke += 0.5 * p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i]);
+            area += std::f64::consts::PI * p.radius[i] * p.radius[i];
+            lowest = lowest.min(p.y[i] - p.radius[i]);
+            highest = highest.max(p.y[i] + p.radius[i]);
+        }
+        if self.config.effects.rotation {
+            for i in grains {
+                ke += 0.5 * p.omega[i] * p.omega[i] / p.inv_inertia[i];
+            }
+        }
+        let top = s.body(WallRole::Top);
+        let bottom = s.body(WallRole::Bottom);
+        let floor = bottom.map_or(lowest, |b| b.y + b.mean_radius);
+        let ceiling = top.map_or(highest, |b| b.y - b.mean_radius);
+        let stats = self.stats;
+        Observables {
+            t: s.time,
+            wall_gap: match (top, bottom) {
+                (Some(t), Some(b)) => Some(t.y - b.y),
+                (Some(t), None) => Some(t.y),
+                _ => None,
+            },
+            top_pressure: top.map(|b| b.contact_fy / width),
+            bottom_pressure: bottom.map(|b| -b.contact_fy / width),
+            packing_fraction: if ceiling > floor { area / (width * (ceiling - floor)) } else { 0.0 },
+            kinetic_energy: ke,
+            contacts: stats.grain_grain + stats.grain_wall,
+            coordination: if p.n_grains > 0 {
+                (2 * stats.grain_grain + stats.grain_wall) as f64 / p.n_grains as f64
+            } else {
+                0.0
+            },
+            max_overlap: stats.max_overlap,
+        }
+    }
+}
+
+impl Observables {
+    /// Column names of [`Observables::csv_row`].
+    pub const CSV_HEADER: &'static str =
+        "t,wall_gap,top_pressure,bottom_pressure,packing_fraction,kinetic_energy,contacts,coordination,max_overlap";
+
+    /// One CSV row (empty cells for absent walls).
+    pub fn csv_row(&self) -> String {
+        let opt = |v: Option<f64>| v.map(|v| format!("{v:.10e}")).unwrap_or_default();
+        format!(
+            "{:.10e},{},{},{},{:.10e},{:.10e},{},{:.6},{:.6e}",
+            self.t,
+            opt(self.wall_gap),
+            opt(self.top_pressure),
+            opt(self.bottom_pressure),
+            self.packing_fraction,
+            self.kinetic_energy,
+            self.contacts,
+            self.coordination,
+            self.max_overlap
+        )
+    }
+}

@@ -1,0 +1,112 @@
+//! What a protocol asks of the engine: run for a while, relax to mechanical equilibrium, set the
+//! piston's pressure, move the stage, drive the shear.
+
+use crate::error::{Result, SimError};
+use crate::state::{BodyMotion, WallRole};
+use crate::world::World;
+
+/// How a relaxation ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Relaxed {
+    /// Simulated time it took.
+    pub duration: f64,
+    /// Kinetic energy per grain at the end, m g d.
+    pub kinetic_energy_per_grain: f64,
+    /// Whether the criterion was met before `max_duration`.
+    pub converged: bool,
+}
+
+impl World {
+    /// Run for `duration` (rounded to whole steps).
+    pub fn run_for(&mut self, duration: f64) -> Result<()> {
+        let steps = (duration / self.dt()).round().max(0.0) as u64;
+        self.run_steps(steps)
+    }
+
+    /// Run until the kinetic energy per grain falls below `ke_per_grain` (checked every
+    /// `check_every` of simulated time), for at most `max_duration`. The criterion of mechanical
+    /// equilibrium: with contact damping, a pack whose grains barely move is at rest.
+    pub fn relax(&mut self, ke_per_grain: f64, check_every: f64, max_duration: f64) -> Result<Relaxed> {
+        let t0 = self.time();
+        let n = self.state.particles.n_grains.max(1) as f64;
+        loop {
+            self.run_for(check_every)?;
+            let ke = self.observe().kinetic_energy / n;
+            let duration = self.time() - t0;
+            if ke < ke_per_grain || duration >= max_duration {
+                return Ok(Relaxed { duration, kinetic_energy_per_grain: ke, converged: ke < ke_per_grain });
+            }
+        }
+    }
+
+    /// Set the pressure on the piston, m g / d.
+    pub fn set_piston_pressure(&mut self, pressure: f64) -> Result<()> {
+        if !(pressure.is_finite() && pressure >= 0.0) {
+            return Err(SimError::invalid("<protocol>", "pressure", format!("expected a finite number ≥ 0, got {pressure}")));
+        }
+        match self.state.body_mut(WallRole::Top) {
+            Some(body) => match &mut body.motion {
+                BodyMotion::Piston { pressure: p, .. } => {
+                    *p = pressure;
+                    Ok(())
+                }
+                _ => Err(SimError::invalid("<protocol>", "pressure", "the top wall is not a piston")),
+            },
+            None => Err(SimError::invalid("<protocol>", "pressure", "the scene has no top wall")),
+        }
+    }
+
+    /// Send the stage to `target_y` (its centre line) at its speed.
+    pub fn set_stage_target(&mut self, target_y: f64) -> Result<()> {
+        match self.state.body_mut(WallRole::Top).map(|b| &mut b.motion) {
+            Some(BodyMotion::Stage { target_y: t, .. }) => {
+                *t = target_y;
+                Ok(())
+            }
+            _ => Err(SimError::invalid("<protocol>", "stage", "the top wall is not a stage")),
+        }
+    }
+
+    /// Set the horizontal speed of the top or bottom wall (the shear drive).
+    pub fn set_shear_velocity(&mut self, wall: WallRole, velocity: f64) -> Result<()> {
+        match self.state.body_mut(wall) {
+            Some(body) => {
+                body.vx = velocity;
+                Ok(())
+            }
+            None => Err(SimError::invalid("<protocol>", "shear", format!("the scene has no {wall:?} wall"))),
+        }
+    }
+
+    /// Re-evaluate forces after the state was edited in place (tests, protocol surgery); the
+    /// neighbour list is rebuilt, tangential history carried.
+    pub fn recompute_forces(&mut self) -> Result<()> {
+        crate::walls::place_wall_particles(&mut self.state, self.config.period_x());
+        self.list.invalidate();
+        self.zero_all_forces();
+        self.evaluate_forces(true, None)
+    }
+}
+
+impl World {
+    /// Run for `duration`, calling `on_sample` at t = 0 and every `interval` (whole steps).
+    pub fn run_sampled(
+        &mut self,
+        duration: f64,
+        interval: f64,
+        mut on_sample: impl FnMut(&crate::Observables),
+    ) -> Result<()> {
+        let dt = self.dt();
+        let total = (duration / dt).round().max(0.0) as u64;
+        let every = ((interval / dt).round() as u64).max(1);
+        on_sample(&self.observe());
+        let mut done = 0;
+        while done < total {
+            let n = every.min(total - done);
+            self.run_steps(n)?;
+            done += n;
+            on_sample(&self.observe());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,362 @@
+//! The scene file as written (TOML, serde). Unknown fields are errors; every optional field
+//! states its default. `validate` turns a spec into a [`super::Scene`] the engine can build.
+
+use serde::{Deserialize, Serialize};
+
+use crate::units::Scales;
+
+/// A scene: the cell, the grains, the contact law, the effects and the run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSpec {
+    /// Free-text name, for logs.
+    #[serde(default)]
+    pub name: String,
+    /// Seed of every random choice (placement, wall diameters). Default 1.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// SI scales of the dimensionless units. Default: the lab's disks (d = 1 cm, m = 1 g).
+    #[serde(default)]
+    pub units: Scales,
+    /// The cell's extent, in d.
+    pub cell: CellSpec,
+    /// The mobile grains.
+    pub grains: GrainsSpec,
+    /// The contact law. Default: the paper's constants.
+    #[serde(default)]
+    pub contact: ContactSpec,
+    /// The effects the engine simulates; nothing else is computed.
+    #[serde(default, rename = "effect")]
+    pub effects: Vec<EffectSpec>,
+    /// Timestep and neighbour-search knobs.
+    #[serde(default)]
+    pub integration: IntegrationSpec,
+    /// How long to run and how often to sample, for `shearcell sim`.
+    #[serde(default)]
+    pub run: RunSpec,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// The cell: x ∈ [0, width), y from the bottom wall's centre line (y = 0) to `height`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellSpec {
+    /// Horizontal extent L_x, in d (periodic length, or distance between side walls).
+    pub width: f64,
+    /// Height of the region grains are placed in, and the top wall's initial centre line, in d.
+    pub height: f64,
+}
+
+/// How the grains are made.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GrainsSpec {
+    /// Random sequential addition without overlap inside the cell.
+    Random {
+        /// The species, placed largest first.
+        species: Vec<SpeciesSpec>,
+    },
+    /// An explicit list (validation scenes).
+    List {
+        /// The disks.
+        disks: Vec<DiskSpec>,
+    },
+}
+
+/// One species of a random packing.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeciesSpec {
+    /// Diameter, in d.
+    pub diameter: f64,
+    /// Mass, in m. Default 1 (the paper: both sizes have m = 1).
+    #[serde(default = "one")]
+    pub mass: f64,
+    /// How many.
+    pub count: usize,
+}
+
+/// One explicitly placed disk.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiskSpec {
+    /// Centre x, in d.
+    pub x: f64,
+    /// Centre y, in d.
+    pub y: f64,
+    /// Diameter, in d. Default 1.
+    #[serde(default = "one")]
+    pub diameter: f64,
+    /// Mass, in m. Default 1.
+    #[serde(default = "one")]
+    pub mass: f64,
+    /// Initial velocity x, in √(dg). Default 0.
+    #[serde(default)]
+    pub vx: f64,
+    /// Initial velocity y. Default 0.
+    #[serde(default)]
+    pub vy: f64,
+    /// Initial angular velocity (counter-clockwise positive), in √(g/d). Needs `rotation`. Default 0.
+    #[serde(default)]
+    pub omega: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The contact law's constants (paper, Section III.A). Dimensionless.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSpec {
+    /// k_n′, Hertz normal stiffness. Default 2×10⁵.
+    #[serde(default = "default_kn")]
+    pub kn: f64,
+    /// k_t′ / k_n′, Mindlin tangential stiffness ratio. Default 2/7.
+    #[serde(default = "default_kt_ratio")]
+    pub kt_over_kn: f64,
+    /// γ_n′, normal damping. Default 50.
+    #[serde(default = "default_gamma")]
+    pub gamma_n: f64,
+    /// γ_t′, tangential damping. Default 50.
+    #[serde(default = "default_gamma")]
+    pub gamma_t: f64,
+}
+
+fn default_kn() -> f64 {
+    2.0e5
+}
+fn default_kt_ratio() -> f64 {
+    2.0 / 7.0
+}
+fn default_gamma() -> f64 {
+    50.0
+}
+
+impl Default for ContactSpec {
+    fn default() -> Self {
+        ContactSpec {
+            kn: default_kn(),
+            kt_over_kn: default_kt_ratio(),
+            gamma_n: default_gamma(),
+            gamma_t: default_gamma(),
+        }
+    }
+}
+
+/// A row of glued particles (a wall): diameters uniform in [diameter_min, diameter_max], centres on
+/// a line, neighbours `spacing` × the touching distance apart (1 = touching, < 1 overlapping and
+/// smoother).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RowSpec {
+    /// Smallest wall-particle diameter, in d. Default 1 (the paper).
+    #[serde(default = "one")]
+    pub diameter_min: f64,
+    /// Largest wall-particle diameter, in d. Default 2 (the paper).
+    #[serde(default = "two")]
+    pub diameter_max: f64,
+    /// Centre spacing as a fraction of the touching distance. Default 1.
+    #[serde(default = "one")]
+    pub spacing: f64,
+}
+
+fn two() -> f64 {
+    2.0
+}
+
+impl Default for RowSpec {
+    fn default() -> Self {
+        RowSpec {
+            diameter_min: 1.0,
+            diameter_max: 2.0,
+            spacing: 1.0,
+        }
+    }
+}
+
+/// Which wall a shear drive moves.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum WallSide {
+    /// The top wall (piston, stage or lid).
+    Top,
+    /// The bottom wall.
+    Bottom,
+}
+
+/// One effect. A scene lists the effects it needs; the engine builds its step from exactly those.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EffectSpec {
+    /// Uniform gravity, `accel` in g (1 for the paper), pointing down; `tilt_deg` rotates it, which
+    /// is the same as tilting the whole cell (an incline).
+    Gravity {
+        /// Magnitude, in g.
+        accel: f64,
+        /// Tilt of the cell, degrees; gravity gains a +x component g sin(tilt). Default 0.
+        #[serde(default)]
+        tilt_deg: f64,
+    },
+    /// Coulomb friction with Mindlin tangential springs (history from first contact).
+    Friction {
+        /// μ. 0 switches friction off (no tangential history is stored).
+        coefficient: f64,
+    },
+    /// Disk rotation (angular velocity and torques). Needs friction.
+    Rotation,
+    /// Linear velocity damping, the paper's equilibration aid: a = −rate·v (and dω/dt = −angular_rate·ω).
+    Damping {
+        /// Rate, in √(g/d).
+        rate: f64,
+        /// Rate for the angular velocity. Default: `rate`.
+        #[serde(default)]
+        angular_rate: Option<f64>,
+    },
+    /// Periodic boundary in x with period `cell.width`.
+    PeriodicX,
+    /// Fixed columns of glued particles at x = 0 and x = width (the lab's cell).
+    SideWalls {
+        /// The columns' particles. Default: diameters in [1, 2], touching.
+        #[serde(default)]
+        row: RowSpec,
+    },
+    /// The fixed bottom wall of glued particles, centre line y = 0.
+    BottomWall {
+        /// The row's particles. Default: diameters in [1, 2], touching.
+        #[serde(default)]
+        row: RowSpec,
+    },
+    /// The top wall as a rigid piston of glued particles: free vertically, mass `mass`, pushed
+    /// down by `pressure` × width.
+    Piston {
+        /// Mass M, in m (the paper: 100).
+        mass: f64,
+        /// Applied pressure P, force per length in m g / d.
+        pressure: f64,
+        /// The row's particles.
+        #[serde(default)]
+        row: RowSpec,
+    },
+    /// The top wall as a stage that moves at `speed` to prescribed positions (the lab's
+    /// compression boundary). Starts at `cell.height` at rest.
+    Stage {
+        /// Travel speed, in √(dg).
+        speed: f64,
+        /// The row's particles.
+        #[serde(default)]
+        row: RowSpec,
+    },
+    /// The top wall as a fixed lid of glued particles at `cell.height`.
+    Lid {
+        /// The row's particles.
+        #[serde(default)]
+        row: RowSpec,
+    },
+    /// A prescribed horizontal speed of one wall (the shear drive).
+    Shear {
+        /// Which wall moves.
+        wall: WallSide,
+        /// Its speed, in √(dg).
+        velocity: f64,
+    },
+}
+
+impl EffectSpec {
+    /// The `kind` string of the effect, as written in the scene.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            EffectSpec::Gravity { .. } => "gravity",
+            EffectSpec::Friction { .. } => "friction",
+            EffectSpec::Rotation => "rotation",
+            EffectSpec::Damping { .. } => "damping",
+            EffectSpec::PeriodicX => "periodic_x",
+            EffectSpec::SideWalls { .. } => "side_walls",
+            EffectSpec::BottomWall { .. } => "bottom_wall",
+            EffectSpec::Piston { .. } => "piston",
+            EffectSpec::Stage { .. } => "stage",
+            EffectSpec::Lid { .. } => "lid",
+            EffectSpec::Shear { .. } => "shear",
+        }
+    }
+}
+
+/// Timestep and neighbour search.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegrationSpec {
+    /// Explicit timestep, in √(d/g). Default: `dt_fraction` × the Hertz collision time at the
+    /// largest expected contact force. Refused when beyond the stable bound.
+    #[serde(default)]
+    pub dt: Option<f64>,
+    /// Fraction of the collision time used as the default dt. Default 1/50.
+    #[serde(default = "default_dt_fraction")]
+    pub dt_fraction: f64,
+    /// Largest expected contact force, in m g. Default: estimated from the pressures, the weight
+    /// and the impact speeds of the scene (see `timestep`).
+    #[serde(default)]
+    pub max_expected_force: Option<f64>,
+    /// Largest pressure the run will apply (a protocol's P_max), in m g / d. Default: the piston's.
+    #[serde(default)]
+    pub max_pressure: Option<f64>,
+    /// Verlet skin, in d. Default 0.3.
+    #[serde(default = "default_skin")]
+    pub skin: f64,
+    /// Worker threads for the force loop. Default 1 (bit-reproducible).
+    #[serde(default = "default_threads")]
+    pub threads: usize,
+}
+
+fn default_dt_fraction() -> f64 {
+    1.0 / 50.0
+}
+fn default_skin() -> f64 {
+    0.3
+}
+fn default_threads() -> usize {
+    1
+}
+
+impl Default for IntegrationSpec {
+    fn default() -> Self {
+        IntegrationSpec {
+            dt: None,
+            dt_fraction: default_dt_fraction(),
+            max_expected_force: None,
+            max_pressure: None,
+            skin: default_skin(),
+            threads: default_threads(),
+        }
+    }
+}
+
+/// What `shearcell sim` runs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Simulated duration, in √(d/g). Default 10.
+    #[serde(default = "default_duration")]
+    pub duration: f64,
+    /// Sampling interval of the observables, in √(d/g). Default 0.1.
+    #[serde(default = "default_sample_interval")]
+    pub sample_interval: f64,
+}
+
+fn default_duration() -> f64 {
+    10.0
+}
+fn default_sample_interval() -> f64 {
+    0.1
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        RunSpec {
+            duration: default_duration(),
+            sample_interval: default_sample_interval(),
+        }
+    }
+}

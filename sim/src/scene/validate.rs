@@ -1,0 +1,606 @@
+//! Validation: every check on a scene happens here, once, and names the field it is about.
+//! A scene that passes builds a state the engine can step.
+
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::placement::{horizontal_row, random_sequential_addition, vertical_column, Placed};
+use super::spec::{EffectSpec, GrainsSpec, RowSpec, SceneSpec, WallSide};
+use super::Scene;
+use crate::config::EngineConfig;
+use crate::contact::ContactLaw;
+use crate::effects::{Damping, EffectSet};
+use crate::error::{Result, SimError};
+use crate::state::{Body, BodyHandle, BodyMotion, Particles, State, WallRole};
+use crate::timestep::{self, PairKind};
+use crate::walls;
+
+/// Overlap of initial disks tolerated, as a fraction of the smaller radius; more is refused.
+pub const MAX_INITIAL_OVERLAP: f64 = 0.01;
+/// Largest impact overlap accepted, as a fraction of the smaller radius.
+pub const MAX_IMPACT_OVERLAP: f64 = 0.2;
+/// Attempts per disk of random sequential addition before giving up.
+const PLACEMENT_TRIES: usize = 100_000;
+
+/// What the top wall is.
+#[derive(Debug, Clone, Copy)]
+enum Top {
+    Piston { mass: f64, pressure: f64, row: RowSpec },
+    Stage { speed: f64, row: RowSpec },
+    Lid { row: RowSpec },
+}
+
+/// The effect list resolved, before geometry.
+#[derive(Default)]
+struct Resolved {
+    effects: EffectSet,
+    mu: f64,
+    bottom: Option<RowSpec>,
+    sides: Option<RowSpec>,
+    top: Option<Top>,
+    shear: Vec<(WallSide, f64, usize)>,
+}
+
+struct Checker<'a> {
+    file: &'a str,
+}
+
+impl Checker<'_> {
+    fn err(&self, field: impl Into<String>, message: impl Into<String>) -> SimError {
+        SimError::invalid(self.file, field, message)
+    }
+    fn positive(&self, field: &str, value: f64) -> Result<()> {
+        if value.is_finite() && value > 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("expected a finite number > 0, got {value}")))
+        }
+    }
+    fn non_negative(&self, field: &str, value: f64) -> Result<()> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("expected a finite number ≥ 0, got {value}")))
+        }
+    }
+    fn finite(&self, field: &str, value: f64) -> Result<()> {
+        if value.is_finite() {
+            Ok(())
+        } else {
+            Err(self.err(field, format!("expected a finite number, got {value}")))
+        }
+    }
+    fn row(&self, field: &str, row: &RowSpec) -> Result<()> {
+        self.positive(&format!("{field}.row.diameter_min"), row.diameter_min)?;
+        self.positive(&format!("{field}.row.diameter_max"), row.diameter_max)?;
+        if row.diameter_max < row.diameter_min {
+            return Err(self.err(
+                format!("{field}.row.diameter_max"),
+                format!("expected ≥ diameter_min = {}, got {}", row.diameter_min, row.diameter_max),
+            ));
+        }
+        if !(row.spacing > 0.0 && row.spacing <= 1.0) {
+            return Err(self.err(
+                format!("{field}.row.spacing"),
+                format!("expected a fraction of the touching distance in (0, 1], got {}", row.spacing),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Validate `spec` and build the scene; `file` names it in errors.
+pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
+    let c = Checker { file };
+    c.positive("cell.width", spec.cell.width)?;
+    c.positive("cell.height", spec.cell.height)?;
+    let units = &spec.units;
+    c.positive("units.diameter_m", units.diameter_m)?;
+    c.positive("units.mass_kg", units.mass_kg)?;
+    c.positive("units.gravity_m_per_s2", units.gravity_m_per_s2)?;
+    c.positive("contact.kn", spec.contact.kn)?;
+    c.non_negative("contact.kt_over_kn", spec.contact.kt_over_kn)?;
+    c.non_negative("contact.gamma_n", spec.contact.gamma_n)?;
+    c.non_negative("contact.gamma_t", spec.contact.gamma_t)?;
+    let integ = &spec.integration;
+    c.positive("integration.skin", integ.skin)?;
+    c.positive("integration.dt_fraction", integ.dt_fraction)?;
+    if let Some(dt) = integ.dt {
+        c.positive("integration.dt", dt)?;
+    }
+    if let Some(f) = integ.max_expected_force {
+        c.positive("integration.max_expected_force", f)?;
+    }
+    if let Some(p) = integ.max_pressure {
+        c.non_negative("integration.max_pressure", p)?;
+    }
+    if integ.threads == 0 || integ.threads > 256 {
+        return Err(c.err("integration.threads", format!("expected 1 to 256, got {}", integ.threads)));
+    }
+    c.non_negative("run.duration", spec.run.duration)?;
+    c.positive("run.sample_interval", spec.run.sample_interval)?;
+
+    let resolved = resolve_effects(&c, &spec)?;
+    let law = ContactLaw {
+        kn: spec.contact.kn,
+        kt: spec.contact.kn * spec.contact.kt_over_kn,
+        gamma_n: spec.contact.gamma_n,
+        gamma_t: spec.contact.gamma_t,
+        mu: resolved.mu,
+    };
+
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let walls = build_walls(&spec, &resolved, &mut rng);
+    let grains = build_grains(&c, &spec, &resolved, &walls, &mut rng)?;
+    check_initial_overlaps(&c, &spec, &grains, &walls, resolved.effects.periodic_x)?;
+
+    let pair_kinds = pair_kinds(&grains, &walls);
+    let max_radius = grains.iter().map(|g| g.placed.radius).chain(walls.iter().flat_map(|w| w.particles.iter().map(|p| p.radius))).fold(0.0, f64::max);
+    if resolved.effects.periodic_x && spec.cell.width < 2.0 * (2.0 * max_radius + integ.skin) {
+        return Err(c.err(
+            "cell.width",
+            format!(
+                "a periodic cell must be at least twice the largest cut-off 2 R_max + skin = {:.4}; got {}",
+                2.0 * max_radius + integ.skin,
+                spec.cell.width
+            ),
+        ));
+    }
+    let info = choose_timestep(&c, &spec, &resolved, &law, &grains, &pair_kinds)?;
+
+    let state = assemble_state(&spec, &resolved, &grains, &walls, law.mu > 0.0);
+    let config = EngineConfig {
+        law,
+        effects: resolved.effects,
+        timestep: info,
+        skin: integ.skin,
+        threads: integ.threads,
+        width: spec.cell.width,
+        height: spec.cell.height,
+        pair_kinds,
+    };
+    Ok(Scene { source: file.to_string(), spec, state, config })
+}
+
+fn resolve_effects(c: &Checker<'_>, spec: &SceneSpec) -> Result<Resolved> {
+    let mut r = Resolved::default();
+    let mut seen: Vec<(&'static str, usize)> = Vec::new();
+    let mut rotation_at = None;
+    let mut side_walls_at = None;
+    for (k, effect) in spec.effects.iter().enumerate() {
+        let field = format!("effect[{k}]");
+        let kind = effect.kind();
+        let exclusive_top = matches!(kind, "piston" | "stage" | "lid");
+        if let Some((_, first)) = seen.iter().find(|(s, _)| *s == kind || (exclusive_top && matches!(*s, "piston" | "stage" | "lid"))) {
+            return Err(c.err(
+                format!("{field}.kind"),
+                format!("`{kind}` conflicts with effect[{first}] (each effect appears once; the top wall is one of piston, stage, lid)"),
+            ));
+        }
+        seen.push((kind, k));
+        match *effect {
+            EffectSpec::Gravity { accel, tilt_deg } => {
+                c.non_negative(&format!("{field}.accel"), accel)?;
+                c.finite(&format!("{field}.tilt_deg"), tilt_deg)?;
+                let tilt = tilt_deg.to_radians();
+                r.effects.gravity = Some([accel * tilt.sin(), -accel * tilt.cos()]);
+            }
+            EffectSpec::Friction { coefficient } => {
+                c.non_negative(&format!("{field}.coefficient"), coefficient)?;
+                r.mu = coefficient;
+                r.effects.friction = coefficient > 0.0;
+            }
+            EffectSpec::Rotation => {
+                rotation_at = Some(k);
+                r.effects.rotation = true;
+            }
+            EffectSpec::Damping { rate, angular_rate } => {
+                c.non_negative(&format!("{field}.rate"), rate)?;
+                let angular_rate = angular_rate.unwrap_or(rate);
+                c.non_negative(&format!("{field}.angular_rate"), angular_rate)?;
+                r.effects.damping = Some(Damping { rate, angular_rate });
+            }
+            EffectSpec::PeriodicX => r.effects.periodic_x = true,
+            EffectSpec::SideWalls { row } => {
+                c.row(&field, &row)?;
+                side_walls_at = Some(k);
+                r.sides = Some(row);
+            }
+            EffectSpec::BottomWall { row } => {
+                c.row(&field, &row)?;
+                r.bottom = Some(row);
+            }
+            EffectSpec::Piston { mass, pressure, row } => {
+                c.positive(&format!("{field}.mass"), mass)?;
+                c.non_negative(&format!("{field}.pressure"), pressure)?;
+                c.row(&field, &row)?;
+                r.top = Some(Top::Piston { mass, pressure, row });
+            }
+            EffectSpec::Stage { speed, row } => {
+                c.positive(&format!("{field}.speed"), speed)?;
+                c.row(&field, &row)?;
+                r.top = Some(Top::Stage { speed, row });
+            }
+            EffectSpec::Lid { row } => {
+                c.row(&field, &row)?;
+                r.top = Some(Top::Lid { row });
+            }
+            EffectSpec::Shear { wall, velocity } => {
+                c.finite(&format!("{field}.velocity"), velocity)?;
+                r.shear.push((wall, velocity, k));
+            }
+        }
+    }
+    if let Some(k) = rotation_at {
+        if !r.effects.friction {
+            return Err(c.err(
+                format!("effect[{k}]"),
+                "`rotation` needs `friction` with coefficient > 0: without tangential forces no torque acts",
+            ));
+        }
+    }
+    if let Some(k) = side_walls_at {
+        if r.effects.periodic_x {
+            return Err(c.err(format!("effect[{k}]"), "`side_walls` and `periodic_x` exclude each other"));
+        }
+    }
+    for &(wall, _, k) in &r.shear {
+        let exists = match wall {
+            WallSide::Top => r.top.is_some(),
+            WallSide::Bottom => r.bottom.is_some(),
+        };
+        if !exists {
+            return Err(c.err(format!("effect[{k}].wall"), format!("shear drives the {wall:?} wall, but the scene has none")));
+        }
+    }
+    Ok(r)
+}
+
+/// A wall before it becomes a body.
+struct WallPlan {
+    role: WallRole,
+    motion: BodyMotion,
+    origin: [f64; 2],
+    vx: f64,
+    particles: Vec<Placed>,
+}
+
+fn build_walls(spec: &SceneSpec, r: &Resolved, rng: &mut ChaCha8Rng) -> Vec<WallPlan> {
+    let (width, height) = (spec.cell.width, spec.cell.height);
+    let periodic = r.effects.periodic_x;
+    let shear_of = |side: WallSide| r.shear.iter().find(|s| s.0 == side).map_or(0.0, |s| s.1);
+    let mut plans = Vec::new();
+    let row_plan = |rng: &mut ChaCha8Rng, row: &RowSpec, role, motion, y: f64, vx| {
+        let particles = horizontal_row(rng, row, 0.0, width, periodic);
+        WallPlan { role, motion, origin: [0.0, y], vx, particles }
+    };
+    if let Some(row) = r.bottom {
+        plans.push(row_plan(rng, &row, WallRole::Bottom, BodyMotion::Fixed, 0.0, shear_of(WallSide::Bottom)));
+    }
+    if let Some(top) = r.top {
+        let (row, motion) = match top {
+            Top::Piston { mass, pressure, row } => (row, BodyMotion::Piston { mass, pressure }),
+            Top::Stage { speed, row } => (row, BodyMotion::Stage { target_y: height, speed }),
+            Top::Lid { row } => (row, BodyMotion::Fixed),
+        };
+        plans.push(row_plan(rng, &row, WallRole::Top, motion, height, shear_of(WallSide::Top)));
+    }
+    if let Some(row) = r.sides {
+        for (role, x) in [(WallRole::Left, 0.0), (WallRole::Right, width)] {
+            let particles = vertical_column(rng, &row, 0.0, 0.0, height);
+            plans.push(WallPlan { role, motion: BodyMotion::Fixed, origin: [x, 0.0], vx: 0.0, particles });
+        }
+    }
+    plans
+}
+
+/// A grain before it becomes state.
+struct GrainPlan {
+    placed: Placed,
+    mass: f64,
+    velocity: [f64; 3],
+}
+
+fn build_grains(
+    c: &Checker<'_>,
+    spec: &SceneSpec,
+    r: &Resolved,
+    walls: &[WallPlan],
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<GrainPlan>> {
+    match &spec.grains {
+        GrainsSpec::List { disks } => {
+            if disks.is_empty() {
+                return Err(c.err("grains.disks", "expected at least one disk"));
+            }
+            let mut out = Vec::with_capacity(disks.len());
+            for (k, d) in disks.iter().enumerate() {
+                let f = format!("grains.disks[{k}]");
+                c.finite(&format!("{f}.x"), d.x)?;
+                c.finite(&format!("{f}.y"), d.y)?;
+                c.positive(&format!("{f}.diameter"), d.diameter)?;
+                c.positive(&format!("{f}.mass"), d.mass)?;
+                c.finite(&format!("{f}.vx"), d.vx)?;
+                c.finite(&format!("{f}.vy"), d.vy)?;
+                c.finite(&format!("{f}.omega"), d.omega)?;
+                if d.omega != 0.0 && !r.effects.rotation {
+                    return Err(c.err(format!("{f}.omega"), "a spin needs the `rotation` effect"));
+                }
+                let x = if r.effects.periodic_x { d.x.rem_euclid(spec.cell.width) } else { d.x };
+                out.push(GrainPlan {
+                    placed: Placed { x, y: d.y, radius: d.diameter / 2.0 },
+                    mass: d.mass,
+                    velocity: [d.vx, d.vy, d.omega],
+                });
+            }
+            Ok(out)
+        }
+        GrainsSpec::Random { species } => {
+            if species.is_empty() {
+                return Err(c.err("grains.species", "expected at least one species"));
+            }
+            let mut radii_mass = Vec::new();
+            for (k, s) in species.iter().enumerate() {
+                let f = format!("grains.species[{k}]");
+                c.positive(&format!("{f}.diameter"), s.diameter)?;
+                c.positive(&format!("{f}.mass"), s.mass)?;
+                if s.count == 0 {
+                    return Err(c.err(format!("{f}.count"), "expected at least 1"));
+                }
+                radii_mass.extend(std::iter::repeat_n((s.diameter / 2.0, s.mass), s.count));
+            }
+            // Largest first: RSA fills best that way.
+            radii_mass.sort_by(|a, b| b.0.total_cmp(&a.0));
+            let radii: Vec<f64> = radii_mass.iter().map(|rm| rm.0).collect();
+            let reach = |role| {
+                walls.iter().find(|w| w.role == role).map_or(0.0, |w| w.particles.iter().map(|p| p.radius).fold(0.0, f64::max))
+            };
+            let y_lo = reach(WallRole::Bottom);
+            let y_hi = spec.cell.height - reach(WallRole::Top);
+            let (x_lo, x_hi) = (reach(WallRole::Left), spec.cell.width - reach(WallRole::Right));
+            let obstacles: Vec<Placed> = walls
+                .iter()
+                .flat_map(|w| w.particles.iter().map(move |p| Placed { x: p.x + w.origin[0], y: p.y + w.origin[1], radius: p.radius }))
+                .collect();
+            let period = r.effects.periodic_x.then_some(spec.cell.width);
+            let placed = random_sequential_addition(rng, &radii, (x_lo, x_hi), (y_lo, y_hi), period, &obstacles, PLACEMENT_TRIES)
+                .map_err(|n| {
+                    let area: f64 = radii.iter().map(|r| std::f64::consts::PI * r * r).sum();
+                    c.err(
+                        "grains.species",
+                        format!(
+                            "could place only {n} of {} disks without overlap (their area fills {:.3} of the cell); \
+                             enlarge cell.height or place fewer",
+                            radii.len(),
+                            area / ((x_hi - x_lo) * (y_hi - y_lo))
+                        ),
+                    )
+                })?;
+            let mut grains: Vec<GrainPlan> = placed
+                .into_iter()
+                .zip(&radii_mass)
+                .map(|(placed, &(_, mass))| GrainPlan { placed, mass, velocity: [0.0; 3] })
+                .collect();
+            // Mix the species, then order grains in horizontal bands (2 d high) and by x within a
+            // band: neighbours in space are near in memory, and each worker's contiguous index
+            // range is a contiguous band of the pack.
+            grains.shuffle(rng);
+            grains.sort_by(|a, b| {
+                let band = |g: &GrainPlan| (g.placed.y / 2.0).floor();
+                band(a).total_cmp(&band(b)).then(a.placed.x.total_cmp(&b.placed.x))
+            });
+            Ok(grains)
+        }
+    }
+}
+
+fn check_initial_overlaps(
+    c: &Checker<'_>,
+    spec: &SceneSpec,
+    grains: &[GrainPlan],
+    walls: &[WallPlan],
+    periodic: bool,
+) -> Result<()> {
+    let width = spec.cell.width;
+    let name = |k: usize| match spec.grains {
+        GrainsSpec::List { .. } => format!("grains.disks[{k}]"),
+        GrainsSpec::Random { .. } => format!("grain {k}"),
+    };
+    let overlap = |a: &Placed, b: &Placed| {
+        let mut dx = a.x - b.x;
+        if periodic {
+            dx -= width * (dx / width).round();
+        }
+        let dy = a.y - b.y;
+        a.radius + b.radius - (dx * dx + dy * dy).sqrt()
+    };
+    let wall_disks: Vec<Placed> = walls
+        .iter()
+        .flat_map(|w| w.particles.iter().map(move |p| Placed { x: p.x + w.origin[0], y: p.y + w.origin[1], radius: p.radius }))
+        .collect();
+    // Explicit lists are small; random placement is overlap-free by construction.
+    if matches!(spec.grains, GrainsSpec::Random { .. }) {
+        return Ok(());
+    }
+    for (a, ga) in grains.iter().enumerate() {
+        for (b, gb) in grains.iter().enumerate().skip(a + 1) {
+            let o = overlap(&ga.placed, &gb.placed);
+            if o > MAX_INITIAL_OVERLAP * ga.placed.radius.min(gb.placed.radius) {
+                return Err(c.err(
+                    name(a),
+                    format!(
+                        "overlaps {} by {o:.4} d; at most {:.0}% of the smaller radius is accepted at the start",
+                        name(b),
+                        100.0 * MAX_INITIAL_OVERLAP
+                    ),
+                ));
+            }
+        }
+        for w in &wall_disks {
+            let o = overlap(&ga.placed, w);
+            if o > MAX_INITIAL_OVERLAP * ga.placed.radius.min(w.radius) {
+                return Err(c.err(
+                    name(a),
+                    format!("overlaps a wall particle at ({:.3}, {:.3}) by {o:.4} d", w.x, w.y),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn pair_kinds(grains: &[GrainPlan], walls: &[WallPlan]) -> Vec<PairKind> {
+    let mut species: Vec<(f64, f64)> = grains.iter().map(|g| (g.placed.radius, g.mass)).collect();
+    species.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    species.dedup();
+    let mut wall_radii: Vec<f64> = Vec::new();
+    for w in walls {
+        let (lo, hi) = w.particles.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), p| (lo.min(p.radius), hi.max(p.radius)));
+        wall_radii.extend([lo, hi]);
+    }
+    wall_radii.sort_by(f64::total_cmp);
+    wall_radii.dedup();
+    let mut kinds = Vec::new();
+    for (a, &(ra, ma)) in species.iter().enumerate() {
+        for &(rb, mb) in &species[a..] {
+            kinds.push(PairKind { reff: ra * rb / (ra + rb), meff: ma * mb / (ma + mb), r_min: ra.min(rb) });
+        }
+        for &rw in &wall_radii {
+            kinds.push(PairKind { reff: ra * rw / (ra + rw), meff: ma, r_min: ra.min(rw) });
+        }
+    }
+    kinds
+}
+
+fn choose_timestep(
+    c: &Checker<'_>,
+    spec: &SceneSpec,
+    r: &Resolved,
+    law: &ContactLaw,
+    grains: &[GrainPlan],
+    pairs: &[PairKind],
+) -> Result<timestep::TimestepInfo> {
+    let integ = &spec.integration;
+    let g = r.effects.gravity.map_or(0.0, |[gx, gy]| gx.hypot(gy));
+    let piston = match r.top {
+        Some(Top::Piston { mass, pressure, .. }) => Some((mass, pressure)),
+        _ => None,
+    };
+    let pressure = integ.max_pressure.unwrap_or(0.0).max(piston.map_or(0.0, |p| p.1));
+    let weight: f64 = grains.iter().map(|gp| gp.mass).sum::<f64>() * g + piston.map_or(0.0, |p| p.0) * g;
+    let d_max = grains.iter().map(|gp| 2.0 * gp.placed.radius).fold(0.0, f64::max);
+    let m_max = grains.iter().map(|gp| gp.mass).fold(0.0, f64::max);
+    let static_force = 3.0 * d_max * (pressure + weight / spec.cell.width) + m_max * g;
+    let wall_speed = r.shear.iter().map(|s| s.1.abs()).fold(0.0, f64::max)
+        + match r.top {
+            Some(Top::Stage { speed, .. }) => speed,
+            _ => 0.0,
+        };
+    let initial_speed = grains
+        .iter()
+        .map(|gp| gp.velocity[0].hypot(gp.velocity[1]) + (gp.velocity[2] * gp.placed.radius).abs())
+        .fold(0.0, f64::max);
+    // Two disks may approach each other head-on, each at the fastest initial speed.
+    let launch_speed = 2.0 * initial_speed + wall_speed;
+    for p in pairs {
+        let o = timestep::impact_overlap(law, p, launch_speed);
+        if o > MAX_IMPACT_OVERLAP * p.r_min {
+            return Err(c.err(
+                "grains",
+                format!(
+                    "an impact at relative speed {launch_speed:.4} would overlap disks by {o:.4} d, more than {:.0}% of \
+                     the smaller radius {:.4}: the Hertz model does not hold there; lower the speeds or stiffen contact.kn",
+                    100.0 * MAX_IMPACT_OVERLAP,
+                    p.r_min
+                ),
+            ));
+        }
+    }
+    let fall_speed = launch_speed + (2.0 * g * spec.cell.height).sqrt();
+    let impact = pairs.iter().map(|p| timestep::impact_force(law, p, fall_speed)).fold(0.0, f64::max);
+    let max_force = integ.max_expected_force.unwrap_or(static_force.max(impact)).max(f64::MIN_POSITIVE);
+    let info = timestep::choose(law, pairs, max_force, r.effects.rotation, integ.dt, integ.dt_fraction);
+    if info.dt > info.stable_dt {
+        let field = if integ.dt.is_some() { "integration.dt" } else { "integration.dt_fraction" };
+        return Err(c.err(
+            field,
+            format!(
+                "dt = {:.4e} exceeds the stable bound {:.4e} = (2/ω)(√(1+ζ²) − ζ) of the stiffest contact at the largest \
+                 expected force F = {:.4e} m g (collision time {:.4e}); use dt ≤ {:.4e}, or omit dt for the default \
+                 {:.4e} (1/50 of the collision time)",
+                info.dt,
+                info.stable_dt,
+                info.max_force,
+                info.collision_time,
+                info.stable_dt,
+                info.collision_time / 50.0
+            ),
+        ));
+    }
+    Ok(info)
+}
+
+fn assemble_state(spec: &SceneSpec, r: &Resolved, grains: &[GrainPlan], walls: &[WallPlan], friction: bool) -> State {
+    let _ = friction;
+    let n_grains = grains.len();
+    let n_walls: usize = walls.iter().map(|w| w.particles.len()).sum();
+    let n = n_grains + n_walls;
+    let rotation = r.effects.rotation;
+    let mut p = Particles { n_grains, ..Particles::default() };
+    p.x = Vec::with_capacity(n);
+    for g in grains {
+        p.x.push(g.placed.x);
+        p.y.push(g.placed.y);
+        p.vx.push(g.velocity[0]);
+        p.vy.push(g.velocity[1]);
+        p.radius.push(g.placed.radius);
+        p.mass.push(g.mass);
+        p.inv_mass.push(1.0 / g.mass);
+        if rotation {
+            p.omega.push(g.velocity[2]);
+            p.inv_inertia.push(2.0 / (g.mass * g.placed.radius * g.placed.radius));
+        }
+    }
+    let mut bodies = Vec::new();
+    for (b, w) in walls.iter().enumerate() {
+        let first = p.x.len();
+        for q in &w.particles {
+            p.x.push(0.0);
+            p.y.push(0.0);
+            p.vx.push(0.0);
+            p.vy.push(0.0);
+            p.radius.push(q.radius);
+            p.mass.push(0.0);
+            p.inv_mass.push(0.0);
+            p.wall_body.push(BodyHandle(b as u16));
+            p.wall_offset.push([q.x, q.y]);
+            if rotation {
+                p.omega.push(0.0);
+                p.inv_inertia.push(0.0);
+            }
+        }
+        let mean_radius = w.particles.iter().map(|q| q.radius).sum::<f64>() / w.particles.len().max(1) as f64;
+        bodies.push(Body {
+            role: w.role,
+            motion: w.motion,
+            x: w.origin[0],
+            y: w.origin[1],
+            vx: w.vx,
+            vy: 0.0,
+            ay: 0.0,
+            contact_fx: 0.0,
+            contact_fy: 0.0,
+            particles: first..p.x.len(),
+            mean_radius,
+        });
+    }
+    p.fx = vec![0.0; n];
+    p.fy = vec![0.0; n];
+    if rotation {
+        p.torque = vec![0.0; n];
+    }
+    let mut state = State { particles: p, bodies, time: 0.0, step: 0 };
+    walls::place_wall_particles(&mut state, r.effects.periodic_x.then_some(spec.cell.width));
+    state
+}

@@ -1,0 +1,129 @@
+//! Two-disk head-on collision: contact time against the analytic Hertz value, energy
+//! conservation without damping, convergence of the restitution coefficient with dt.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+/// Outcome of one collision.
+struct Collision {
+    contact_time: f64,
+    restitution: f64,
+    energy_error: f64,
+    max_energy_error: f64,
+}
+
+/// Two unit disks approaching at relative speed `v` (no gravity, open cell).
+fn collide(v: f64, dt: f64, gamma_n: f64) -> Collision {
+    let toml = format!(
+        r#"
+        cell = {{ width = 20.0, height = 20.0 }}
+        [grains]
+        kind = "list"
+        disks = [ {{ x = 8.9, y = 10.0, vx = {h} }}, {{ x = 10.1, y = 10.0, vx = {mh} }} ]
+        [contact]
+        gamma_n = {gamma_n}
+        [integration]
+        dt = {dt}
+        "#,
+        h = v / 2.0,
+        mh = -v / 2.0,
+    );
+    let mut w = common::world(&toml);
+    let e0 = common::kinetic_energy(&w);
+    let gap = |w: &shearcell_sim::World| {
+        let p = &w.state().particles;
+        (p.x[1] - p.x[0]) - 1.0
+    };
+    let (mut t_start, mut t_end) = (None, None);
+    let mut prev = (w.time(), gap(&w));
+    let mut max_energy_error: f64 = 0.0;
+    while t_end.is_none() {
+        w.step().unwrap();
+        let now = (w.time(), gap(&w));
+        // Total energy: kinetic plus the Hertz elastic energy (2/5) K Δ^{5/2}, K = k_n′ √R_eff.
+        let elastic = 0.4 * 2.0e5 * 0.5 * (-now.1).max(0.0).powf(2.5);
+        max_energy_error = max_energy_error.max((common::kinetic_energy(&w) + elastic - e0).abs() / e0);
+        // Linear interpolation of the gap's zero crossings: O(dt²) accurate.
+        let crossing = prev.0 + (now.0 - prev.0) * prev.1 / (prev.1 - now.1);
+        if prev.1 > 0.0 && now.1 <= 0.0 {
+            t_start = Some(crossing);
+        } else if prev.1 <= 0.0 && now.1 > 0.0 {
+            t_end = Some(crossing);
+        }
+        prev = now;
+        assert!(w.time() < 1.0, "no collision");
+    }
+    let p = &w.state().particles;
+    Collision {
+        contact_time: t_end.unwrap() - t_start.unwrap(),
+        restitution: (p.vx[1] - p.vx[0]) / v,
+        energy_error: (common::kinetic_energy(&w) - e0).abs() / e0,
+        max_energy_error,
+    }
+}
+
+/// Analytic contact time of an undamped Hertz collision:
+/// t_c = 2 (Δ_max / v) ∫₀¹ (1 − x^{5/2})^{−1/2} dx, Δ_max = (5 m_eff v² / 4K)^{2/5}, K = k_n′ √R_eff.
+fn hertz_contact_time(v: f64) -> f64 {
+    let (kn, reff, meff) = (2.0e5, 0.25, 0.5);
+    let k = kn * f64::sqrt(reff);
+    let overlap_max = (5.0 * meff * v * v / (4.0 * k)).powf(0.4);
+    2.0 * overlap_max / v * common::hertz_time_integral()
+}
+
+#[test]
+fn undamped_contact_time_matches_hertz_and_energy_error_is_second_order() {
+    let v = 1.0;
+    let tc = hertz_contact_time(v);
+    // Sanity: the integral is B(2/5, 1/2)/(5/2) = 1.47164…
+    assert!((common::hertz_time_integral() - 1.471_64).abs() < 1e-4);
+    let mut errors = Vec::new();
+    for divisions in [25.0, 50.0, 100.0, 200.0] {
+        let c = collide(v, tc / divisions, 0.0);
+        let rel = (c.contact_time - tc).abs() / tc;
+        // Within 1% already at 25 steps per contact; the crossing interpolation is O(dt²).
+        assert!(rel < 1e-2, "dt = tc/{divisions}: contact time {} vs {tc}", c.contact_time);
+        errors.push((divisions, rel, c.energy_error, c.max_energy_error));
+    }
+    // Energy: velocity Verlet is second order. The largest deviation of the total energy
+    // (kinetic + Hertz elastic) during the contact falls by 4× per halving of dt (measured:
+    // 3.79, 3.84, 3.88 from tc/25 to tc/200); accept 3.5–4.5. The error left after the collision is
+    // smaller still (it partly cancels, as for any time-reversible scheme), so bound it by the
+    // in-contact error of the same dt.
+    for pair in errors.windows(2) {
+        let ratio = pair[0].3 / pair[1].3;
+        assert!(
+            (3.5..=4.5).contains(&ratio),
+            "energy error {:.3e} -> {:.3e} (ratio {ratio:.2}) halving dt from tc/{}",
+            pair[0].3,
+            pair[1].3,
+            pair[0].0
+        );
+        // The contact time converges at second order too.
+        let ratio = pair[0].1 / pair[1].1;
+        assert!((3.0..=5.0).contains(&ratio), "contact-time error ratio {ratio:.2}");
+    }
+    for (divisions, _, after, during) in &errors {
+        assert!(after <= during, "energy error after the collision {after:.3e} > during {during:.3e} at tc/{divisions}");
+    }
+}
+
+#[test]
+fn restitution_and_contact_time_converge_as_dt_shrinks() {
+    let v = 1.0;
+    let tc = hertz_contact_time(v);
+    let runs: Vec<Collision> = [20.0, 40.0, 80.0, 160.0, 640.0].iter().map(|d| collide(v, tc / d, 50.0)).collect();
+    let reference = runs.last().unwrap();
+    // The paper's damping dissipates: 0 < e < 1.
+    assert!(reference.restitution > 0.0 && reference.restitution < 1.0, "e = {}", reference.restitution);
+    let e_err: Vec<f64> = runs[..4].iter().map(|c| (c.restitution - reference.restitution).abs()).collect();
+    let t_err: Vec<f64> = runs[..4].iter().map(|c| (c.contact_time - reference.contact_time).abs()).collect();
+    for k in 0..3 {
+        assert!(e_err[k + 1] < e_err[k], "restitution error not shrinking: {e_err:?}");
+        assert!(t_err[k + 1] < t_err[k], "contact time error not shrinking: {t_err:?}");
+    }
+    // At 160 steps per contact both are within 0.1% of the finest run.
+    assert!(e_err[3] / reference.restitution < 1e-3, "{e_err:?}");
+    assert!(t_err[3] / reference.contact_time < 1e-3, "{t_err:?}");
+}
