@@ -9,7 +9,11 @@ use clap::{Parser, Subcommand};
 use shearcell_sim::{bench_scene, Observables, Scene, SimError, World};
 
 #[derive(Parser)]
-#[command(name = "shearcell", version, about = "Granular shear-cell station and its digital twin")]
+#[command(
+    name = "shearcell",
+    version,
+    about = "Granular shear-cell station and its digital twin"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -93,9 +97,16 @@ fn run(command: Command) -> Result<(), Failure> {
     let result = match command {
         Command::Check { file } => check(&file),
         Command::Sim { scene, csv, quiet } => sim(&scene, csv.as_deref(), quiet),
-        Command::Bench { what: BenchCommand::Step { threads, steps, segments, grains_per_species, cache } } => {
-            bench_step(threads, steps, segments, grains_per_species, &cache)
-        }
+        Command::Bench {
+            what:
+                BenchCommand::Step {
+                    threads,
+                    steps,
+                    segments,
+                    grains_per_species,
+                    cache,
+                },
+        } => bench_step(threads, steps, segments, grains_per_species, &cache),
     };
     result.map_err(Failure::from)
 }
@@ -124,7 +135,8 @@ fn sim(path: &Path, csv: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
             let file = dir.join("observables.csv");
             let mut w = std::io::BufWriter::new(
-                std::fs::File::create(&file).with_context(|| format!("creating {}", file.display()))?,
+                std::fs::File::create(&file)
+                    .with_context(|| format!("creating {}", file.display()))?,
             );
             use std::io::Write;
             writeln!(w, "{}", Observables::CSV_HEADER).context("writing observables.csv")?;
@@ -150,7 +162,8 @@ fn sim(path: &Path, csv: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
     // Whatever happened, keep every sample taken so far.
     if let Some((file, mut w)) = writer {
         use std::io::Write;
-        w.flush().with_context(|| format!("writing {}", file.display()))?;
+        w.flush()
+            .with_context(|| format!("writing {}", file.display()))?;
         if let Some(e) = write_error {
             return Err(anyhow::Error::from(e).context(format!("writing {}", file.display())));
         }
@@ -170,15 +183,27 @@ fn progress_bar(duration: f64, quiet: bool) -> indicatif::ProgressBar {
     }
     let bar = indicatif::ProgressBar::new(1000);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% of t = {msg}, elapsed {elapsed}, ETA {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {percent:>3}% of t = {msg}, elapsed {elapsed}, ETA {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_message(format!("{duration}"));
     bar
 }
 
-fn bench_step(threads: usize, steps: u64, segments: usize, grains_per_species: usize, cache: &Path) -> anyhow::Result<()> {
-    eprintln!("settling the peer pack ({} grains; cached at {})…", 2 * grains_per_species, cache.display());
+fn bench_step(
+    threads: usize,
+    steps: u64,
+    segments: usize,
+    grains_per_species: usize,
+    cache: &Path,
+) -> anyhow::Result<()> {
+    eprintln!(
+        "settling the peer pack ({} grains; cached at {})…",
+        2 * grains_per_species,
+        cache.display()
+    );
     let mut world = bench_scene::settled_world(grains_per_species, threads, Some(cache))?;
     let o = world.observe();
     println!(

@@ -22,13 +22,20 @@ fn cache() -> PathBuf {
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
     for threads in [1, 2] {
-        let mut world = bench_scene::settled_world(GRAINS_PER_SPECIES, threads, Some(&cache())).unwrap();
-        group.throughput(Throughput::Elements(STEPS * world.state().particles.len() as u64));
-        group.bench_function(format!("peer_{threads}_thread"), |b| b.iter(|| world.run_steps(STEPS).unwrap()));
+        let mut world =
+            bench_scene::settled_world(GRAINS_PER_SPECIES, threads, Some(&cache())).unwrap();
+        group.throughput(Throughput::Elements(
+            STEPS * world.state().particles.len() as u64,
+        ));
+        group.bench_function(format!("peer_{threads}_thread"), |b| {
+            b.iter(|| world.run_steps(STEPS).unwrap())
+        });
     }
     let world = bench_scene::settled_world(GRAINS_PER_SPECIES, 1, Some(&cache())).unwrap();
     let mut frictionless = bench_scene::without_friction(&world).unwrap();
-    group.bench_function("peer_frictionless_1_thread", |b| b.iter(|| frictionless.run_steps(STEPS).unwrap()));
+    group.bench_function("peer_frictionless_1_thread", |b| {
+        b.iter(|| frictionless.run_steps(STEPS).unwrap())
+    });
     group.finish();
 }
 

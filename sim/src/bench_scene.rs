@@ -6,7 +6,9 @@
 use std::path::Path;
 
 use crate::error::Result;
-use crate::scene::spec::{CellSpec, EffectSpec, GrainsSpec, IntegrationSpec, RowSpec, RunSpec, SceneSpec, SpeciesSpec};
+use crate::scene::spec::{
+    CellSpec, EffectSpec, GrainsSpec, IntegrationSpec, RowSpec, RunSpec, SceneSpec, SpeciesSpec,
+};
 use crate::scene::Scene;
 use crate::snapshot::Snapshot;
 use crate::world::World;
@@ -20,15 +22,25 @@ pub const BENCH_SKIN: f64 = 0.3;
 /// velocity damping `damping` (used only while settling).
 pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec {
     let mut effects = vec![
-        EffectSpec::Gravity { accel: 1.0, tilt_deg: 0.0 },
+        EffectSpec::Gravity {
+            accel: 1.0,
+            tilt_deg: 0.0,
+        },
         EffectSpec::Friction { coefficient: 0.5 },
         EffectSpec::Rotation,
         EffectSpec::PeriodicX,
-        EffectSpec::BottomWall { row: RowSpec::default() },
-        EffectSpec::Lid { row: RowSpec::default() },
+        EffectSpec::BottomWall {
+            row: RowSpec::default(),
+        },
+        EffectSpec::Lid {
+            row: RowSpec::default(),
+        },
     ];
     if let Some(rate) = damping {
-        effects.push(EffectSpec::Damping { rate, angular_rate: None });
+        effects.push(EffectSpec::Damping {
+            rate,
+            angular_rate: None,
+        });
     }
     // Keep the paper's packing density: the cell height scales with the number of grains.
     let height = 1.0 + 160.0 * grains_per_species as f64 / 2000.0;
@@ -36,16 +48,30 @@ pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec 
         name: format!("lammps-peer-{}", 2 * grains_per_species),
         seed: 12345,
         units: Default::default(),
-        cell: CellSpec { width: 60.0, height },
+        cell: CellSpec {
+            width: 60.0,
+            height,
+        },
         grains: GrainsSpec::Random {
             species: vec![
-                SpeciesSpec { diameter: 1.0, mass: 1.0, count: grains_per_species },
-                SpeciesSpec { diameter: 1.4, mass: 1.0, count: grains_per_species },
+                SpeciesSpec {
+                    diameter: 1.0,
+                    mass: 1.0,
+                    count: grains_per_species,
+                },
+                SpeciesSpec {
+                    diameter: 1.4,
+                    mass: 1.0,
+                    count: grains_per_species,
+                },
             ],
         },
         contact: Default::default(),
         effects,
-        integration: IntegrationSpec { skin: BENCH_SKIN, ..Default::default() },
+        integration: IntegrationSpec {
+            skin: BENCH_SKIN,
+            ..Default::default()
+        },
         run: RunSpec::default(),
     }
 }
@@ -53,7 +79,11 @@ pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec 
 /// Settle the peer scene into a static pack: fall and settle under velocity damping at the
 /// default dt, then return the world without damping at the benchmark's dt. With `cache`, the
 /// settled snapshot is read from there if present and written there otherwise.
-pub fn settled_world(grains_per_species: usize, threads: usize, cache: Option<&Path>) -> Result<World> {
+pub fn settled_world(
+    grains_per_species: usize,
+    threads: usize,
+    cache: Option<&Path>,
+) -> Result<World> {
     let snapshot = match cache.filter(|p| p.exists()).map(Snapshot::load) {
         Some(Ok(s)) => s,
         _ => {

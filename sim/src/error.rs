@@ -35,7 +35,9 @@ pub enum SimError {
         message: String,
     },
     /// A particle left the region the scene allows.
-    #[error("t = {t}: particle {index} escaped the cell at ({x:.4}, {y:.4}); the cell spans {bounds}")]
+    #[error(
+        "t = {t}: particle {index} escaped the cell at ({x:.4}, {y:.4}); the cell spans {bounds}"
+    )]
     ParticleEscaped {
         /// Simulation time.
         t: f64,

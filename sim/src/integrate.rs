@@ -64,7 +64,10 @@ fn split_mut<'a>(mut v: &'a mut [f64], ranges: &[Range<usize>]) -> Vec<&'a mut [
 }
 
 fn split<'a>(v: &'a [f64], ranges: &[Range<usize>]) -> Vec<&'a [f64]> {
-    ranges.iter().map(|r| v.get(r.clone()).unwrap_or(&[])).collect()
+    ranges
+        .iter()
+        .map(|r| v.get(r.clone()).unwrap_or(&[]))
+        .collect()
 }
 
 impl Particles {
@@ -86,15 +89,47 @@ impl Particles {
         let mut inv_inertia = split(&self.inv_inertia, rot_ranges).into_iter();
         let mut chunks = Vec::with_capacity(ranges.len());
         for r in ranges {
-            let (Some(x), Some(y), Some(vx), Some(vy), Some(omega), Some(fx), Some(fy), Some(torque)) =
-                (x.next(), y.next(), vx.next(), vy.next(), omega.next(), fx.next(), fy.next(), torque.next())
+            let (
+                Some(x),
+                Some(y),
+                Some(vx),
+                Some(vy),
+                Some(omega),
+                Some(fx),
+                Some(fy),
+                Some(torque),
+            ) = (
+                x.next(),
+                y.next(),
+                vx.next(),
+                vy.next(),
+                omega.next(),
+                fx.next(),
+                fy.next(),
+                torque.next(),
+            )
             else {
                 break;
             };
-            let (Some(mass), Some(inv_mass), Some(inv_inertia)) = (mass.next(), inv_mass.next(), inv_inertia.next()) else {
+            let (Some(mass), Some(inv_mass), Some(inv_inertia)) =
+                (mass.next(), inv_mass.next(), inv_inertia.next())
+            else {
                 break;
             };
-            chunks.push(GrainChunk { first: r.start, x, y, vx, vy, omega, fx, fy, torque, mass, inv_mass, inv_inertia });
+            chunks.push(GrainChunk {
+                first: r.start,
+                x,
+                y,
+                vx,
+                vy,
+                omega,
+                fx,
+                fy,
+                torque,
+                mass,
+                inv_mass,
+                inv_inertia,
+            });
         }
         chunks
     }

@@ -69,7 +69,11 @@ impl World {
             },
             top_pressure: top.map(|b| b.contact_fy / width),
             bottom_pressure: bottom.map(|b| -b.contact_fy / width),
-            packing_fraction: if ceiling > floor { area / (width * (ceiling - floor)) } else { 0.0 },
+            packing_fraction: if ceiling > floor {
+                area / (width * (ceiling - floor))
+            } else {
+                0.0
+            },
             kinetic_energy: ke,
             contacts: stats.grain_grain + stats.grain_wall,
             coordination: if p.n_grains > 0 {

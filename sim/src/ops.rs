@@ -25,24 +25,50 @@ impl World {
 
     /// Run until the kinetic energy per grain falls below `ke_per_grain` (checked every
     /// `check_every` of simulated time), for at most `max_duration`. The criterion of mechanical
-    /// equilibrium: with contact damping, a pack whose grains barely move is at rest.
-    pub fn relax(&mut self, ke_per_grain: f64, check_every: f64, max_duration: f64) -> Result<Relaxed> {
+    /// equilibrium: with contact damping, a pack whose grains barely move is at rest. The
+    /// energy counted is the grains' plus the walls' (a heavy piston rings long after the grains).
+    pub fn relax(
+        &mut self,
+        ke_per_grain: f64,
+        check_every: f64,
+        max_duration: f64,
+    ) -> Result<Relaxed> {
         let t0 = self.time();
         let n = self.state.particles.n_grains.max(1) as f64;
         loop {
             self.run_for(check_every)?;
-            let ke = self.observe().kinetic_energy / n;
+            let ke = (self.observe().kinetic_energy + self.wall_kinetic_energy()) / n;
             let duration = self.time() - t0;
             if ke < ke_per_grain || duration >= max_duration {
-                return Ok(Relaxed { duration, kinetic_energy_per_grain: ke, converged: ke < ke_per_grain });
+                return Ok(Relaxed {
+                    duration,
+                    kinetic_energy_per_grain: ke,
+                    converged: ke < ke_per_grain,
+                });
             }
         }
+    }
+
+    /// Kinetic energy of the free walls (pistons), m g d.
+    pub fn wall_kinetic_energy(&self) -> f64 {
+        self.state
+            .bodies
+            .iter()
+            .map(|b| match b.motion {
+                BodyMotion::Piston { mass, .. } => 0.5 * mass * b.vy * b.vy,
+                _ => 0.0,
+            })
+            .sum()
     }
 
     /// Set the pressure on the piston, m g / d.
     pub fn set_piston_pressure(&mut self, pressure: f64) -> Result<()> {
         if !(pressure.is_finite() && pressure >= 0.0) {
-            return Err(SimError::invalid("<protocol>", "pressure", format!("expected a finite number ≥ 0, got {pressure}")));
+            return Err(SimError::invalid(
+                "<protocol>",
+                "pressure",
+                format!("expected a finite number ≥ 0, got {pressure}"),
+            ));
         }
         match self.state.body_mut(WallRole::Top) {
             Some(body) => match &mut body.motion {
@@ -50,9 +76,17 @@ impl World {
                     *p = pressure;
                     Ok(())
                 }
-                _ => Err(SimError::invalid("<protocol>", "pressure", "the top wall is not a piston")),
+                _ => Err(SimError::invalid(
+                    "<protocol>",
+                    "pressure",
+                    "the top wall is not a piston",
+                )),
             },
-            None => Err(SimError::invalid("<protocol>", "pressure", "the scene has no top wall")),
+            None => Err(SimError::invalid(
+                "<protocol>",
+                "pressure",
+                "the scene has no top wall",
+            )),
         }
     }
 
@@ -63,7 +97,11 @@ impl World {
                 *t = target_y;
                 Ok(())
             }
-            _ => Err(SimError::invalid("<protocol>", "stage", "the top wall is not a stage")),
+            _ => Err(SimError::invalid(
+                "<protocol>",
+                "stage",
+                "the top wall is not a stage",
+            )),
         }
     }
 
@@ -74,7 +112,11 @@ impl World {
                 body.vx = velocity;
                 Ok(())
             }
-            None => Err(SimError::invalid("<protocol>", "shear", format!("the scene has no {wall:?} wall"))),
+            None => Err(SimError::invalid(
+                "<protocol>",
+                "shear",
+                format!("the scene has no {wall:?} wall"),
+            )),
         }
     }
 

@@ -28,7 +28,11 @@ pub struct Snapshot {
 impl World {
     /// Capture the whole state.
     pub fn snapshot(&self) -> Snapshot {
-        Snapshot { config: self.config.clone(), state: self.state.clone(), list: self.list.clone() }
+        Snapshot {
+            config: self.config.clone(),
+            state: self.state.clone(),
+            list: self.list.clone(),
+        }
     }
 
     /// A world continuing from `snapshot`, exactly where it was taken.
@@ -70,7 +74,10 @@ impl World {
 impl Snapshot {
     /// Write to `path`.
     pub fn save(&self, path: &Path) -> Result<()> {
-        let err = |message: String| SimError::Snapshot { path: path.display().to_string(), message };
+        let err = |message: String| SimError::Snapshot {
+            path: path.display().to_string(),
+            message,
+        };
         let mut bytes = MAGIC.to_vec();
         bincode::serialize_into(&mut bytes, self).map_err(|e| err(e.to_string()))?;
         std::fs::write(path, bytes).map_err(|e| err(e.to_string()))
@@ -78,10 +85,15 @@ impl Snapshot {
 
     /// Read from `path`.
     pub fn load(path: &Path) -> Result<Snapshot> {
-        let err = |message: String| SimError::Snapshot { path: path.display().to_string(), message };
+        let err = |message: String| SimError::Snapshot {
+            path: path.display().to_string(),
+            message,
+        };
         let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
         let Some(body) = bytes.strip_prefix(MAGIC.as_slice()) else {
-            return Err(err("not a shearcell snapshot (or of another version)".to_string()));
+            return Err(err(
+                "not a shearcell snapshot (or of another version)".to_string()
+            ));
         };
         bincode::deserialize(body).map_err(|e| err(format!("corrupt snapshot: {e}")))
     }

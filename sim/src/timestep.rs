@@ -10,10 +10,13 @@
 //!   dt < (2/ω)(√(1+ζ²) − ζ), ζ the damping ratio. The bound is taken over the normal and the
 //!   tangential spring (whose effective mass is m_eff/3 with rotation) of every pair kind, at F_max.
 //!   An explicit dt beyond it is refused.
-//! - F_max, unless the scene gives `max_expected_force`, is the larger of a static estimate,
+//! - F_max, unless the scene gives `max_expected_force`, is the largest of: a static estimate,
 //!   3 d_max (P + W/L_x) + m_max g (force chains carry up to about three times the mean force
-//!   d·P on a disk), and the peak Hertz force of the fastest expected impact,
-//!   v = v_initial + √(2 g H) (+ wall speeds): Δ_max = (5 m_eff v² / 4K)^{2/5}, F = K Δ_max^{3/2}.
+//!   d·P on a disk); the peak Hertz force of the fastest expected impact,
+//!   Δ_max = (5 m_eff v² / 4K)^{2/5}, F = K Δ_max^{3/2}, with v the two fastest initial grains
+//!   head-on (or the fastest against a moving wall) plus the free-fall speed √(2 g H); and the
+//!   force of the largest initial overlap (at least that of an overlap of 1e-4 of the radius, so
+//!   that a scene at rest without gravity still has a finite timestep).
 
 use serde::{Deserialize, Serialize};
 
@@ -28,6 +31,8 @@ pub struct PairKind {
     pub meff: f64,
     /// The smaller radius of the two (for overlap limits).
     pub r_min: f64,
+    /// A grain against a wall particle (else two grains).
+    pub with_wall: bool,
 }
 
 /// How the timestep was chosen, for logs and error messages.
@@ -122,27 +127,52 @@ mod tests {
     use super::*;
 
     fn paper_law() -> ContactLaw {
-        ContactLaw { kn: 2e5, kt: 2e5 * 2.0 / 7.0, gamma_n: 50.0, gamma_t: 50.0, mu: 0.5 }
+        ContactLaw {
+            kn: 2e5,
+            kt: 2e5 * 2.0 / 7.0,
+            gamma_n: 50.0,
+            gamma_t: 50.0,
+            mu: 0.5,
+        }
     }
 
     #[test]
     fn collision_time_matches_the_linearised_hertz_spring() {
         let law = paper_law();
-        let pair = PairKind { reff: 0.25, meff: 0.5, r_min: 0.5 };
+        let pair = PairKind {
+            reff: 0.25,
+            meff: 0.5,
+            r_min: 0.5,
+            with_wall: false,
+        };
         // F = 100: Δ = (100 / 1e5)^(2/3) = 0.01, k = 1.5e5 · 0.1 = 1.5e4, t_c = π √(0.5/1.5e4).
         let expect = std::f64::consts::PI * (0.5_f64 / 1.5e4).sqrt();
         assert!((collision_time(&law, &pair, 100.0) - expect).abs() < 1e-12);
         // Undamped the bound is 2/ω = (2/π) t_c; damping only lowers it.
-        let undamped = ContactLaw { gamma_n: 0.0, mu: 0.0, ..law };
-        assert!((stable_dt(&undamped, &pair, 100.0, false) - 2.0 / std::f64::consts::PI * expect).abs() < 1e-12);
+        let undamped = ContactLaw {
+            gamma_n: 0.0,
+            mu: 0.0,
+            ..law
+        };
+        assert!(
+            (stable_dt(&undamped, &pair, 100.0, false) - 2.0 / std::f64::consts::PI * expect).abs()
+                < 1e-12
+        );
         assert!(stable_dt(&law, &pair, 100.0, true) < stable_dt(&undamped, &pair, 100.0, false));
     }
 
     #[test]
     fn impact_force_is_consistent_with_its_overlap() {
         let law = paper_law();
-        let pair = PairKind { reff: 0.25, meff: 0.5, r_min: 0.5 };
+        let pair = PairKind {
+            reff: 0.25,
+            meff: 0.5,
+            r_min: 0.5,
+            with_wall: false,
+        };
         let f = impact_force(&law, &pair, 3.0);
-        assert!((overlap_at_force(&law, &pair, f) - impact_overlap(&law, &pair, 3.0)).abs() < 1e-12);
+        assert!(
+            (overlap_at_force(&law, &pair, f) - impact_overlap(&law, &pair, 3.0)).abs() < 1e-12
+        );
     }
 }

@@ -55,8 +55,9 @@ pub fn place_wall_particles(state: &mut State, period_x: Option<f64>) {
 }
 
 /// Sum the contact forces on each wall; set the piston's acceleration
-/// a = (F_contact,y − P L_x − M g) / M.
-pub fn collect_forces(state: &mut State, width: f64, gravity_y: f64) {
+/// a = (F_contact,y − P L_x − M g) / M − η v_y, where η is the scene's velocity damping rate (the
+/// piston is made of disks too; without it a heavy piston would ring on the pack for long).
+pub fn collect_forces(state: &mut State, width: f64, gravity_y: f64, damping_rate: f64) {
     let p = &state.particles;
     for body in &mut state.bodies {
         let (mut fx, mut fy) = (0.0, 0.0);
@@ -67,7 +68,7 @@ pub fn collect_forces(state: &mut State, width: f64, gravity_y: f64) {
         body.contact_fx = fx;
         body.contact_fy = fy;
         if let BodyMotion::Piston { mass, pressure } = body.motion {
-            body.ay = (fy - pressure * width + mass * gravity_y) / mass;
+            body.ay = (fy - pressure * width + mass * gravity_y) / mass - damping_rate * body.vy;
         }
     }
 }

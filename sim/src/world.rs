@@ -66,12 +66,27 @@ pub struct World {
 impl World {
     /// Build the world of a validated scene and evaluate the initial forces.
     pub fn new(scene: &Scene) -> Result<World> {
-        World::from_parts(scene.config.clone(), scene.state.clone(), NeighborList::default(), true)
+        World::from_parts(
+            scene.config.clone(),
+            scene.state.clone(),
+            NeighborList::default(),
+            true,
+        )
     }
 
     /// Assemble a world; with `evaluate` the forces of the current positions are computed.
-    pub(crate) fn from_parts(config: EngineConfig, state: State, list: NeighborList, evaluate: bool) -> Result<World> {
-        let r_min = state.particles.radius.iter().copied().fold(f64::INFINITY, f64::min);
+    pub(crate) fn from_parts(
+        config: EngineConfig,
+        state: State,
+        list: NeighborList,
+        evaluate: bool,
+    ) -> Result<World> {
+        let r_min = state
+            .particles
+            .radius
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
         let n_grains = state.particles.n_grains;
         let mut world = World {
             config,
@@ -102,11 +117,21 @@ impl World {
             self.workers = None;
             return Ok(());
         }
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| {
-            SimError::invalid("<engine>", "integration.threads", format!("cannot start {t} worker threads: {e}"))
-        })?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map_err(|e| {
+                SimError::invalid(
+                    "<engine>",
+                    "integration.threads",
+                    format!("cannot start {t} worker threads: {e}"),
+                )
+            })?;
         let buffers = (1..t).map(|_| ForceBuffer::default()).collect();
-        self.workers = Some(Workers { pool: Arc::new(pool), buffers });
+        self.workers = Some(Workers {
+            pool: Arc::new(pool),
+            buffers,
+        });
         self.balance_ranges();
         Ok(())
     }
@@ -129,11 +154,16 @@ impl World {
         //    and the Verlet check: did any grain move more than skin/2 since the list was built?
         let geometry = self.list_geometry();
         let list = &self.list;
-        let moved = par_chunks(&mut self.state.particles, &self.ranges, self.workers.as_ref(), |mut c| {
-            integrate::kick_drift(&mut c, dt, period);
-            integrate::zero_forces(&mut c);
-            list.moved_too_far(c.first..c.first + c.len(), c.x, c.y, &geometry)
-        });
+        let moved = par_chunks(
+            &mut self.state.particles,
+            &self.ranges,
+            self.workers.as_ref(),
+            |mut c| {
+                integrate::kick_drift(&mut c, dt, period);
+                integrate::zero_forces(&mut c);
+                list.moved_too_far(c.first..c.first + c.len(), c.x, c.y, &geometry)
+            },
+        );
         // 2. Walls: piston half kick and drift, stage travel, shear drive; glued particles follow.
         walls::advance(&mut self.state, dt, period);
         self.zero_wall_forces();
@@ -150,16 +180,26 @@ impl World {
 
     /// Forces, torques and wall loads at the current positions (forces already zeroed). With
     /// `kick_dt`, the grains then get their second half kick of a step of that length.
-    pub(crate) fn evaluate_forces(&mut self, grains_moved: bool, kick_dt: Option<f64>) -> Result<()> {
+    pub(crate) fn evaluate_forces(
+        &mut self,
+        grains_moved: bool,
+        kick_dt: Option<f64>,
+    ) -> Result<()> {
         // a. Neighbour list: rebuild when a disk moved more than skin/2; history is carried over.
         let started = Instant::now();
         let geometry = self.list_geometry();
         let p = &self.state.particles;
-        let walls_moved = self.list.moved_too_far(p.n_grains..p.len(), &p.x[p.n_grains..], &p.y[p.n_grains..], &geometry);
+        let walls_moved = self.list.moved_too_far(
+            p.n_grains..p.len(),
+            &p.x[p.n_grains..],
+            &p.y[p.n_grains..],
+            &geometry,
+        );
         if grains_moved || walls_moved {
             self.check_positions()?;
             let p = &self.state.particles;
-            self.list.rebuild(&p.x, &p.y, &p.radius, &p.inv_mass, p.n_grains, &geometry);
+            self.list
+                .rebuild(&p.x, &p.y, &p.radius, &p.inv_mass, p.n_grains, &geometry);
             self.balance_ranges();
         }
         self.timers.neighbors += started.elapsed();
@@ -181,7 +221,13 @@ impl World {
         let buffers = self.workers.as_ref().map(|w| &w.buffers[..]).unwrap_or(&[]);
         let p = &mut self.state.particles;
         let n_grains = p.n_grains;
-        add_buffers(buffers, n_grains..p.len(), &mut p.fx, &mut p.fy, &mut p.torque);
+        add_buffers(
+            buffers,
+            n_grains..p.len(),
+            &mut p.fx,
+            &mut p.fy,
+            &mut p.torque,
+        );
         let ranges = self.ranges.clone();
         let chunks = p.grain_chunks(&ranges);
         let work = |mut c: GrainChunk<'_>| {
@@ -198,11 +244,11 @@ impl World {
         }
         // d. Walls: contact loads, and the piston's acceleration under its pressure and weight.
         let gravity_y = effects.gravity.map_or(0.0, |g| g[1]);
-        walls::collect_forces(&mut self.state, self.config.width, gravity_y);
+        let damping_rate = effects.damping.map_or(0.0, |d| d.rate);
+        walls::collect_forces(&mut self.state, self.config.width, gravity_y, damping_rate);
         self.timers.fields += started.elapsed();
         Ok(())
     }
-
 
     /// Split the grains among the workers so that each gets about the same number of
     /// neighbour-list entries (the force loop's work). Called at each rebuild: the split, and so
@@ -225,7 +271,11 @@ impl World {
     }
 
     fn list_geometry(&self) -> ListGeometry {
-        ListGeometry { period_x: self.config.period_x(), skin: self.config.skin, friction: self.config.effects.friction }
+        ListGeometry {
+            period_x: self.config.period_x(),
+            skin: self.config.skin,
+            friction: self.config.effects.friction,
+        }
     }
 
     fn zero_wall_forces(&mut self) {
@@ -252,21 +302,37 @@ impl World {
         let height = self.config.height;
         let bottom = self.state.body(WallRole::Bottom).map_or(-height, |b| b.y);
         let top = self.state.body(WallRole::Top).map_or(3.0 * height, |b| b.y);
-        let (left, right) = match (self.state.body(WallRole::Left), self.state.body(WallRole::Right)) {
+        let (left, right) = match (
+            self.state.body(WallRole::Left),
+            self.state.body(WallRole::Right),
+        ) {
             (Some(l), Some(r)) => (l.x, r.x),
             _ => (-width, 2.0 * width),
         };
         for i in 0..p.len() {
-            for (value, quantity) in [(p.x[i], "position"), (p.y[i], "position"), (p.vx[i], "velocity"), (p.vy[i], "velocity")] {
+            for (value, quantity) in [
+                (p.x[i], "position"),
+                (p.y[i], "position"),
+                (p.vx[i], "velocity"),
+                (p.vy[i], "velocity"),
+            ] {
                 if !value.is_finite() {
-                    return Err(SimError::NonFinite { t: self.state.time, index: i, quantity });
+                    return Err(SimError::NonFinite {
+                        t: self.state.time,
+                        index: i,
+                        quantity,
+                    });
                 }
             }
         }
         for i in p.grains() {
             let out_x = !self.config.effects.periodic_x && (p.x[i] < left || p.x[i] > right);
             if out_x || p.y[i] < bottom || p.y[i] > top {
-                let x_span = if self.config.effects.periodic_x { "x periodic".to_string() } else { format!("x in [{left}, {right}]") };
+                let x_span = if self.config.effects.periodic_x {
+                    "x periodic".to_string()
+                } else {
+                    format!("x in [{left}, {right}]")
+                };
                 return Err(SimError::ParticleEscaped {
                     t: self.state.time,
                     index: i,
@@ -309,7 +375,11 @@ impl World {
             index_offset: 0,
         };
         let (start, neighbors, pair) = (&self.list.start, &self.list.neighbors, &self.list.pair);
-        let mut main_out = KernelOutput { fx: &mut p.fx, fy: &mut p.fy, torque: &mut p.torque };
+        let mut main_out = KernelOutput {
+            fx: &mut p.fx,
+            fy: &mut p.fy,
+            torque: &mut p.torque,
+        };
         let Some(workers) = self.workers.as_mut() else {
             return accumulate::<FRICTION, ROTATION>(
                 &input,
@@ -326,7 +396,11 @@ impl World {
         let mut histories = Vec::with_capacity(self.ranges.len());
         let mut rest: &mut [f64] = &mut self.list.history;
         for range in &self.ranges {
-            let len = if FRICTION { (start[range.end] - start[range.start]) as usize } else { 0 };
+            let len = if FRICTION {
+                (start[range.end] - start[range.start]) as usize
+            } else {
+                0
+            };
             let (mine, tail) = rest.split_at_mut(len);
             histories.push(mine);
             rest = tail;
@@ -364,8 +438,15 @@ impl World {
                             if ROTATION {
                                 buf.torque.resize(n - range.start, 0.0);
                             }
-                            let mut out = KernelOutput { fx: &mut buf.fx, fy: &mut buf.fy, torque: &mut buf.torque };
-                            let shifted = KernelInput { index_offset: range.start, ..input };
+                            let mut out = KernelOutput {
+                                fx: &mut buf.fx,
+                                fy: &mut buf.fy,
+                                torque: &mut buf.torque,
+                            };
+                            let shifted = KernelInput {
+                                index_offset: range.start,
+                                ..input
+                            };
                             accumulate::<FRICTION, ROTATION>(
                                 &shifted,
                                 start,
@@ -436,21 +517,32 @@ fn par_chunks<R: Send>(
 ) -> Vec<R> {
     let chunks = particles.grain_chunks(ranges);
     match workers {
-        Some(w) => w.pool.install(|| chunks.into_par_iter().map(work).collect()),
+        Some(w) => w
+            .pool
+            .install(|| chunks.into_par_iter().map(work).collect()),
         None => chunks.into_iter().map(work).collect(),
     }
 }
 
 /// Add the workers' buffers over the disks `range` into the given force arrays of those disks
 /// (torque may be empty).
-fn add_buffers(buffers: &[ForceBuffer], range: Range<usize>, fx: &mut [f64], fy: &mut [f64], torque: &mut [f64]) {
+fn add_buffers(
+    buffers: &[ForceBuffer],
+    range: Range<usize>,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    torque: &mut [f64],
+) {
     for buf in buffers {
         // The part of `range` the buffer covers, as offsets into the arrays and into the buffer.
         let from = range.start.max(buf.first);
         if from >= range.end {
             continue;
         }
-        let (dst, src) = (from - range.start..range.end - range.start, from - buf.first..range.end - buf.first);
+        let (dst, src) = (
+            from - range.start..range.end - range.start,
+            from - buf.first..range.end - buf.first,
+        );
         for (f, b) in fx[dst.clone()].iter_mut().zip(&buf.fx[src.clone()]) {
             *f += b;
         }

@@ -43,7 +43,8 @@ fn collide(v: f64, dt: f64, gamma_n: f64) -> Collision {
         let now = (w.time(), gap(&w));
         // Total energy: kinetic plus the Hertz elastic energy (2/5) K Δ^{5/2}, K = k_n′ √R_eff.
         let elastic = 0.4 * 2.0e5 * 0.5 * (-now.1).max(0.0).powf(2.5);
-        max_energy_error = max_energy_error.max((common::kinetic_energy(&w) + elastic - e0).abs() / e0);
+        max_energy_error =
+            max_energy_error.max((common::kinetic_energy(&w) + elastic - e0).abs() / e0);
         // Linear interpolation of the gap's zero crossings: O(dt²) accurate.
         let crossing = prev.0 + (now.0 - prev.0) * prev.1 / (prev.1 - now.1);
         if prev.1 > 0.0 && now.1 <= 0.0 {
@@ -83,7 +84,11 @@ fn undamped_contact_time_matches_hertz_and_energy_error_is_second_order() {
         let c = collide(v, tc / divisions, 0.0);
         let rel = (c.contact_time - tc).abs() / tc;
         // Within 1% already at 25 steps per contact; the crossing interpolation is O(dt²).
-        assert!(rel < 1e-2, "dt = tc/{divisions}: contact time {} vs {tc}", c.contact_time);
+        assert!(
+            rel < 1e-2,
+            "dt = tc/{divisions}: contact time {} vs {tc}",
+            c.contact_time
+        );
         errors.push((divisions, rel, c.energy_error, c.max_energy_error));
     }
     // Energy: velocity Verlet is second order. The largest deviation of the total energy
@@ -102,10 +107,16 @@ fn undamped_contact_time_matches_hertz_and_energy_error_is_second_order() {
         );
         // The contact time converges at second order too.
         let ratio = pair[0].1 / pair[1].1;
-        assert!((3.0..=5.0).contains(&ratio), "contact-time error ratio {ratio:.2}");
+        assert!(
+            (3.0..=5.0).contains(&ratio),
+            "contact-time error ratio {ratio:.2}"
+        );
     }
     for (divisions, _, after, during) in &errors {
-        assert!(after <= during, "energy error after the collision {after:.3e} > during {during:.3e} at tc/{divisions}");
+        assert!(
+            after <= during,
+            "energy error after the collision {after:.3e} > during {during:.3e} at tc/{divisions}"
+        );
     }
 }
 
@@ -113,15 +124,34 @@ fn undamped_contact_time_matches_hertz_and_energy_error_is_second_order() {
 fn restitution_and_contact_time_converge_as_dt_shrinks() {
     let v = 1.0;
     let tc = hertz_contact_time(v);
-    let runs: Vec<Collision> = [20.0, 40.0, 80.0, 160.0, 640.0].iter().map(|d| collide(v, tc / d, 50.0)).collect();
+    let runs: Vec<Collision> = [20.0, 40.0, 80.0, 160.0, 640.0]
+        .iter()
+        .map(|d| collide(v, tc / d, 50.0))
+        .collect();
     let reference = runs.last().unwrap();
     // The paper's damping dissipates: 0 < e < 1.
-    assert!(reference.restitution > 0.0 && reference.restitution < 1.0, "e = {}", reference.restitution);
-    let e_err: Vec<f64> = runs[..4].iter().map(|c| (c.restitution - reference.restitution).abs()).collect();
-    let t_err: Vec<f64> = runs[..4].iter().map(|c| (c.contact_time - reference.contact_time).abs()).collect();
+    assert!(
+        reference.restitution > 0.0 && reference.restitution < 1.0,
+        "e = {}",
+        reference.restitution
+    );
+    let e_err: Vec<f64> = runs[..4]
+        .iter()
+        .map(|c| (c.restitution - reference.restitution).abs())
+        .collect();
+    let t_err: Vec<f64> = runs[..4]
+        .iter()
+        .map(|c| (c.contact_time - reference.contact_time).abs())
+        .collect();
     for k in 0..3 {
-        assert!(e_err[k + 1] < e_err[k], "restitution error not shrinking: {e_err:?}");
-        assert!(t_err[k + 1] < t_err[k], "contact time error not shrinking: {t_err:?}");
+        assert!(
+            e_err[k + 1] < e_err[k],
+            "restitution error not shrinking: {e_err:?}"
+        );
+        assert!(
+            t_err[k + 1] < t_err[k],
+            "contact time error not shrinking: {t_err:?}"
+        );
     }
     // At 160 steps per contact both are within 0.1% of the finest run.
     assert!(e_err[3] / reference.restitution < 1e-3, "{e_err:?}");

@@ -86,7 +86,19 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
     history: &mut [f64],
     out: &mut KernelOutput<'_>,
 ) -> ContactStats {
-    let KernelInput { x, y, vx, vy, omega, radius, law, period_x, dt, index_offset, .. } = *input;
+    let KernelInput {
+        x,
+        y,
+        vx,
+        vy,
+        omega,
+        radius,
+        law,
+        period_x,
+        dt,
+        index_offset,
+        ..
+    } = *input;
     // Slicing every array to one length lets the compiler check an index once for all of them.
     let n = x.len();
     let (y, vx, vy, radius) = (&y[..n], &vx[..n], &vy[..n], &radius[..n]);
@@ -94,7 +106,11 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
     let m = n - index_offset;
     let fx = &mut out.fx[..m];
     let fy = &mut out.fy[..m];
-    let torque: &mut [f64] = if ROTATION { &mut out.torque[..m] } else { &mut out.torque[..] };
+    let torque: &mut [f64] = if ROTATION {
+        &mut out.torque[..m]
+    } else {
+        &mut out.torque[..]
+    };
     let periodic = period_x.is_some();
     let period = period_x.unwrap_or(0.0);
     let half_period = 0.5 * period;
@@ -109,7 +125,11 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
         let len = e - s;
         let nb = &neighbors[s..e];
         let pr = &pair[s..s + len];
-        let hs: &mut [f64] = if FRICTION { &mut history[s - history_base..e - history_base] } else { &mut [] };
+        let hs: &mut [f64] = if FRICTION {
+            &mut history[s - history_base..e - history_base]
+        } else {
+            &mut []
+        };
         for m in 0..len {
             let j = nb[m] as usize;
             let mut dx = xi - x[j];
@@ -150,7 +170,11 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
             let mut fpy = fn_mag * ny;
             if FRICTION {
                 // Tangential velocity of the contact point along t̂ = (−n_y, n_x).
-                let wsum = if ROTATION { ri * wi + rj * omega[j] } else { 0.0 };
+                let wsum = if ROTATION {
+                    ri * wi + rj * omega[j]
+                } else {
+                    0.0
+                };
                 let vt = dvy * nx - dvx * ny - wsum;
                 let h = &mut hs[m];
                 let mut xi_t = *h + vt * dt;

@@ -42,8 +42,15 @@ pub struct ListGeometry {
 impl NeighborList {
     /// True when a disk of `range` (whose positions are `x`, `y`) moved more than skin/2 since the
     /// last build, or has a non-finite position (which the caller then reports).
-    pub fn moved_too_far(&self, range: std::ops::Range<usize>, x: &[f64], y: &[f64], geometry: &ListGeometry) -> bool {
-        let (Some(ref_x), Some(ref_y)) = (self.ref_x.get(range.clone()), self.ref_y.get(range)) else {
+    pub fn moved_too_far(
+        &self,
+        range: std::ops::Range<usize>,
+        x: &[f64],
+        y: &[f64],
+        geometry: &ListGeometry,
+    ) -> bool {
+        let (Some(ref_x), Some(ref_y)) = (self.ref_x.get(range.clone()), self.ref_y.get(range))
+        else {
             return true;
         };
         let limit = 0.25 * geometry.skin * geometry.skin;
@@ -110,14 +117,25 @@ impl NeighborList {
         }
         let pair = (0..n_grains)
             .flat_map(|i| {
-                neighbors[start[i] as usize..start[i + 1] as usize].iter().map(move |&j| {
-                    let j = j as usize;
-                    [radius[i] * radius[j] / (radius[i] + radius[j]), 1.0 / (inv_mass[i] + inv_mass[j])]
-                })
+                neighbors[start[i] as usize..start[i + 1] as usize]
+                    .iter()
+                    .map(move |&j| {
+                        let j = j as usize;
+                        [
+                            radius[i] * radius[j] / (radius[i] + radius[j]),
+                            1.0 / (inv_mass[i] + inv_mass[j]),
+                        ]
+                    })
             })
             .collect();
         let history = if geometry.friction {
-            carry_history(&self.start, &self.neighbors, &self.history, &start, &neighbors)
+            carry_history(
+                &self.start,
+                &self.neighbors,
+                &self.history,
+                &start,
+                &neighbors,
+            )
         } else {
             Vec::new()
         };
@@ -203,7 +221,11 @@ impl CellGrid {
         }
         let width = if periodic { span_x / nx as f64 } else { size };
         let ny = (((y_hi - y_lo) / size).floor() as usize + 1).max(1);
-        let nx = if periodic { nx } else { ((x_hi - x_lo) / size).floor() as usize + 1 };
+        let nx = if periodic {
+            nx
+        } else {
+            ((x_hi - x_lo) / size).floor() as usize + 1
+        };
         let mut grid = CellGrid {
             x0: x_lo,
             y0: y_lo,
@@ -239,8 +261,16 @@ impl CellGrid {
         let cx = ((x - self.x0) / self.width).floor();
         let cy = ((y - self.y0) / self.height).floor();
         // Clamping keeps wrapped round-off (x == L_x) and NaN in range; NaN is reported elsewhere.
-        let cx = if cx.is_nan() { 0.0 } else { cx.clamp(0.0, (self.nx - 1) as f64) };
-        let cy = if cy.is_nan() { 0.0 } else { cy.clamp(0.0, (self.ny - 1) as f64) };
+        let cx = if cx.is_nan() {
+            0.0
+        } else {
+            cx.clamp(0.0, (self.nx - 1) as f64)
+        };
+        let cy = if cy.is_nan() {
+            0.0
+        } else {
+            cy.clamp(0.0, (self.ny - 1) as f64)
+        };
         (cx as usize, cy as usize)
     }
 
@@ -252,10 +282,18 @@ impl CellGrid {
                 if self.nx == 1 {
                     [Some(0), None, None]
                 } else {
-                    [Some((cx + self.nx - 1) % self.nx), Some(cx), Some((cx + 1) % self.nx)]
+                    [
+                        Some((cx + self.nx - 1) % self.nx),
+                        Some(cx),
+                        Some((cx + 1) % self.nx),
+                    ]
                 }
             } else {
-                [cx.checked_sub(1), Some(cx), (cx + 1 < self.nx).then_some(cx + 1)]
+                [
+                    cx.checked_sub(1),
+                    Some(cx),
+                    (cx + 1 < self.nx).then_some(cx + 1),
+                ]
             };
             xs.into_iter().flatten().map(move |nx| (nx, ny))
         })
@@ -305,7 +343,11 @@ mod tests {
         let x: Vec<f64> = (0..n).map(|k| (k as f64 * 7.31) % 10.0).collect();
         let y: Vec<f64> = (0..n).map(|k| (k as f64 * 3.17) % 12.0).collect();
         let r = vec![0.5; n];
-        let geom = ListGeometry { period_x: Some(10.0), skin: 0.3, friction: false };
+        let geom = ListGeometry {
+            period_x: Some(10.0),
+            skin: 0.3,
+            friction: false,
+        };
         let mut list = NeighborList::default();
         list.rebuild(&x, &y, &r, &vec![1.0; n], n, &geom);
         for i in 0..n {

@@ -28,7 +28,10 @@ pub struct Scene {
 impl Scene {
     /// Read, parse and validate a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { file: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
         let source = path.display().to_string();
         let spec = parse(&text, &source)?;
         validate::build(spec, &source)
@@ -53,11 +56,20 @@ pub fn parse(text: &str, source: &str) -> Result<SceneSpec> {
         let inner = err.into_inner();
         let line = inner
             .span()
-            .map(|span| format!(" (line {})", text[..span.start.min(text.len())].matches('\n').count() + 1))
+            .map(|span| {
+                format!(
+                    " (line {})",
+                    text[..span.start.min(text.len())].matches('\n').count() + 1
+                )
+            })
             .unwrap_or_default();
         SimError::Parse {
             file: source.to_string(),
-            field: if path.is_empty() { ".".to_string() } else { path },
+            field: if path.is_empty() {
+                ".".to_string()
+            } else {
+                path
+            },
             message: format!("{}{line}", inner.message().trim_end()),
         }
     })

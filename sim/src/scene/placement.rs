@@ -18,22 +18,42 @@ pub struct Placed {
 
 /// A horizontal row of glued particles on y = `y`, spanning `length`. With `closed` the row is a
 /// ring of period `length` (periodic x): spacings are scaled so that it closes exactly.
-pub fn horizontal_row(rng: &mut ChaCha8Rng, row: &RowSpec, y: f64, length: f64, closed: bool) -> Vec<Placed> {
+pub fn horizontal_row(
+    rng: &mut ChaCha8Rng,
+    row: &RowSpec,
+    y: f64,
+    length: f64,
+    closed: bool,
+) -> Vec<Placed> {
     let diameters = draw_diameters(rng, row, length, closed);
     lay_out(&diameters, row.spacing, length, closed)
         .into_iter()
         .zip(&diameters)
-        .map(|(s, d)| Placed { x: s, y, radius: d / 2.0 })
+        .map(|(s, d)| Placed {
+            x: s,
+            y,
+            radius: d / 2.0,
+        })
         .collect()
 }
 
 /// A vertical column of glued particles on x = `x`, from y = `y0` to `y0 + length`.
-pub fn vertical_column(rng: &mut ChaCha8Rng, row: &RowSpec, x: f64, y0: f64, length: f64) -> Vec<Placed> {
+pub fn vertical_column(
+    rng: &mut ChaCha8Rng,
+    row: &RowSpec,
+    x: f64,
+    y0: f64,
+    length: f64,
+) -> Vec<Placed> {
     let diameters = draw_diameters(rng, row, length, false);
     lay_out(&diameters, row.spacing, length, false)
         .into_iter()
         .zip(&diameters)
-        .map(|(s, d)| Placed { x, y: y0 + s, radius: d / 2.0 })
+        .map(|(s, d)| Placed {
+            x,
+            y: y0 + s,
+            radius: d / 2.0,
+        })
         .collect()
 }
 
@@ -51,7 +71,11 @@ fn draw_diameters(rng: &mut ChaCha8Rng, row: &RowSpec, length: f64, closed: bool
             covered += row.spacing * (last + d) / 2.0;
         }
         diameters.push(d);
-        let closing = if closed { row.spacing * (d + diameters[0]) / 2.0 } else { 0.0 };
+        let closing = if closed {
+            row.spacing * (d + diameters[0]) / 2.0
+        } else {
+            0.0
+        };
         if diameters.len() > 1 && covered + closing >= length {
             return diameters;
         }
@@ -112,7 +136,11 @@ pub fn random_sequential_addition(
         }
         let mut ok = false;
         for _ in 0..max_tries {
-            let candidate = Placed { x: rng.gen_range(x0..x1), y: rng.gen_range(y0..y1), radius: r };
+            let candidate = Placed {
+                x: rng.gen_range(x0..x1),
+                y: rng.gen_range(y0..y1),
+                radius: r,
+            };
             if grid.is_free(&candidate) {
                 grid.insert(candidate);
                 placed.push(candidate);
@@ -143,14 +171,30 @@ impl Grid {
         let margin = cell;
         let x0 = x_range.0 - margin;
         let y0 = y_range.0 - margin;
-        let nx = (((x_range.1 - x_range.0) + 2.0 * margin) / cell).ceil().max(1.0) as usize;
-        let ny = (((y_range.1 - y_range.0) + 2.0 * margin) / cell).ceil().max(1.0) as usize;
-        Grid { x0, y0, cell, nx, ny, period_x, buckets: vec![Vec::new(); nx * ny] }
+        let nx = (((x_range.1 - x_range.0) + 2.0 * margin) / cell)
+            .ceil()
+            .max(1.0) as usize;
+        let ny = (((y_range.1 - y_range.0) + 2.0 * margin) / cell)
+            .ceil()
+            .max(1.0) as usize;
+        Grid {
+            x0,
+            y0,
+            cell,
+            nx,
+            ny,
+            period_x,
+            buckets: vec![Vec::new(); nx * ny],
+        }
     }
 
     fn index(&self, x: f64, y: f64) -> (usize, usize) {
-        let ix = ((x - self.x0) / self.cell).floor().clamp(0.0, (self.nx - 1) as f64) as usize;
-        let iy = ((y - self.y0) / self.cell).floor().clamp(0.0, (self.ny - 1) as f64) as usize;
+        let ix = ((x - self.x0) / self.cell)
+            .floor()
+            .clamp(0.0, (self.nx - 1) as f64) as usize;
+        let iy = ((y - self.y0) / self.cell)
+            .floor()
+            .clamp(0.0, (self.ny - 1) as f64) as usize;
         (ix, iy)
     }
 
@@ -162,7 +206,11 @@ impl Grid {
     fn is_free(&self, p: &Placed) -> bool {
         // Periodic images are handled by testing the shifted candidate too.
         let period = self.period_x.unwrap_or(0.0);
-        let shifts: &[f64] = if self.period_x.is_some() { &[0.0, -1.0, 1.0] } else { &[0.0] };
+        let shifts: &[f64] = if self.period_x.is_some() {
+            &[0.0, -1.0, 1.0]
+        } else {
+            &[0.0]
+        };
         for &sx in shifts {
             let x = p.x + sx * period;
             let (ix, iy) = self.index(x, p.y);
@@ -198,15 +246,27 @@ mod tests {
         let touching = p[n - 1].radius + p[0].radius;
         assert!((wrap / touching - (p[1].x - p[0].x) / (p[0].radius + p[1].radius)).abs() < 1e-9);
         // Scale within a few per cent of touching (the paper's rows: 0.98–0.99 in gen_pack.py).
-        assert!((wrap / touching - 1.0).abs() < 0.06, "scale {}", wrap / touching);
+        assert!(
+            (wrap / touching - 1.0).abs() < 0.06,
+            "scale {}",
+            wrap / touching
+        );
     }
 
     #[test]
     fn rsa_places_without_overlap_across_the_period() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let radii = vec![0.5; 100];
-        let p = random_sequential_addition(&mut rng, &radii, (0.0, 10.0), (0.0, 30.0), Some(10.0), &[], 10_000)
-            .unwrap();
+        let p = random_sequential_addition(
+            &mut rng,
+            &radii,
+            (0.0, 10.0),
+            (0.0, 30.0),
+            Some(10.0),
+            &[],
+            10_000,
+        )
+        .unwrap();
         for (a, pa) in p.iter().enumerate() {
             for pb in &p[a + 1..] {
                 let mut dx = pa.x - pb.x;

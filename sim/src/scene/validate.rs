@@ -26,9 +26,18 @@ const PLACEMENT_TRIES: usize = 100_000;
 /// What the top wall is.
 #[derive(Debug, Clone, Copy)]
 enum Top {
-    Piston { mass: f64, pressure: f64, row: RowSpec },
-    Stage { speed: f64, row: RowSpec },
-    Lid { row: RowSpec },
+    Piston {
+        mass: f64,
+        pressure: f64,
+        row: RowSpec,
+    },
+    Stage {
+        speed: f64,
+        row: RowSpec,
+    },
+    Lid {
+        row: RowSpec,
+    },
 }
 
 /// The effect list resolved, before geometry.
@@ -77,13 +86,19 @@ impl Checker<'_> {
         if row.diameter_max < row.diameter_min {
             return Err(self.err(
                 format!("{field}.row.diameter_max"),
-                format!("expected ≥ diameter_min = {}, got {}", row.diameter_min, row.diameter_max),
+                format!(
+                    "expected ≥ diameter_min = {}, got {}",
+                    row.diameter_min, row.diameter_max
+                ),
             ));
         }
         if !(row.spacing > 0.0 && row.spacing <= 1.0) {
             return Err(self.err(
                 format!("{field}.row.spacing"),
-                format!("expected a fraction of the touching distance in (0, 1], got {}", row.spacing),
+                format!(
+                    "expected a fraction of the touching distance in (0, 1], got {}",
+                    row.spacing
+                ),
             ));
         }
         Ok(())
@@ -116,7 +131,10 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
         c.non_negative("integration.max_pressure", p)?;
     }
     if integ.threads == 0 || integ.threads > 256 {
-        return Err(c.err("integration.threads", format!("expected 1 to 256, got {}", integ.threads)));
+        return Err(c.err(
+            "integration.threads",
+            format!("expected 1 to 256, got {}", integ.threads),
+        ));
     }
     c.non_negative("run.duration", spec.run.duration)?;
     c.positive("run.sample_interval", spec.run.sample_interval)?;
@@ -133,10 +151,19 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let walls = build_walls(&spec, &resolved, &mut rng);
     let grains = build_grains(&c, &spec, &resolved, &walls, &mut rng)?;
-    check_initial_overlaps(&c, &spec, &grains, &walls, resolved.effects.periodic_x)?;
+    let initial_overlap =
+        check_initial_overlaps(&c, &spec, &grains, &walls, resolved.effects.periodic_x)?;
 
     let pair_kinds = pair_kinds(&grains, &walls);
-    let max_radius = grains.iter().map(|g| g.placed.radius).chain(walls.iter().flat_map(|w| w.particles.iter().map(|p| p.radius))).fold(0.0, f64::max);
+    let max_radius = grains
+        .iter()
+        .map(|g| g.placed.radius)
+        .chain(
+            walls
+                .iter()
+                .flat_map(|w| w.particles.iter().map(|p| p.radius)),
+        )
+        .fold(0.0, f64::max);
     if resolved.effects.periodic_x && spec.cell.width < 2.0 * (2.0 * max_radius + integ.skin) {
         return Err(c.err(
             "cell.width",
@@ -147,7 +174,15 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
             ),
         ));
     }
-    let info = choose_timestep(&c, &spec, &resolved, &law, &grains, &pair_kinds)?;
+    let info = choose_timestep(
+        &c,
+        &spec,
+        &resolved,
+        &law,
+        &grains,
+        &pair_kinds,
+        initial_overlap,
+    )?;
 
     let state = assemble_state(&spec, &resolved, &grains, &walls, law.mu > 0.0);
     let config = EngineConfig {
@@ -160,7 +195,12 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
         height: spec.cell.height,
         pair_kinds,
     };
-    Ok(Scene { source: file.to_string(), spec, state, config })
+    Ok(Scene {
+        source: file.to_string(),
+        spec,
+        state,
+        config,
+    })
 }
 
 fn resolve_effects(c: &Checker<'_>, spec: &SceneSpec) -> Result<Resolved> {
@@ -172,7 +212,9 @@ fn resolve_effects(c: &Checker<'_>, spec: &SceneSpec) -> Result<Resolved> {
         let field = format!("effect[{k}]");
         let kind = effect.kind();
         let exclusive_top = matches!(kind, "piston" | "stage" | "lid");
-        if let Some((_, first)) = seen.iter().find(|(s, _)| *s == kind || (exclusive_top && matches!(*s, "piston" | "stage" | "lid"))) {
+        if let Some((_, first)) = seen.iter().find(|(s, _)| {
+            *s == kind || (exclusive_top && matches!(*s, "piston" | "stage" | "lid"))
+        }) {
             return Err(c.err(
                 format!("{field}.kind"),
                 format!("`{kind}` conflicts with effect[{first}] (each effect appears once; the top wall is one of piston, stage, lid)"),
@@ -211,11 +253,19 @@ fn resolve_effects(c: &Checker<'_>, spec: &SceneSpec) -> Result<Resolved> {
                 c.row(&field, &row)?;
                 r.bottom = Some(row);
             }
-            EffectSpec::Piston { mass, pressure, row } => {
+            EffectSpec::Piston {
+                mass,
+                pressure,
+                row,
+            } => {
                 c.positive(&format!("{field}.mass"), mass)?;
                 c.non_negative(&format!("{field}.pressure"), pressure)?;
                 c.row(&field, &row)?;
-                r.top = Some(Top::Piston { mass, pressure, row });
+                r.top = Some(Top::Piston {
+                    mass,
+                    pressure,
+                    row,
+                });
             }
             EffectSpec::Stage { speed, row } => {
                 c.positive(&format!("{field}.speed"), speed)?;
@@ -242,7 +292,10 @@ fn resolve_effects(c: &Checker<'_>, spec: &SceneSpec) -> Result<Resolved> {
     }
     if let Some(k) = side_walls_at {
         if r.effects.periodic_x {
-            return Err(c.err(format!("effect[{k}]"), "`side_walls` and `periodic_x` exclude each other"));
+            return Err(c.err(
+                format!("effect[{k}]"),
+                "`side_walls` and `periodic_x` exclude each other",
+            ));
         }
     }
     for &(wall, _, k) in &r.shear {
@@ -251,7 +304,10 @@ fn resolve_effects(c: &Checker<'_>, spec: &SceneSpec) -> Result<Resolved> {
             WallSide::Bottom => r.bottom.is_some(),
         };
         if !exists {
-            return Err(c.err(format!("effect[{k}].wall"), format!("shear drives the {wall:?} wall, but the scene has none")));
+            return Err(c.err(
+                format!("effect[{k}].wall"),
+                format!("shear drives the {wall:?} wall, but the scene has none"),
+            ));
         }
     }
     Ok(r)
@@ -273,23 +329,59 @@ fn build_walls(spec: &SceneSpec, r: &Resolved, rng: &mut ChaCha8Rng) -> Vec<Wall
     let mut plans = Vec::new();
     let row_plan = |rng: &mut ChaCha8Rng, row: &RowSpec, role, motion, y: f64, vx| {
         let particles = horizontal_row(rng, row, 0.0, width, periodic);
-        WallPlan { role, motion, origin: [0.0, y], vx, particles }
+        WallPlan {
+            role,
+            motion,
+            origin: [0.0, y],
+            vx,
+            particles,
+        }
     };
     if let Some(row) = r.bottom {
-        plans.push(row_plan(rng, &row, WallRole::Bottom, BodyMotion::Fixed, 0.0, shear_of(WallSide::Bottom)));
+        plans.push(row_plan(
+            rng,
+            &row,
+            WallRole::Bottom,
+            BodyMotion::Fixed,
+            0.0,
+            shear_of(WallSide::Bottom),
+        ));
     }
     if let Some(top) = r.top {
         let (row, motion) = match top {
-            Top::Piston { mass, pressure, row } => (row, BodyMotion::Piston { mass, pressure }),
-            Top::Stage { speed, row } => (row, BodyMotion::Stage { target_y: height, speed }),
+            Top::Piston {
+                mass,
+                pressure,
+                row,
+            } => (row, BodyMotion::Piston { mass, pressure }),
+            Top::Stage { speed, row } => (
+                row,
+                BodyMotion::Stage {
+                    target_y: height,
+                    speed,
+                },
+            ),
             Top::Lid { row } => (row, BodyMotion::Fixed),
         };
-        plans.push(row_plan(rng, &row, WallRole::Top, motion, height, shear_of(WallSide::Top)));
+        plans.push(row_plan(
+            rng,
+            &row,
+            WallRole::Top,
+            motion,
+            height,
+            shear_of(WallSide::Top),
+        ));
     }
     if let Some(row) = r.sides {
         for (role, x) in [(WallRole::Left, 0.0), (WallRole::Right, width)] {
             let particles = vertical_column(rng, &row, 0.0, 0.0, height);
-            plans.push(WallPlan { role, motion: BodyMotion::Fixed, origin: [x, 0.0], vx: 0.0, particles });
+            plans.push(WallPlan {
+                role,
+                motion: BodyMotion::Fixed,
+                origin: [x, 0.0],
+                vx: 0.0,
+                particles,
+            });
         }
     }
     plans
@@ -327,9 +419,17 @@ fn build_grains(
                 if d.omega != 0.0 && !r.effects.rotation {
                     return Err(c.err(format!("{f}.omega"), "a spin needs the `rotation` effect"));
                 }
-                let x = if r.effects.periodic_x { d.x.rem_euclid(spec.cell.width) } else { d.x };
+                let x = if r.effects.periodic_x {
+                    d.x.rem_euclid(spec.cell.width)
+                } else {
+                    d.x
+                };
                 out.push(GrainPlan {
-                    placed: Placed { x, y: d.y, radius: d.diameter / 2.0 },
+                    placed: Placed {
+                        x,
+                        y: d.y,
+                        radius: d.diameter / 2.0,
+                    },
                     mass: d.mass,
                     velocity: [d.vx, d.vy, d.omega],
                 });
@@ -354,14 +454,25 @@ fn build_grains(
             radii_mass.sort_by(|a, b| b.0.total_cmp(&a.0));
             let radii: Vec<f64> = radii_mass.iter().map(|rm| rm.0).collect();
             let reach = |role| {
-                walls.iter().find(|w| w.role == role).map_or(0.0, |w| w.particles.iter().map(|p| p.radius).fold(0.0, f64::max))
+                walls.iter().find(|w| w.role == role).map_or(0.0, |w| {
+                    w.particles.iter().map(|p| p.radius).fold(0.0, f64::max)
+                })
             };
             let y_lo = reach(WallRole::Bottom);
             let y_hi = spec.cell.height - reach(WallRole::Top);
-            let (x_lo, x_hi) = (reach(WallRole::Left), spec.cell.width - reach(WallRole::Right));
+            let (x_lo, x_hi) = (
+                reach(WallRole::Left),
+                spec.cell.width - reach(WallRole::Right),
+            );
             let obstacles: Vec<Placed> = walls
                 .iter()
-                .flat_map(|w| w.particles.iter().map(move |p| Placed { x: p.x + w.origin[0], y: p.y + w.origin[1], radius: p.radius }))
+                .flat_map(|w| {
+                    w.particles.iter().map(move |p| Placed {
+                        x: p.x + w.origin[0],
+                        y: p.y + w.origin[1],
+                        radius: p.radius,
+                    })
+                })
                 .collect();
             let period = r.effects.periodic_x.then_some(spec.cell.width);
             let placed = random_sequential_addition(rng, &radii, (x_lo, x_hi), (y_lo, y_hi), period, &obstacles, PLACEMENT_TRIES)
@@ -380,7 +491,11 @@ fn build_grains(
             let mut grains: Vec<GrainPlan> = placed
                 .into_iter()
                 .zip(&radii_mass)
-                .map(|(placed, &(_, mass))| GrainPlan { placed, mass, velocity: [0.0; 3] })
+                .map(|(placed, &(_, mass))| GrainPlan {
+                    placed,
+                    mass,
+                    velocity: [0.0; 3],
+                })
                 .collect();
             // Mix the species, then order grains in horizontal bands (2 d high) and by x within a
             // band: neighbours in space are near in memory, and each worker's contiguous index
@@ -388,7 +503,9 @@ fn build_grains(
             grains.shuffle(rng);
             grains.sort_by(|a, b| {
                 let band = |g: &GrainPlan| (g.placed.y / 2.0).floor();
-                band(a).total_cmp(&band(b)).then(a.placed.x.total_cmp(&b.placed.x))
+                band(a)
+                    .total_cmp(&band(b))
+                    .then(a.placed.x.total_cmp(&b.placed.x))
             });
             Ok(grains)
         }
@@ -401,7 +518,7 @@ fn check_initial_overlaps(
     grains: &[GrainPlan],
     walls: &[WallPlan],
     periodic: bool,
-) -> Result<()> {
+) -> Result<InitialOverlap> {
     let width = spec.cell.width;
     let name = |k: usize| match spec.grains {
         GrainsSpec::List { .. } => format!("grains.disks[{k}]"),
@@ -417,15 +534,23 @@ fn check_initial_overlaps(
     };
     let wall_disks: Vec<Placed> = walls
         .iter()
-        .flat_map(|w| w.particles.iter().map(move |p| Placed { x: p.x + w.origin[0], y: p.y + w.origin[1], radius: p.radius }))
+        .flat_map(|w| {
+            w.particles.iter().map(move |p| Placed {
+                x: p.x + w.origin[0],
+                y: p.y + w.origin[1],
+                radius: p.radius,
+            })
+        })
         .collect();
+    let mut largest = InitialOverlap::default();
     // Explicit lists are small; random placement is overlap-free by construction.
     if matches!(spec.grains, GrainsSpec::Random { .. }) {
-        return Ok(());
+        return Ok(largest);
     }
     for (a, ga) in grains.iter().enumerate() {
         for (b, gb) in grains.iter().enumerate().skip(a + 1) {
             let o = overlap(&ga.placed, &gb.placed);
+            largest.note(o, &ga.placed, &gb.placed);
             if o > MAX_INITIAL_OVERLAP * ga.placed.radius.min(gb.placed.radius) {
                 return Err(c.err(
                     name(a),
@@ -439,15 +564,34 @@ fn check_initial_overlaps(
         }
         for w in &wall_disks {
             let o = overlap(&ga.placed, w);
+            largest.note(o, &ga.placed, w);
             if o > MAX_INITIAL_OVERLAP * ga.placed.radius.min(w.radius) {
                 return Err(c.err(
                     name(a),
-                    format!("overlaps a wall particle at ({:.3}, {:.3}) by {o:.4} d", w.x, w.y),
+                    format!(
+                        "overlaps a wall particle at ({:.3}, {:.3}) by {o:.4} d",
+                        w.x, w.y
+                    ),
                 ));
             }
         }
     }
-    Ok(())
+    Ok(largest)
+}
+
+/// The initial overlap exerting the largest Hertz force: Δ^{3/2} √R_eff, the force over k_n′.
+#[derive(Debug, Default, Clone, Copy)]
+struct InitialOverlap {
+    force_over_kn: f64,
+}
+
+impl InitialOverlap {
+    fn note(&mut self, overlap: f64, a: &Placed, b: &Placed) {
+        if overlap > 0.0 {
+            let reff = a.radius * b.radius / (a.radius + b.radius);
+            self.force_over_kn = self.force_over_kn.max(overlap.powf(1.5) * reff.sqrt());
+        }
+    }
 }
 
 fn pair_kinds(grains: &[GrainPlan], walls: &[WallPlan]) -> Vec<PairKind> {
@@ -456,7 +600,12 @@ fn pair_kinds(grains: &[GrainPlan], walls: &[WallPlan]) -> Vec<PairKind> {
     species.dedup();
     let mut wall_radii: Vec<f64> = Vec::new();
     for w in walls {
-        let (lo, hi) = w.particles.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), p| (lo.min(p.radius), hi.max(p.radius)));
+        let (lo, hi) = w
+            .particles
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(lo, hi), p| {
+                (lo.min(p.radius), hi.max(p.radius))
+            });
         wall_radii.extend([lo, hi]);
     }
     wall_radii.sort_by(f64::total_cmp);
@@ -464,10 +613,20 @@ fn pair_kinds(grains: &[GrainPlan], walls: &[WallPlan]) -> Vec<PairKind> {
     let mut kinds = Vec::new();
     for (a, &(ra, ma)) in species.iter().enumerate() {
         for &(rb, mb) in &species[a..] {
-            kinds.push(PairKind { reff: ra * rb / (ra + rb), meff: ma * mb / (ma + mb), r_min: ra.min(rb) });
+            kinds.push(PairKind {
+                reff: ra * rb / (ra + rb),
+                meff: ma * mb / (ma + mb),
+                r_min: ra.min(rb),
+                with_wall: false,
+            });
         }
         for &rw in &wall_radii {
-            kinds.push(PairKind { reff: ra * rw / (ra + rw), meff: ma, r_min: ra.min(rw) });
+            kinds.push(PairKind {
+                reff: ra * rw / (ra + rw),
+                meff: ma,
+                r_min: ra.min(rw),
+                with_wall: true,
+            });
         }
     }
     kinds
@@ -480,6 +639,7 @@ fn choose_timestep(
     law: &ContactLaw,
     grains: &[GrainPlan],
     pairs: &[PairKind],
+    initial_overlap: InitialOverlap,
 ) -> Result<timestep::TimestepInfo> {
     let integ = &spec.integration;
     let g = r.effects.gravity.map_or(0.0, |[gx, gy]| gx.hypot(gy));
@@ -487,9 +647,16 @@ fn choose_timestep(
         Some(Top::Piston { mass, pressure, .. }) => Some((mass, pressure)),
         _ => None,
     };
-    let pressure = integ.max_pressure.unwrap_or(0.0).max(piston.map_or(0.0, |p| p.1));
-    let weight: f64 = grains.iter().map(|gp| gp.mass).sum::<f64>() * g + piston.map_or(0.0, |p| p.0) * g;
-    let d_max = grains.iter().map(|gp| 2.0 * gp.placed.radius).fold(0.0, f64::max);
+    let pressure = integ
+        .max_pressure
+        .unwrap_or(0.0)
+        .max(piston.map_or(0.0, |p| p.1));
+    let weight: f64 =
+        grains.iter().map(|gp| gp.mass).sum::<f64>() * g + piston.map_or(0.0, |p| p.0) * g;
+    let d_max = grains
+        .iter()
+        .map(|gp| 2.0 * gp.placed.radius)
+        .fold(0.0, f64::max);
     let m_max = grains.iter().map(|gp| gp.mass).fold(0.0, f64::max);
     let static_force = 3.0 * d_max * (pressure + weight / spec.cell.width) + m_max * g;
     let wall_speed = r.shear.iter().map(|s| s.1.abs()).fold(0.0, f64::max)
@@ -497,19 +664,29 @@ fn choose_timestep(
             Some(Top::Stage { speed, .. }) => speed,
             _ => 0.0,
         };
-    let initial_speed = grains
+    let mut speeds: Vec<f64> = grains
         .iter()
         .map(|gp| gp.velocity[0].hypot(gp.velocity[1]) + (gp.velocity[2] * gp.placed.radius).abs())
-        .fold(0.0, f64::max);
-    // Two disks may approach each other head-on, each at the fastest initial speed.
-    let launch_speed = 2.0 * initial_speed + wall_speed;
+        .collect();
+    speeds.sort_by(|a, b| b.total_cmp(a));
+    let fastest = speeds.first().copied().unwrap_or(0.0);
+    let second = speeds.get(1).copied().unwrap_or(0.0);
+    // The worst head-on approach: the two fastest grains, or the fastest against a moving wall.
+    let launch_speed = |p: &PairKind| {
+        if p.with_wall {
+            fastest + wall_speed
+        } else {
+            fastest + second
+        }
+    };
     for p in pairs {
-        let o = timestep::impact_overlap(law, p, launch_speed);
+        let v = launch_speed(p);
+        let o = timestep::impact_overlap(law, p, v);
         if o > MAX_IMPACT_OVERLAP * p.r_min {
             return Err(c.err(
                 "grains",
                 format!(
-                    "an impact at relative speed {launch_speed:.4} would overlap disks by {o:.4} d, more than {:.0}% of \
+                    "an impact at relative speed {v:.4} would overlap disks by {o:.4} d, more than {:.0}% of \
                      the smaller radius {:.4}: the Hertz model does not hold there; lower the speeds or stiffen contact.kn",
                     100.0 * MAX_IMPACT_OVERLAP,
                     p.r_min
@@ -517,12 +694,35 @@ fn choose_timestep(
             ));
         }
     }
-    let fall_speed = launch_speed + (2.0 * g * spec.cell.height).sqrt();
-    let impact = pairs.iter().map(|p| timestep::impact_force(law, p, fall_speed)).fold(0.0, f64::max);
-    let max_force = integ.max_expected_force.unwrap_or(static_force.max(impact)).max(f64::MIN_POSITIVE);
-    let info = timestep::choose(law, pairs, max_force, r.effects.rotation, integ.dt, integ.dt_fraction);
+    let fall = (2.0 * g * spec.cell.height).sqrt();
+    let impact = pairs
+        .iter()
+        .map(|p| timestep::impact_force(law, p, launch_speed(p) + fall))
+        .fold(0.0, f64::max);
+    // The largest force of an initial overlap, and a floor (an overlap of 1e-4 of the radius) so
+    // that a scene at rest without gravity still gets a finite timestep.
+    let floor = pairs
+        .iter()
+        .map(|p| law.kn * p.reff.sqrt() * (1e-4 * p.r_min).powf(1.5))
+        .fold(0.0, f64::max);
+    let initial = (law.kn * initial_overlap.force_over_kn).max(floor);
+    let max_force = integ
+        .max_expected_force
+        .unwrap_or(static_force.max(impact).max(initial));
+    let info = timestep::choose(
+        law,
+        pairs,
+        max_force,
+        r.effects.rotation,
+        integ.dt,
+        integ.dt_fraction,
+    );
     if info.dt > info.stable_dt {
-        let field = if integ.dt.is_some() { "integration.dt" } else { "integration.dt_fraction" };
+        let field = if integ.dt.is_some() {
+            "integration.dt"
+        } else {
+            "integration.dt_fraction"
+        };
         return Err(c.err(
             field,
             format!(
@@ -541,13 +741,22 @@ fn choose_timestep(
     Ok(info)
 }
 
-fn assemble_state(spec: &SceneSpec, r: &Resolved, grains: &[GrainPlan], walls: &[WallPlan], friction: bool) -> State {
+fn assemble_state(
+    spec: &SceneSpec,
+    r: &Resolved,
+    grains: &[GrainPlan],
+    walls: &[WallPlan],
+    friction: bool,
+) -> State {
     let _ = friction;
     let n_grains = grains.len();
     let n_walls: usize = walls.iter().map(|w| w.particles.len()).sum();
     let n = n_grains + n_walls;
     let rotation = r.effects.rotation;
-    let mut p = Particles { n_grains, ..Particles::default() };
+    let mut p = Particles {
+        n_grains,
+        ..Particles::default()
+    };
     p.x = Vec::with_capacity(n);
     for g in grains {
         p.x.push(g.placed.x);
@@ -559,7 +768,8 @@ fn assemble_state(spec: &SceneSpec, r: &Resolved, grains: &[GrainPlan], walls: &
         p.inv_mass.push(1.0 / g.mass);
         if rotation {
             p.omega.push(g.velocity[2]);
-            p.inv_inertia.push(2.0 / (g.mass * g.placed.radius * g.placed.radius));
+            p.inv_inertia
+                .push(2.0 / (g.mass * g.placed.radius * g.placed.radius));
         }
     }
     let mut bodies = Vec::new();
@@ -580,7 +790,8 @@ fn assemble_state(spec: &SceneSpec, r: &Resolved, grains: &[GrainPlan], walls: &
                 p.inv_inertia.push(0.0);
             }
         }
-        let mean_radius = w.particles.iter().map(|q| q.radius).sum::<f64>() / w.particles.len().max(1) as f64;
+        let mean_radius =
+            w.particles.iter().map(|q| q.radius).sum::<f64>() / w.particles.len().max(1) as f64;
         bodies.push(Body {
             role: w.role,
             motion: w.motion,
@@ -600,7 +811,12 @@ fn assemble_state(spec: &SceneSpec, r: &Resolved, grains: &[GrainPlan], walls: &
     if rotation {
         p.torque = vec![0.0; n];
     }
-    let mut state = State { particles: p, bodies, time: 0.0, step: 0 };
+    let mut state = State {
+        particles: p,
+        bodies,
+        time: 0.0,
+        step: 0,
+    };
     walls::place_wall_particles(&mut state, r.effects.periodic_x.then_some(spec.cell.width));
     state
 }

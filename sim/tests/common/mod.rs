@@ -32,3 +32,36 @@ pub fn hertz_time_integral() -> f64 {
     }
     sum * h / 3.0
 }
+
+/// A random bidisperse pile in a periodic cell of width `width`: `per_species` disks of each
+/// size, bottom wall, gravity, friction μ, rotation, and `extra` effects (TOML) appended.
+pub fn pile_toml(per_species: usize, width: f64, height: f64, mu: f64, extra: &str) -> String {
+    format!(
+        r#"
+        seed = 7
+        cell = {{ width = {width}, height = {height} }}
+        [grains]
+        kind = "random"
+        species = [ {{ diameter = 1.0, count = {per_species} }}, {{ diameter = 1.4, count = {per_species} }} ]
+        [[effect]]
+        kind = "gravity"
+        accel = 1.0
+        [[effect]]
+        kind = "friction"
+        coefficient = {mu}
+        [[effect]]
+        kind = "rotation"
+        [[effect]]
+        kind = "periodic_x"
+        [[effect]]
+        kind = "bottom_wall"
+        {extra}
+        "#
+    )
+}
+
+/// Positions of all grains, for bit-level comparisons.
+pub fn positions(w: &World) -> Vec<(f64, f64)> {
+    let p = &w.state().particles;
+    p.grains().map(|i| (p.x[i], p.y[i])).collect()
+}

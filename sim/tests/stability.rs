@@ -1,0 +1,229 @@
+//! Hard cases stay numerically stable (no NaN, no energy blow-up) or are refused with a clear
+//! message.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use shearcell_sim::{Scene, SimError, World};
+
+fn pair(x1: f64, v: f64, extra: &str) -> String {
+    format!(
+        r#"
+        cell = {{ width = 20.0, height = 20.0 }}
+        [grains]
+        kind = "list"
+        disks = [ {{ x = 9.0, y = 10.0, vx = {v} }}, {{ x = {x1}, y = 10.0, vx = {mv} }} ]
+        {extra}
+        "#,
+        mv = -v
+    )
+}
+
+/// Every position, velocity and force finite.
+fn assert_finite(w: &World) {
+    let p = &w.state().particles;
+    for v in [&p.x, &p.y, &p.vx, &p.vy, &p.fx, &p.fy, &p.omega] {
+        assert!(
+            v.iter().all(|a| a.is_finite()),
+            "non-finite state at t = {}",
+            w.time()
+        );
+    }
+}
+
+#[test]
+fn overlapping_initial_placement_is_refused_naming_both_disks() {
+    let err = Scene::from_toml(&pair(9.8, 0.0, ""), "hard.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("hard.toml")
+            && err.contains("grains.disks[0]")
+            && err.contains("grains.disks[1]"),
+        "{err}"
+    );
+    // A slight overlap (0.4% of the radius, below the 1% accepted) is resolved gently.
+    let mut w = common::world(&pair(9.998, 0.0, ""));
+    w.run_for(1.0).unwrap();
+    assert_finite(&w);
+    assert!(
+        w.observe().contacts == 0,
+        "the disks should have been pushed apart"
+    );
+    // Released elastic energy only: (2/5) K Δ^{5/2} with K = 1e5, Δ = 0.002.
+    assert!(w.observe().kinetic_energy <= 0.4 * 1e5 * 0.002f64.powf(2.5) * 1.000_001);
+}
+
+#[test]
+fn very_stiff_contacts_get_a_smaller_default_dt_and_stay_stable() {
+    let stiff = "[contact]\nkn = 2.0e9";
+    let soft = Scene::from_toml(&pair(10.2, 1.0, ""), "<t>").unwrap();
+    let scene = Scene::from_toml(&pair(10.2, 1.0, stiff), "<t>").unwrap();
+    // t_c ∝ k^{-2/5} at fixed impact speed: 10⁴ stiffer is 40× shorter.
+    let ratio = soft.config.timestep.dt / scene.config.timestep.dt;
+    assert!((30.0..50.0).contains(&ratio), "dt ratio {ratio}");
+    let mut w = World::new(&scene).unwrap();
+    let e0 = w.observe().kinetic_energy;
+    w.run_for(1.5).unwrap();
+    assert_finite(&w);
+    let e1 = w.observe().kinetic_energy;
+    assert!(
+        e1 > 0.0 && e1 < e0,
+        "energy must decrease in a damped collision: {e0} -> {e1}"
+    );
+}
+
+#[test]
+fn high_speed_impacts_run_or_are_refused_beyond_the_hertz_range() {
+    // ±10, closing at 20: Hertz overlap (5·0.5·20²/(4·1e5))^0.4 = 0.091 d, below the 0.1 d (20% of
+    // the radius) accepted.
+    let mut w = common::world(&pair(11.0, 10.0, ""));
+    let e0 = w.observe().kinetic_energy;
+    w.run_for(0.2).unwrap();
+    assert_finite(&w);
+    assert!(w.observe().kinetic_energy < e0);
+    // v = 1000 would overlap the disks by more than their radius: refused, with the reason.
+    let err = Scene::from_toml(&pair(11.0, 1000.0, ""), "fast.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("fast.toml") && err.contains("impact") && err.contains("Hertz"),
+        "{err}"
+    );
+}
+
+#[test]
+fn near_zero_overlaps_give_finite_forces() {
+    let extra =
+        "[[effect]]\nkind = \"friction\"\ncoefficient = 0.5\n[[effect]]\nkind = \"rotation\"";
+    // Overlap at round-off: 1e-15 d.
+    let w = common::world(&pair(9.0 + 1.0 - 1e-15, 0.0, extra));
+    assert_finite(&w);
+    let mut w = common::world(&pair(10.0, 1e-9, extra));
+    w.run_for(0.5).unwrap();
+    assert_finite(&w);
+}
+
+#[test]
+fn extreme_friction_coefficients_stay_stable() {
+    for mu in [0.0, 10.0] {
+        let extra = "[[effect]]\nkind = \"damping\"\nrate = 1.0";
+        let mut w = common::world(&common::pile_toml(30, 8.0, 20.0, mu, extra).replace(
+            "[[effect]]\n        kind = \"rotation\"",
+            if mu == 0.0 {
+                ""
+            } else {
+                "[[effect]]\n        kind = \"rotation\""
+            },
+        ));
+        let r = w.relax(1e-8, 1.0, 100.0).unwrap();
+        assert_finite(&w);
+        assert!(
+            r.converged,
+            "μ = {mu}: did not settle (KE/grain {:.3e})",
+            r.kinetic_energy_per_grain
+        );
+    }
+}
+
+#[test]
+fn heavy_pistons_released_onto_a_pack_come_to_rest() {
+    for mass in [100.0, 1.0e4] {
+        let extra = format!(
+            "[[effect]]\nkind = \"damping\"\nrate = 1.0\n[[effect]]\nkind = \"piston\"\nmass = {mass}\npressure = 0.0"
+        );
+        let mut w = common::world(&common::pile_toml(30, 8.0, 20.0, 0.5, &extra));
+        let r = w.relax(1e-8, 1.0, 200.0).unwrap();
+        assert_finite(&w);
+        assert!(
+            r.converged,
+            "M = {mass}: KE/grain {:.3e}",
+            r.kinetic_energy_per_grain
+        );
+        // Statics: the top wall carries M g / L_x.
+        let top = w.observe().top_pressure.unwrap();
+        assert!(
+            (top - mass / 8.0).abs() / (mass / 8.0) < 0.01,
+            "M = {mass}: top pressure {top}"
+        );
+        // The Hertz overlap under M g shared by a row of ~6 contacts stays well below the limit.
+        assert!(
+            w.observe().max_overlap < 0.25,
+            "overlap {}",
+            w.observe().max_overlap
+        );
+    }
+}
+
+#[test]
+fn decompression_to_zero_pressure_is_stable() {
+    let extra = "[[effect]]\nkind = \"damping\"\nrate = 1.0\n[[effect]]\nkind = \"piston\"\nmass = 10.0\npressure = 50.0";
+    let mut w = common::world(&common::pile_toml(30, 8.0, 20.0, 0.5, extra));
+    w.relax(1e-8, 1.0, 200.0).unwrap();
+    let gap_loaded = w.observe().wall_gap.unwrap();
+    w.set_piston_pressure(0.0).unwrap();
+    let r = w.relax(1e-8, 1.0, 200.0).unwrap();
+    assert_finite(&w);
+    assert!(r.converged);
+    // Unloading releases elastic energy: the gap grows back a little, never shrinks.
+    assert!(
+        w.observe().wall_gap.unwrap() >= gap_loaded,
+        "gap shrank on unloading"
+    );
+}
+
+#[test]
+fn a_particle_escaping_the_cell_is_reported() {
+    // No top wall; a disk thrown up at 10 d/√(d/g) leaves the region y ≤ 3 H.
+    let toml = r#"
+        cell = { width = 10.0, height = 5.0 }
+        [grains]
+        kind = "list"
+        disks = [ { x = 5.0, y = 2.0, vy = 10.0 } ]
+        [[effect]]
+        kind = "periodic_x"
+        [[effect]]
+        kind = "bottom_wall"
+    "#;
+    let mut w = common::world(toml);
+    let err = w.run_for(5.0).unwrap_err();
+    assert!(
+        matches!(err, SimError::ParticleEscaped { index: 0, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("escaped the cell"), "{err}");
+}
+
+#[test]
+fn dt_at_the_stable_bound_runs_and_beyond_it_is_refused() {
+    let base = common::pile_toml(
+        30,
+        8.0,
+        20.0,
+        0.5,
+        "[[effect]]\nkind = \"damping\"\nrate = 1.0",
+    );
+    let bound = Scene::from_toml(&base, "<t>")
+        .unwrap()
+        .config
+        .timestep
+        .stable_dt;
+    // At the bound (computed for the largest expected force, so actual contacts are softer).
+    let mut w = common::world(&format!("{base}\n[integration]\ndt = {bound}"));
+    let r = w.relax(1e-8, 1.0, 100.0).unwrap();
+    assert_finite(&w);
+    assert!(r.converged, "KE/grain {:.3e}", r.kinetic_energy_per_grain);
+    // Beyond it: refused, stating the bound.
+    let err = Scene::from_toml(
+        &format!("{base}\n[integration]\ndt = {}", bound * 1.01),
+        "dt.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("dt.toml") && err.contains("integration.dt") && err.contains("stable bound"),
+        "{err}"
+    );
+    assert!(err.contains(&format!("{bound:.4e}")), "{err}");
+}
