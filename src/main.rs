@@ -171,8 +171,7 @@ fn sim(path: &Path, csv: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
     }
     result.with_context(|| format!("running {}", path.display()))?;
     if let Some(o) = last {
-        println!("{}", Observables::CSV_HEADER);
-        println!("{}", o.csv_row());
+        println!("{}", o.summary(&scene.spec.units));
     }
     Ok(())
 }

@@ -42,8 +42,9 @@ pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec 
             angular_rate: None,
         });
     }
-    // Keep the paper's packing density: the cell height scales with the number of grains.
-    let height = 1.0 + 160.0 * grains_per_species as f64 / 2000.0;
+    // Keep the paper's placement density: the cell height scales with the number of grains
+    // (at least 12 d, so that small test packs still fit between the walls).
+    let height = (1.0 + 160.0 * grains_per_species as f64 / 2000.0).max(12.0);
     SceneSpec {
         name: format!("lammps-peer-{}", 2 * grains_per_species),
         seed: 12345,
@@ -52,20 +53,10 @@ pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec 
             width: 60.0,
             height,
         },
-        grains: GrainsSpec::Random {
-            species: vec![
-                SpeciesSpec {
-                    diameter: 1.0,
-                    mass: 1.0,
-                    count: grains_per_species,
-                },
-                SpeciesSpec {
-                    diameter: 1.4,
-                    mass: 1.0,
-                    count: grains_per_species,
-                },
-            ],
-        },
+        grains: GrainsSpec::random(vec![
+            SpeciesSpec { diameter: 1.0, mass: 1.0, count: grains_per_species },
+            SpeciesSpec { diameter: 1.4, mass: 1.0, count: grains_per_species },
+        ]),
         contact: Default::default(),
         effects,
         integration: IntegrationSpec {

@@ -1,8 +1,9 @@
 //! Observables sampled during a run.
 //!
-//! Packing fraction: Φ = Σ_grains π R² / (L_x h), where h is the free height between the walls,
+//! Packing fraction: Φ = Σ_grains π R² / (w h), where h is the free height between the walls,
 //! from the bottom wall's centre line plus its mean particle radius to the top wall's centre line
-//! minus its mean particle radius (without a wall: the lowest grain bottom / highest grain top).
+//! minus its mean particle radius (without a wall: the lowest grain bottom / highest grain top),
+//! and w the free width: L_x when periodic, between the side walls' inner faces otherwise.
 //! The wall gap L_y is the distance between the two walls' centre lines, the quantity the
 //! paper's δ(t) = L_y(t) − L_y(0) is built from.
 
@@ -59,6 +60,11 @@ impl World {
         let bottom = s.body(WallRole::Bottom);
         let floor = bottom.map_or(lowest, |b| b.y + b.mean_radius);
         let ceiling = top.map_or(highest, |b| b.y - b.mean_radius);
+        // With side walls the free width is between the columns' inner faces.
+        let free_width = match (s.body(WallRole::Left), s.body(WallRole::Right)) {
+            (Some(l), Some(r)) => (r.x - r.mean_radius) - (l.x + l.mean_radius),
+            _ => width,
+        };
         let stats = self.stats;
         Observables {
             t: s.time,
@@ -68,9 +74,10 @@ impl World {
                 _ => None,
             },
             top_pressure: top.map(|b| b.contact_fy / width),
-            bottom_pressure: bottom.map(|b| -b.contact_fy / width),
-            packing_fraction: if ceiling > floor {
-                area / (width * (ceiling - floor))
+            // (+ 0.0 turns −0 into 0 for an unloaded wall.)
+            bottom_pressure: bottom.map(|b| -b.contact_fy / width + 0.0),
+            packing_fraction: if ceiling > floor && free_width > 0.0 {
+                area / (free_width * (ceiling - floor))
             } else {
                 0.0
             },
@@ -87,6 +94,26 @@ impl World {
 }
 
 impl Observables {
+    /// One human-readable line, with the pressures also in SI.
+    pub fn summary(&self, units: &crate::units::Scales) -> String {
+        let pressure = |p: Option<f64>| match p {
+            Some(p) => format!("{p:.4} m g/d ({:.4} N/m)", units.pressure_n_per_m(p)),
+            None => "-".to_string(),
+        };
+        format!(
+            "t = {:.4}: L_y = {}, Φ = {:.4}, top pressure {}, bottom pressure {}, KE = {:.3e} m g d, {} contacts, Z = {:.3}, largest overlap {:.3e} d",
+            self.t,
+            self.wall_gap.map_or("-".to_string(), |g| format!("{g:.4} d")),
+            self.packing_fraction,
+            pressure(self.top_pressure),
+            pressure(self.bottom_pressure),
+            self.kinetic_energy,
+            self.contacts,
+            self.coordination,
+            self.max_overlap
+        )
+    }
+
     /// Column names of [`Observables::csv_row`].
     pub const CSV_HEADER: &'static str =
         "t,wall_gap,top_pressure,bottom_pressure,packing_fraction,kinetic_energy,contacts,coordination,max_overlap";

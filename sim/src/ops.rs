@@ -35,8 +35,10 @@ impl World {
     ) -> Result<Relaxed> {
         let t0 = self.time();
         let n = self.state.particles.n_grains.max(1) as f64;
+        // At least one step per check, so that time advances whatever `check_every` is.
+        let steps = ((check_every / self.dt()).round() as u64).max(1);
         loop {
-            self.run_for(check_every)?;
+            self.run_steps(steps)?;
             let ke = (self.observe().kinetic_energy + self.wall_kinetic_energy()) / n;
             let duration = self.time() - t0;
             if ke < ke_per_grain || duration >= max_duration {
@@ -123,6 +125,12 @@ impl World {
     /// Re-evaluate forces after the state was edited in place (tests, protocol surgery); the
     /// neighbour list is rebuilt, tangential history carried.
     pub fn recompute_forces(&mut self) -> Result<()> {
+        if let Some(l) = self.config.period_x() {
+            let p = &mut self.state.particles;
+            for x in &mut p.x[..p.n_grains] {
+                *x = x.rem_euclid(l);
+            }
+        }
         crate::walls::place_wall_particles(&mut self.state, self.config.period_x());
         self.list.invalidate();
         self.zero_all_forces();

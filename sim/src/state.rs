@@ -99,7 +99,7 @@ pub struct Body {
     pub role: WallRole,
     /// How it moves.
     pub motion: BodyMotion,
-    /// Reference point x (accumulated shear displacement).
+    /// Reference point x: moves with the shear drive (wrapped into [0, L_x) when periodic).
     pub x: f64,
     /// Reference point y (the centre line of a row).
     pub y: f64,

@@ -50,8 +50,6 @@ pub struct ContactStats {
     pub grain_wall: usize,
     /// Largest overlap Δ.
     pub max_overlap: f64,
-    /// Largest normal force.
-    pub max_normal_force: f64,
 }
 
 impl ContactStats {
@@ -61,7 +59,6 @@ impl ContactStats {
             grain_grain: self.grain_grain + other.grain_grain,
             grain_wall: self.grain_wall + other.grain_wall,
             max_overlap: self.max_overlap.max(other.max_overlap),
-            max_normal_force: self.max_normal_force.max(other.max_normal_force),
         }
     }
 }
@@ -204,7 +201,6 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
             stats.grain_wall += with_wall;
             stats.grain_grain += 1 - with_wall;
             stats.max_overlap = stats.max_overlap.max(overlap);
-            stats.max_normal_force = stats.max_normal_force.max(fn_mag);
         }
         fx[i - index_offset] += fxi;
         fy[i - index_offset] += fyi;

@@ -50,20 +50,41 @@ pub struct CellSpec {
     pub height: f64,
 }
 
-/// How the grains are made.
+/// How the grains are made: `kind = "random"` with `species`, or `kind = "list"` with `disks`.
+/// (A plain struct rather than a tagged enum, so that errors inside it keep their field path
+/// and line.)
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum GrainsSpec {
+#[serde(deny_unknown_fields)]
+pub struct GrainsSpec {
+    /// Which way.
+    pub kind: GrainsKind,
+    /// For `random`: the species, placed largest first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub species: Option<Vec<SpeciesSpec>>,
+    /// For `list`: the disks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disks: Option<Vec<DiskSpec>>,
+}
+
+/// The ways of making grains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GrainsKind {
     /// Random sequential addition without overlap inside the cell.
-    Random {
-        /// The species, placed largest first.
-        species: Vec<SpeciesSpec>,
-    },
+    Random,
     /// An explicit list (validation scenes).
-    List {
-        /// The disks.
-        disks: Vec<DiskSpec>,
-    },
+    List,
+}
+
+impl GrainsSpec {
+    /// Random placement of these species.
+    pub fn random(species: Vec<SpeciesSpec>) -> GrainsSpec {
+        GrainsSpec { kind: GrainsKind::Random, species: Some(species), disks: None }
+    }
+    /// Exactly these disks.
+    pub fn list(disks: Vec<DiskSpec>) -> GrainsSpec {
+        GrainsSpec { kind: GrainsKind::List, species: None, disks: Some(disks) }
+    }
 }
 
 /// One species of a random packing.

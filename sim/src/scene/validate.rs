@@ -6,7 +6,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::placement::{horizontal_row, random_sequential_addition, vertical_column, Placed};
-use super::spec::{EffectSpec, GrainsSpec, RowSpec, SceneSpec, WallSide};
+use super::spec::{DiskSpec, EffectSpec, GrainsKind, RowSpec, SceneSpec, SpeciesSpec, WallSide};
 use super::Scene;
 use crate::config::EngineConfig;
 use crate::contact::ContactLaw;
@@ -401,8 +401,23 @@ fn build_grains(
     walls: &[WallPlan],
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<GrainPlan>> {
-    match &spec.grains {
-        GrainsSpec::List { disks } => {
+    let g = &spec.grains;
+    let (disks, species): (Option<&Vec<DiskSpec>>, Option<&Vec<SpeciesSpec>>) = match g.kind {
+        GrainsKind::List => {
+            if g.species.is_some() {
+                return Err(c.err("grains.species", "a `list` of grains takes `disks`, not `species`"));
+            }
+            (Some(g.disks.as_ref().ok_or_else(|| c.err("grains.disks", "kind = \"list\" needs `disks`"))?), None)
+        }
+        GrainsKind::Random => {
+            if g.disks.is_some() {
+                return Err(c.err("grains.disks", "`random` grains take `species`, not `disks`"));
+            }
+            (None, Some(g.species.as_ref().ok_or_else(|| c.err("grains.species", "kind = \"random\" needs `species`"))?))
+        }
+    };
+    match (disks, species) {
+        (Some(disks), _) => {
             if disks.is_empty() {
                 return Err(c.err("grains.disks", "expected at least one disk"));
             }
@@ -436,7 +451,7 @@ fn build_grains(
             }
             Ok(out)
         }
-        GrainsSpec::Random { species } => {
+        (None, Some(species)) => {
             if species.is_empty() {
                 return Err(c.err("grains.species", "expected at least one species"));
             }
@@ -509,6 +524,7 @@ fn build_grains(
             });
             Ok(grains)
         }
+        (None, None) => Err(c.err("grains", "expected disks or species")),
     }
 }
 
@@ -520,9 +536,9 @@ fn check_initial_overlaps(
     periodic: bool,
 ) -> Result<InitialOverlap> {
     let width = spec.cell.width;
-    let name = |k: usize| match spec.grains {
-        GrainsSpec::List { .. } => format!("grains.disks[{k}]"),
-        GrainsSpec::Random { .. } => format!("grain {k}"),
+    let name = |k: usize| match spec.grains.kind {
+        GrainsKind::List => format!("grains.disks[{k}]"),
+        GrainsKind::Random => format!("grain {k}"),
     };
     let overlap = |a: &Placed, b: &Placed| {
         let mut dx = a.x - b.x;
@@ -544,7 +560,7 @@ fn check_initial_overlaps(
         .collect();
     let mut largest = InitialOverlap::default();
     // Explicit lists are small; random placement is overlap-free by construction.
-    if matches!(spec.grains, GrainsSpec::Random { .. }) {
+    if spec.grains.kind == GrainsKind::Random {
         return Ok(largest);
     }
     for (a, ga) in grains.iter().enumerate() {

@@ -1,0 +1,131 @@
+//! End-to-end tests of the `shearcell` binary: the shipped scenes validate, bad scenes give
+//! precise errors and exit status 2, `sim --csv` writes every sample, `bench step` ends with its
+//! machine-readable line.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn shearcell(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_shearcell")).args(args).output().expect("run shearcell")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shearcell-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+#[test]
+fn every_shipped_scene_validates() {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&scenes).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let out = shearcell(&["check", path.to_str().unwrap()]);
+            assert!(out.status.success(), "{}: {}", path.display(), text(&out.stderr));
+            assert!(text(&out.stdout).contains("ok"), "{}", text(&out.stdout));
+            n += 1;
+        }
+    }
+    assert!(n >= 3, "only {n} scenes found");
+}
+
+#[test]
+fn bad_scenes_name_the_file_and_the_field_and_exit_2() {
+    let dir = scratch("bad");
+    let cases = [
+        // Unknown field.
+        ("cell = { width = 10.0, height = 10.0, depth = 1.0 }\n[grains]\nkind = \"list\"\ndisks = [ { x = 1.0, y = 1.0 } ]\n", "depth"),
+        // Wrong type, with the line.
+        ("cell = { width = \"wide\", height = 10.0 }\n[grains]\nkind = \"list\"\ndisks = [ { x = 1.0, y = 1.0 } ]\n", "cell.width"),
+        // Unknown effect kind.
+        ("cell = { width = 10.0, height = 10.0 }\n[grains]\nkind = \"list\"\ndisks = [ { x = 1.0, y = 1.0 } ]\n[[effect]]\nkind = \"magnetism\"\n", "magnetism"),
+        // Invalid value.
+        ("cell = { width = -1.0, height = 10.0 }\n[grains]\nkind = \"list\"\ndisks = [ { x = 1.0, y = 1.0 } ]\n", "cell.width: expected a finite number > 0, got -1"),
+        // Missing section.
+        ("cell = { width = 10.0, height = 10.0 }\n", "grains"),
+    ];
+    for (k, (body, expect)) in cases.iter().enumerate() {
+        let path = dir.join(format!("bad{k}.toml"));
+        std::fs::write(&path, body).unwrap();
+        let out = shearcell(&["check", path.to_str().unwrap()]);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {k}: {err}");
+        assert!(err.contains(&format!("bad{k}.toml")), "case {k} does not name the file: {err}");
+        assert!(err.contains(expect), "case {k} does not say {expect:?}: {err}");
+    }
+    let out = shearcell(&["check", dir.join("missing.toml").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("missing.toml: cannot read"), "{}", text(&out.stderr));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn sim_writes_every_sample_as_csv() {
+    let dir = scratch("sim");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/two-disk-collision.toml");
+    let out = shearcell(&["sim", scene.to_str().unwrap(), "--csv", dir.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("observables.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines[0].starts_with("t,wall_gap,top_pressure"));
+    // t = 0 and every 0.002 up to 0.2: 101 samples.
+    assert_eq!(lines.len(), 1 + 101, "{} lines", lines.len());
+    // The disks collide and separate: contacts appear in some row and the last row has none.
+    let contacts: Vec<usize> = lines[1..].iter().map(|l| l.split(',').nth(6).unwrap().parse().unwrap()).collect();
+    assert!(contacts.iter().any(|&c| c == 1) && *contacts.last().unwrap() == 0);
+    assert!(text(&out.stdout).contains("t = 0.2"), "{}", text(&out.stdout));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_failing_run_keeps_its_samples_and_exits_1() {
+    let dir = scratch("escape");
+    let scene = dir.join("escape.toml");
+    std::fs::write(
+        &scene,
+        "cell = { width = 10.0, height = 5.0 }\n[grains]\nkind = \"list\"\ndisks = [ { x = 5.0, y = 2.0, vy = 10.0 } ]\n\
+         [[effect]]\nkind = \"periodic_x\"\n[[effect]]\nkind = \"bottom_wall\"\n[run]\nduration = 5.0\nsample_interval = 0.1\n",
+    )
+    .unwrap();
+    let out = shearcell(&["sim", scene.to_str().unwrap(), "--csv", dir.to_str().unwrap(), "--quiet"]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("escaped the cell"), "{}", text(&out.stderr));
+    // The disk leaves y = 3 H = 15 at t ≈ 1.4: the samples before are on disk.
+    let csv = std::fs::read_to_string(dir.join("observables.csv")).unwrap();
+    assert!(csv.lines().count() > 10, "{csv}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn bench_step_ends_with_its_figure() {
+    let dir = scratch("bench");
+    let cache = dir.join("settled.snap");
+    let out = shearcell(&[
+        "bench",
+        "step",
+        "--grains-per-species",
+        "40",
+        "--steps",
+        "20",
+        "--segments",
+        "2",
+        "--cache",
+        cache.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    let last = stdout.lines().last().unwrap();
+    let value: f64 = last.strip_prefix("ns_per_particle_step=").expect(last).parse().unwrap();
+    assert!(value > 0.0 && value.is_finite());
+    assert!(cache.exists(), "the settled pack is cached");
+    let _ = std::fs::remove_dir_all(dir);
+}
