@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn shearcell(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_shearcell")).args(args).output().expect("run shearcell")
+    Command::new(env!("CARGO_BIN_EXE_shearcell"))
+        .args(args)
+        .output()
+        .expect("run shearcell")
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -30,7 +33,12 @@ fn every_shipped_scene_validates() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let out = shearcell(&["check", path.to_str().unwrap()]);
-            assert!(out.status.success(), "{}: {}", path.display(), text(&out.stderr));
+            assert!(
+                out.status.success(),
+                "{}: {}",
+                path.display(),
+                text(&out.stderr)
+            );
             assert!(text(&out.stdout).contains("ok"), "{}", text(&out.stdout));
             n += 1;
         }
@@ -59,12 +67,22 @@ fn bad_scenes_name_the_file_and_the_field_and_exit_2() {
         let out = shearcell(&["check", path.to_str().unwrap()]);
         let err = text(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "case {k}: {err}");
-        assert!(err.contains(&format!("bad{k}.toml")), "case {k} does not name the file: {err}");
-        assert!(err.contains(expect), "case {k} does not say {expect:?}: {err}");
+        assert!(
+            err.contains(&format!("bad{k}.toml")),
+            "case {k} does not name the file: {err}"
+        );
+        assert!(
+            err.contains(expect),
+            "case {k} does not say {expect:?}: {err}"
+        );
     }
     let out = shearcell(&["check", dir.join("missing.toml").to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("missing.toml: cannot read"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("missing.toml: cannot read"),
+        "{}",
+        text(&out.stderr)
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -72,7 +90,13 @@ fn bad_scenes_name_the_file_and_the_field_and_exit_2() {
 fn sim_writes_every_sample_as_csv() {
     let dir = scratch("sim");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/two-disk-collision.toml");
-    let out = shearcell(&["sim", scene.to_str().unwrap(), "--csv", dir.to_str().unwrap(), "--quiet"]);
+    let out = shearcell(&[
+        "sim",
+        scene.to_str().unwrap(),
+        "--csv",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let csv = std::fs::read_to_string(dir.join("observables.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
@@ -80,9 +104,16 @@ fn sim_writes_every_sample_as_csv() {
     // t = 0 and every 0.002 up to 0.2: 101 samples.
     assert_eq!(lines.len(), 1 + 101, "{} lines", lines.len());
     // The disks collide and separate: contacts appear in some row and the last row has none.
-    let contacts: Vec<usize> = lines[1..].iter().map(|l| l.split(',').nth(6).unwrap().parse().unwrap()).collect();
+    let contacts: Vec<usize> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(6).unwrap().parse().unwrap())
+        .collect();
     assert!(contacts.iter().any(|&c| c == 1) && *contacts.last().unwrap() == 0);
-    assert!(text(&out.stdout).contains("t = 0.2"), "{}", text(&out.stdout));
+    assert!(
+        text(&out.stdout).contains("t = 0.2"),
+        "{}",
+        text(&out.stdout)
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -96,9 +127,19 @@ fn a_failing_run_keeps_its_samples_and_exits_1() {
          [[effect]]\nkind = \"periodic_x\"\n[[effect]]\nkind = \"bottom_wall\"\n[run]\nduration = 5.0\nsample_interval = 0.1\n",
     )
     .unwrap();
-    let out = shearcell(&["sim", scene.to_str().unwrap(), "--csv", dir.to_str().unwrap(), "--quiet"]);
+    let out = shearcell(&[
+        "sim",
+        scene.to_str().unwrap(),
+        "--csv",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
-    assert!(text(&out.stderr).contains("escaped the cell"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("escaped the cell"),
+        "{}",
+        text(&out.stderr)
+    );
     // The disk leaves y = 3 H = 15 at t ≈ 1.4: the samples before are on disk.
     let csv = std::fs::read_to_string(dir.join("observables.csv")).unwrap();
     assert!(csv.lines().count() > 10, "{csv}");
@@ -124,7 +165,11 @@ fn bench_step_ends_with_its_figure() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let stdout = text(&out.stdout);
     let last = stdout.lines().last().unwrap();
-    let value: f64 = last.strip_prefix("ns_per_particle_step=").expect(last).parse().unwrap();
+    let value: f64 = last
+        .strip_prefix("ns_per_particle_step=")
+        .expect(last)
+        .parse()
+        .unwrap();
     assert!(value > 0.0 && value.is_finite());
     assert!(cache.exists(), "the settled pack is cached");
     let _ = std::fs::remove_dir_all(dir);

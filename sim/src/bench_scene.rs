@@ -54,8 +54,16 @@ pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec 
             height,
         },
         grains: GrainsSpec::random(vec![
-            SpeciesSpec { diameter: 1.0, mass: 1.0, count: grains_per_species },
-            SpeciesSpec { diameter: 1.4, mass: 1.0, count: grains_per_species },
+            SpeciesSpec {
+                diameter: 1.0,
+                mass: 1.0,
+                count: grains_per_species,
+            },
+            SpeciesSpec {
+                diameter: 1.4,
+                mass: 1.0,
+                count: grains_per_species,
+            },
         ]),
         contact: Default::default(),
         effects,

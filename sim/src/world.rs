@@ -223,8 +223,18 @@ impl World {
         let n_grains = p.n_grains;
         // The wall particles' share of the other workers' forces (grains follow, per chunk).
         let n = p.len();
-        let wall_torque: &mut [f64] = if p.torque.is_empty() { &mut [] } else { &mut p.torque[n_grains..] };
-        add_buffers(buffers, n_grains..n, &mut p.fx[n_grains..], &mut p.fy[n_grains..], wall_torque);
+        let wall_torque: &mut [f64] = if p.torque.is_empty() {
+            &mut []
+        } else {
+            &mut p.torque[n_grains..]
+        };
+        add_buffers(
+            buffers,
+            n_grains..n,
+            &mut p.fx[n_grains..],
+            &mut p.fy[n_grains..],
+            wall_torque,
+        );
         let ranges = self.ranges.clone();
         let chunks = p.grain_chunks(&ranges);
         let work = |mut c: GrainChunk<'_>| {

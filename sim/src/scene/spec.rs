@@ -79,11 +79,19 @@ pub enum GrainsKind {
 impl GrainsSpec {
     /// Random placement of these species.
     pub fn random(species: Vec<SpeciesSpec>) -> GrainsSpec {
-        GrainsSpec { kind: GrainsKind::Random, species: Some(species), disks: None }
+        GrainsSpec {
+            kind: GrainsKind::Random,
+            species: Some(species),
+            disks: None,
+        }
     }
     /// Exactly these disks.
     pub fn list(disks: Vec<DiskSpec>) -> GrainsSpec {
-        GrainsSpec { kind: GrainsKind::List, species: None, disks: Some(disks) }
+        GrainsSpec {
+            kind: GrainsKind::List,
+            species: None,
+            disks: Some(disks),
+        }
     }
 }
 

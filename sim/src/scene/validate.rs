@@ -402,20 +402,39 @@ fn build_grains(
     rng: &mut ChaCha8Rng,
 ) -> Result<Vec<GrainPlan>> {
     let g = &spec.grains;
-    let (disks, species): (Option<&Vec<DiskSpec>>, Option<&Vec<SpeciesSpec>>) = match g.kind {
-        GrainsKind::List => {
-            if g.species.is_some() {
-                return Err(c.err("grains.species", "a `list` of grains takes `disks`, not `species`"));
+    let (disks, species): (Option<&Vec<DiskSpec>>, Option<&Vec<SpeciesSpec>>) =
+        match g.kind {
+            GrainsKind::List => {
+                if g.species.is_some() {
+                    return Err(c.err(
+                        "grains.species",
+                        "a `list` of grains takes `disks`, not `species`",
+                    ));
+                }
+                (
+                    Some(
+                        g.disks.as_ref().ok_or_else(|| {
+                            c.err("grains.disks", "kind = \"list\" needs `disks`")
+                        })?,
+                    ),
+                    None,
+                )
             }
-            (Some(g.disks.as_ref().ok_or_else(|| c.err("grains.disks", "kind = \"list\" needs `disks`"))?), None)
-        }
-        GrainsKind::Random => {
-            if g.disks.is_some() {
-                return Err(c.err("grains.disks", "`random` grains take `species`, not `disks`"));
+            GrainsKind::Random => {
+                if g.disks.is_some() {
+                    return Err(c.err(
+                        "grains.disks",
+                        "`random` grains take `species`, not `disks`",
+                    ));
+                }
+                (
+                    None,
+                    Some(g.species.as_ref().ok_or_else(|| {
+                        c.err("grains.species", "kind = \"random\" needs `species`")
+                    })?),
+                )
             }
-            (None, Some(g.species.as_ref().ok_or_else(|| c.err("grains.species", "kind = \"random\" needs `species`"))?))
-        }
-    };
+        };
     match (disks, species) {
         (Some(disks), _) => {
             if disks.is_empty() {
