@@ -108,7 +108,7 @@ fn sim_writes_every_sample_as_csv() {
         .iter()
         .map(|l| l.split(',').nth(6).unwrap().parse().unwrap())
         .collect();
-    assert!(contacts.iter().any(|&c| c == 1) && *contacts.last().unwrap() == 0);
+    assert!(contacts.contains(&1) && *contacts.last().unwrap() == 0);
     assert!(
         text(&out.stdout).contains("t = 0.2"),
         "{}",
