@@ -140,21 +140,20 @@ pub fn kick_drift(c: &mut GrainChunk<'_>, dt: f64, period_x: Option<f64>) {
     let half = 0.5 * dt;
     let n = c.len();
     let (fx, fy, inv_mass) = (&c.fx[..n], &c.fy[..n], &c.inv_mass[..n]);
-    let (vx, vy, y) = (&mut c.vx[..n], &mut c.vy[..n], &mut c.y[..n]);
+    let (vx, vy, x, y) = (&mut c.vx[..n], &mut c.vy[..n], &mut c.x[..n], &mut c.y[..n]);
+    let l = period_x.unwrap_or(f64::INFINITY);
     for i in 0..n {
         vx[i] += half * fx[i] * inv_mass[i];
         vy[i] += half * fy[i] * inv_mass[i];
-        c.x[i] += dt * vx[i];
-        y[i] += dt * vy[i];
-    }
-    if let Some(l) = period_x {
-        for x in c.x.iter_mut() {
-            if *x >= l {
-                *x -= l;
-            } else if *x < 0.0 {
-                *x += l;
-            }
+        let mut xi = x[i] + dt * vx[i];
+        // Wrap into [0, L) (never taken without a period: L = ∞).
+        if xi >= l {
+            xi -= l;
+        } else if xi < 0.0 && period_x.is_some() {
+            xi += l;
         }
+        x[i] = xi;
+        y[i] += dt * vy[i];
     }
     for ((w, t), ii) in c.omega.iter_mut().zip(c.torque.iter()).zip(c.inv_inertia) {
         *w += half * t * ii;

@@ -6,7 +6,9 @@ use crate::state::{BodyMotion, State};
 /// First half of the walls' Verlet step: piston half kick and drift, stage travel, shear drift;
 /// then the glued particles follow their body.
 pub fn advance(state: &mut State, dt: f64, period_x: Option<f64>) {
-    for body in &mut state.bodies {
+    for b in 0..state.bodies.len() {
+        let body = &mut state.bodies[b];
+        let before = (body.x, body.y, body.vx, body.vy);
         match body.motion {
             BodyMotion::Fixed => {}
             BodyMotion::Piston { .. } => {
@@ -29,28 +31,40 @@ pub fn advance(state: &mut State, dt: f64, period_x: Option<f64>) {
         if let Some(l) = period_x {
             body.x = body.x.rem_euclid(l);
         }
+        // A wall at rest (the bottom, the side walls, a lid, a stage holding) keeps its particles.
+        if (body.x, body.y, body.vx, body.vy) != before {
+            place_body(state, b, period_x);
+        }
     }
-    place_wall_particles(state, period_x);
 }
 
 /// Put every glued particle at its body's position plus its offset, with its body's velocity.
 pub fn place_wall_particles(state: &mut State, period_x: Option<f64>) {
+    for b in 0..state.bodies.len() {
+        place_body(state, b, period_x);
+    }
+}
+
+/// Place the glued particles of body `b`.
+fn place_body(state: &mut State, b: usize, period_x: Option<f64>) {
     let p = &mut state.particles;
-    for body in &state.bodies {
-        for k in body.particles.clone() {
-            let [ox, oy] = p.wall_offset[k - p.n_grains];
-            let mut x = body.x + ox;
-            if let Some(l) = period_x {
-                x = x.rem_euclid(l);
-                if x >= l {
-                    x = 0.0;
-                }
+    let body = &state.bodies[b];
+    for k in body.particles.clone() {
+        let [ox, oy] = p.wall_offset[k - p.n_grains];
+        let mut x = body.x + ox;
+        if let Some(l) = period_x {
+            // Offsets lie in [0, L) and the body's x too, so one shift wraps.
+            if x >= l {
+                x -= l;
             }
-            p.x[k] = x;
-            p.y[k] = body.y + oy;
-            p.vx[k] = body.vx;
-            p.vy[k] = body.vy;
+            if x >= l || x < 0.0 {
+                x = x.rem_euclid(l);
+            }
         }
+        p.x[k] = x;
+        p.y[k] = body.y + oy;
+        p.vx[k] = body.vx;
+        p.vy[k] = body.vy;
     }
 }
 
