@@ -16,7 +16,7 @@ if [ ! -f "$scratch/out/settled_serial.restart" ]; then
 fi
 cargo build --release --manifest-path "$root/Cargo.toml" -q
 bin="$root/target/release/shearcell"
-cache="$root/target/bench-cache/peer-settled.snap"
+cache="$root/target/bench-cache/peer-settled-4000.snap"
 "$bin" bench step --steps 100 --segments 1 --cache "$cache" > /dev/null   # settle once, cached
 
 cd "$scratch"

@@ -61,8 +61,9 @@ enum BenchCommand {
         #[arg(long, default_value_t = 2000)]
         grains_per_species: usize,
         /// Settled pack cache (settling takes a while); created if missing.
-        #[arg(long, default_value = "target/bench-cache/peer-settled.snap")]
-        cache: PathBuf,
+        /// Default: target/bench-cache/peer-settled-<grains>.snap.
+        #[arg(long)]
+        cache: Option<PathBuf>,
     },
 }
 
@@ -106,7 +107,7 @@ fn run(command: Command) -> Result<(), Failure> {
                     grains_per_species,
                     cache,
                 },
-        } => bench_step(threads, steps, segments, grains_per_species, &cache),
+        } => bench_step(threads, steps, segments, grains_per_species, cache.as_deref()),
     };
     result.map_err(Failure::from)
 }
@@ -196,14 +197,15 @@ fn bench_step(
     steps: u64,
     segments: usize,
     grains_per_species: usize,
-    cache: &Path,
+    cache: Option<&Path>,
 ) -> anyhow::Result<()> {
+    let cache = cache.map_or_else(|| bench_scene::default_cache(grains_per_species), Path::to_path_buf);
     eprintln!(
         "settling the peer pack ({} grains; cached at {})…",
         2 * grains_per_species,
         cache.display()
     );
-    let mut world = bench_scene::settled_world(grains_per_species, threads, Some(cache))?;
+    let mut world = bench_scene::settled_world(grains_per_species, threads, Some(&cache))?;
     let o = world.observe();
     println!(
         "scene: {} particles ({} grains), contacts {}, Z = {:.3}, KE/grain = {:.3e}, dt = {}, skin = {}, threads = {}",

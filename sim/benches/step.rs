@@ -13,10 +13,9 @@ use shearcell_sim::bench_scene;
 const GRAINS_PER_SPECIES: usize = if cfg!(debug_assertions) { 200 } else { 2000 };
 const STEPS: u64 = 100;
 
+/// The same cache `shearcell bench step` uses (benches run in the crate's folder).
 fn cache() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../target/bench-cache")
-        .join(format!("peer-settled-{}.snap", 2 * GRAINS_PER_SPECIES))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(bench_scene::default_cache(GRAINS_PER_SPECIES))
 }
 
 fn step(c: &mut Criterion) {
