@@ -107,7 +107,13 @@ fn run(command: Command) -> Result<(), Failure> {
                     grains_per_species,
                     cache,
                 },
-        } => bench_step(threads, steps, segments, grains_per_species, cache.as_deref()),
+        } => bench_step(
+            threads,
+            steps,
+            segments,
+            grains_per_species,
+            cache.as_deref(),
+        ),
     };
     result.map_err(Failure::from)
 }
@@ -199,7 +205,10 @@ fn bench_step(
     grains_per_species: usize,
     cache: Option<&Path>,
 ) -> anyhow::Result<()> {
-    let cache = cache.map_or_else(|| bench_scene::default_cache(grains_per_species), Path::to_path_buf);
+    let cache = cache.map_or_else(
+        || bench_scene::default_cache(grains_per_species),
+        Path::to_path_buf,
+    );
     eprintln!(
         "settling the peer pack ({} grains; cached at {})…",
         2 * grains_per_species,

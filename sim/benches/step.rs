@@ -15,7 +15,9 @@ const STEPS: u64 = 100;
 
 /// The same cache `shearcell bench step` uses (benches run in the crate's folder).
 fn cache() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(bench_scene::default_cache(GRAINS_PER_SPECIES))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(bench_scene::default_cache(GRAINS_PER_SPECIES))
 }
 
 fn step(c: &mut Criterion) {

@@ -78,7 +78,10 @@ pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec 
 /// Where the settled pack of `grains_per_species` is cached, relative to the working directory
 /// (the workspace root for `cargo run` and `cargo bench`).
 pub fn default_cache(grains_per_species: usize) -> std::path::PathBuf {
-    std::path::PathBuf::from(format!("target/bench-cache/peer-settled-{}.snap", 2 * grains_per_species))
+    std::path::PathBuf::from(format!(
+        "target/bench-cache/peer-settled-{}.snap",
+        2 * grains_per_species
+    ))
 }
 
 /// Settle the peer scene into a static pack: fall and settle under velocity damping at the

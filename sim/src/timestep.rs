@@ -136,15 +136,20 @@ mod tests {
         }
     }
 
-    #[test]
-    fn collision_time_matches_the_linearised_hertz_spring() {
-        let law = paper_law();
-        let pair = PairKind {
+    /// Two unit disks of unit mass.
+    fn unit_pair() -> PairKind {
+        PairKind {
             reff: 0.25,
             meff: 0.5,
             r_min: 0.5,
             with_wall: false,
-        };
+        }
+    }
+
+    #[test]
+    fn collision_time_matches_the_linearised_hertz_spring() {
+        let law = paper_law();
+        let pair = unit_pair();
         // F = 100: Δ = (100 / 1e5)^(2/3) = 0.01, k = 1.5e5 · 0.1 = 1.5e4, t_c = π √(0.5/1.5e4).
         let expect = std::f64::consts::PI * (0.5_f64 / 1.5e4).sqrt();
         assert!((collision_time(&law, &pair, 100.0) - expect).abs() < 1e-12);
@@ -164,12 +169,7 @@ mod tests {
     #[test]
     fn impact_force_is_consistent_with_its_overlap() {
         let law = paper_law();
-        let pair = PairKind {
-            reff: 0.25,
-            meff: 0.5,
-            r_min: 0.5,
-            with_wall: false,
-        };
+        let pair = unit_pair();
         let f = impact_force(&law, &pair, 3.0);
         assert!(
             (overlap_at_force(&law, &pair, f) - impact_overlap(&law, &pair, 3.0)).abs() < 1e-12

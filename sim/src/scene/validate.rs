@@ -387,6 +387,20 @@ fn build_walls(spec: &SceneSpec, r: &Resolved, rng: &mut ChaCha8Rng) -> Vec<Wall
     plans
 }
 
+/// Every wall particle, in cell coordinates.
+fn wall_disks(walls: &[WallPlan]) -> Vec<Placed> {
+    walls
+        .iter()
+        .flat_map(|w| {
+            w.particles.iter().map(move |p| Placed {
+                x: p.x + w.origin[0],
+                y: p.y + w.origin[1],
+                radius: p.radius,
+            })
+        })
+        .collect()
+}
+
 /// A grain before it becomes state.
 struct GrainPlan {
     placed: Placed,
@@ -498,16 +512,7 @@ fn build_grains(
                 reach(WallRole::Left),
                 spec.cell.width - reach(WallRole::Right),
             );
-            let obstacles: Vec<Placed> = walls
-                .iter()
-                .flat_map(|w| {
-                    w.particles.iter().map(move |p| Placed {
-                        x: p.x + w.origin[0],
-                        y: p.y + w.origin[1],
-                        radius: p.radius,
-                    })
-                })
-                .collect();
+            let obstacles = wall_disks(walls);
             let period = r.effects.periodic_x.then_some(spec.cell.width);
             let placed = random_sequential_addition(rng, &radii, (x_lo, x_hi), (y_lo, y_hi), period, &obstacles, PLACEMENT_TRIES)
                 .map_err(|n| {
@@ -567,16 +572,7 @@ fn check_initial_overlaps(
         let dy = a.y - b.y;
         a.radius + b.radius - (dx * dx + dy * dy).sqrt()
     };
-    let wall_disks: Vec<Placed> = walls
-        .iter()
-        .flat_map(|w| {
-            w.particles.iter().map(move |p| Placed {
-                x: p.x + w.origin[0],
-                y: p.y + w.origin[1],
-                radius: p.radius,
-            })
-        })
-        .collect();
+    let wall_disks = wall_disks(walls);
     let mut largest = InitialOverlap::default();
     // Explicit lists are small; random placement is overlap-free by construction.
     if spec.grains.kind == GrainsKind::Random {
