@@ -11,8 +11,9 @@ use crate::error::{Result, SimError};
 use crate::state::State;
 use crate::world::World;
 
-/// File magic of a snapshot; the version follows it.
-const MAGIC: &[u8; 8] = b"SCSNAP\0\x01";
+/// File magic of a snapshot; its last byte is the format version, bumped whenever a stored type
+/// changes (an old file is then refused, never misread).
+const MAGIC: &[u8; 8] = b"SCSNAP\0\x02";
 
 /// Everything needed to continue a run exactly.
 #[derive(Debug, Clone, Serialize, Deserialize)]

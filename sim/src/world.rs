@@ -282,6 +282,7 @@ impl World {
             period_x: self.config.period_x(),
             skin: self.config.skin,
             friction: self.config.effects.friction,
+            damping: [self.config.law.gamma_n, self.config.law.gamma_t],
         }
     }
 

@@ -64,7 +64,7 @@ impl ContactStats {
 }
 
 /// Accumulate contact forces of grains `grains` (their list entries `start[i]..start[i+1]`, with
-/// `pair[k]` = [R_eff, m_eff] of entry k) into `out`. `history` holds the tangential springs of
+/// `pair[k]` = [R_eff, m_eff γ_n′, m_eff γ_t′] of entry k) into `out`. `history` holds the tangential springs of
 /// exactly those entries (empty without friction); `n_grains` tells grains from wall particles for
 /// the stats.
 ///
@@ -77,7 +77,7 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
     input: &KernelInput<'_>,
     start: &[u32],
     neighbors: &[u32],
-    pair: &[[f64; 2]],
+    pair: &[[f64; 3]],
     grains: std::ops::Range<usize>,
     n_grains: usize,
     history: &mut [f64],
@@ -149,20 +149,17 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
                 continue;
             }
             let r = r2.sqrt();
-            // Coincident centres have no normal; any unit vector will do to push them apart.
-            let (nx, ny) = if r > 1e-12 * rsum {
-                let inv_r = 1.0 / r;
-                (dx * inv_r, dy * inv_r)
-            } else {
-                (0.0, 1.0)
-            };
+            // Coincident centres (r = 0) would give a NaN normal; they cannot occur: an overlap
+            // beyond half the smallest radius stops the run first (`ExcessiveOverlap`).
+            let inv_r = 1.0 / r;
+            let (nx, ny) = (dx * inv_r, dy * inv_r);
             let overlap = rsum - r;
-            let [reff, meff] = pr[m];
+            let [reff, damp_n, damp_t] = pr[m];
             let sq = (overlap * reff).sqrt();
             let dvx = vxi - vx[j];
             let dvy = vyi - vy[j];
             let vn = dvx * nx + dvy * ny;
-            let fn_mag = law.normal_force(overlap, sq, meff, vn);
+            let fn_mag = law.normal_force(overlap, sq, damp_n, vn);
             let mut fpx = fn_mag * nx;
             let mut fpy = fn_mag * ny;
             if FRICTION {
@@ -176,7 +173,7 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
                 let h = &mut hs[m];
                 let mut xi_t = *h + vt * dt;
                 let kt = law.kt * sq;
-                let gt = meff * law.gamma_t * sq;
+                let gt = damp_t * sq;
                 let mut ft = -(kt * xi_t + gt * vt);
                 let limit = law.mu * fn_mag;
                 if ft.abs() > limit {
@@ -200,7 +197,9 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
             let with_wall = (j >= n_grains) as usize;
             stats.grain_wall += with_wall;
             stats.grain_grain += 1 - with_wall;
-            stats.max_overlap = stats.max_overlap.max(overlap);
+            if overlap > stats.max_overlap {
+                stats.max_overlap = overlap;
+            }
         }
         fx[i - index_offset] += fxi;
         fy[i - index_offset] += fyi;

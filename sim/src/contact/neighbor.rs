@@ -17,8 +17,9 @@ pub struct NeighborList {
     pub start: Vec<u32>,
     /// Neighbour indices, sorted within each grain's range.
     pub neighbors: Vec<u32>,
-    /// [R_eff, m_eff] of each entry, computed once per build (spares two divisions per contact).
-    pub pair: Vec<[f64; 2]>,
+    /// [R_eff, m_eff γ_n′, m_eff γ_t′] of each entry, computed once per build (spares two
+    /// divisions and two products per contact).
+    pub pair: Vec<[f64; 3]>,
     /// Tangential spring ξ of each entry (along t̂ = ẑ × n); empty when the scene has no friction.
     pub history: Vec<f64>,
     /// Positions at the last build (all disks).
@@ -37,6 +38,8 @@ pub struct ListGeometry {
     pub skin: f64,
     /// Whether to keep tangential history.
     pub friction: bool,
+    /// The contact law's [γ_n′, γ_t′], folded into each entry's damping prefactors.
+    pub damping: [f64; 2],
 }
 
 impl NeighborList {
@@ -121,9 +124,12 @@ impl NeighborList {
                     .iter()
                     .map(move |&j| {
                         let j = j as usize;
+                        let meff = 1.0 / (inv_mass[i] + inv_mass[j]);
+                        let [gamma_n, gamma_t] = geometry.damping;
                         [
                             radius[i] * radius[j] / (radius[i] + radius[j]),
-                            1.0 / (inv_mass[i] + inv_mass[j]),
+                            meff * gamma_n,
+                            meff * gamma_t,
                         ]
                     })
             })
