@@ -353,6 +353,7 @@ mod tests {
             period_x: Some(10.0),
             skin: 0.3,
             friction: false,
+            damping: [0.0, 0.0],
         };
         let mut list = NeighborList::default();
         list.rebuild(&x, &y, &r, &vec![1.0; n], n, &geom);
