@@ -48,74 +48,37 @@ impl GrainChunk<'_> {
     }
 }
 
-/// Split `v[..]` into consecutive pieces of the given ranges (which tile a prefix of `v`).
-fn split_mut<'a>(mut v: &'a mut [f64], ranges: &[Range<usize>]) -> Vec<&'a mut [f64]> {
-    let mut out = Vec::with_capacity(ranges.len());
-    let mut at = 0;
-    for r in ranges {
-        let tail = std::mem::take(&mut v);
-        let (_, tail) = tail.split_at_mut(r.start - at);
-        let (mine, rest) = tail.split_at_mut(r.len());
-        out.push(mine);
-        v = rest;
-        at = r.end;
-    }
-    out
-}
-
-fn split<'a>(v: &'a [f64], ranges: &[Range<usize>]) -> Vec<&'a [f64]> {
-    ranges
-        .iter()
-        .map(|r| v.get(r.clone()).unwrap_or(&[]))
-        .collect()
+/// Split off `len` values after skipping `skip` from the front of `rest`.
+fn take<'a>(rest: &mut &'a mut [f64], skip: usize, len: usize) -> &'a mut [f64] {
+    let all = std::mem::take(rest);
+    let (_, tail) = all.split_at_mut(skip.min(all.len()));
+    let (mine, tail) = tail.split_at_mut(len.min(tail.len()));
+    *rest = tail;
+    mine
 }
 
 impl Particles {
     /// Views of the grains in `ranges` (consecutive, ascending, within the grains).
     pub fn grain_chunks(&mut self, ranges: &[Range<usize>]) -> Vec<GrainChunk<'_>> {
         let rotation = !self.omega.is_empty();
-        let empty_ranges: Vec<Range<usize>> = ranges.iter().map(|_| 0..0).collect();
-        let rot_ranges = if rotation { ranges } else { &empty_ranges[..] };
-        let mut x = split_mut(&mut self.x, ranges).into_iter();
-        let mut y = split_mut(&mut self.y, ranges).into_iter();
-        let mut vx = split_mut(&mut self.vx, ranges).into_iter();
-        let mut vy = split_mut(&mut self.vy, ranges).into_iter();
-        let mut omega = split_mut(&mut self.omega, rot_ranges).into_iter();
-        let mut fx = split_mut(&mut self.fx, ranges).into_iter();
-        let mut fy = split_mut(&mut self.fy, ranges).into_iter();
-        let mut torque = split_mut(&mut self.torque, rot_ranges).into_iter();
-        let mut mass = split(&self.mass, ranges).into_iter();
-        let mut inv_mass = split(&self.inv_mass, ranges).into_iter();
-        let mut inv_inertia = split(&self.inv_inertia, rot_ranges).into_iter();
+        let (mass, inv_mass, inv_inertia) = (&self.mass, &self.inv_mass, &self.inv_inertia);
+        let mut rest = [
+            &mut self.x[..],
+            &mut self.y[..],
+            &mut self.vx[..],
+            &mut self.vy[..],
+            &mut self.fx[..],
+            &mut self.fy[..],
+        ];
+        let mut rest_rotation = [&mut self.omega[..], &mut self.torque[..]];
+        let mut at = 0;
         let mut chunks = Vec::with_capacity(ranges.len());
         for r in ranges {
-            let (
-                Some(x),
-                Some(y),
-                Some(vx),
-                Some(vy),
-                Some(omega),
-                Some(fx),
-                Some(fy),
-                Some(torque),
-            ) = (
-                x.next(),
-                y.next(),
-                vx.next(),
-                vy.next(),
-                omega.next(),
-                fx.next(),
-                fy.next(),
-                torque.next(),
-            )
-            else {
-                break;
-            };
-            let (Some(mass), Some(inv_mass), Some(inv_inertia)) =
-                (mass.next(), inv_mass.next(), inv_inertia.next())
-            else {
-                break;
-            };
+            let (skip, len) = (r.start - at, r.len());
+            let [x, y, vx, vy, fx, fy] = rest.each_mut().map(|v| take(v, skip, len));
+            let (skip_r, len_r) = if rotation { (skip, len) } else { (0, 0) };
+            let [omega, torque] = rest_rotation.each_mut().map(|v| take(v, skip_r, len_r));
+            let rot = if rotation { r.clone() } else { 0..0 };
             chunks.push(GrainChunk {
                 first: r.start,
                 x,
@@ -126,22 +89,39 @@ impl Particles {
                 fx,
                 fy,
                 torque,
-                mass,
-                inv_mass,
-                inv_inertia,
+                mass: mass.get(r.clone()).unwrap_or(&[]),
+                inv_mass: inv_mass.get(r.clone()).unwrap_or(&[]),
+                inv_inertia: inv_inertia.get(rot).unwrap_or(&[]),
             });
+            at = r.end;
         }
         chunks
     }
 }
 
 /// First half kick and drift; x wrapped into [0, period) when periodic.
-pub fn kick_drift(c: &mut GrainChunk<'_>, dt: f64, period_x: Option<f64>) {
+///
+/// In the same pass, the Verlet check: returns whether a grain is now farther than
+/// √`limit2` from its position `reference` at the last list build (or has a non-finite
+/// position); without a reference (no list yet) it returns true.
+pub fn kick_drift(
+    c: &mut GrainChunk<'_>,
+    dt: f64,
+    period_x: Option<f64>,
+    reference: Option<(&[f64], &[f64])>,
+    limit2: f64,
+) -> bool {
     let half = 0.5 * dt;
     let n = c.len();
+    let Some((ref_x, ref_y)) = reference.filter(|(rx, ry)| rx.len() == n && ry.len() == n) else {
+        drift_only(c, dt, period_x);
+        return true;
+    };
     let (fx, fy, inv_mass) = (&c.fx[..n], &c.fy[..n], &c.inv_mass[..n]);
     let (vx, vy, x, y) = (&mut c.vx[..n], &mut c.vy[..n], &mut c.x[..n], &mut c.y[..n]);
     let l = period_x.unwrap_or(f64::INFINITY);
+    let half_l = 0.5 * l;
+    let mut moved = false;
     for i in 0..n {
         vx[i] += half * fx[i] * inv_mass[i];
         vy[i] += half * fy[i] * inv_mass[i];
@@ -154,6 +134,34 @@ pub fn kick_drift(c: &mut GrainChunk<'_>, dt: f64, period_x: Option<f64>) {
         }
         x[i] = xi;
         y[i] += dt * vy[i];
+        let mut dx = xi - ref_x[i];
+        if dx > half_l {
+            dx -= l;
+        } else if dx < -half_l {
+            dx += l;
+        }
+        let dy = y[i] - ref_y[i];
+        let d2 = dx * dx + dy * dy;
+        // NaN counts as moved: the rebuild then reports it.
+        moved |= d2 > limit2 || d2.is_nan();
+    }
+    for ((w, t), ii) in c.omega.iter_mut().zip(c.torque.iter()).zip(c.inv_inertia) {
+        *w += half * t * ii;
+    }
+    moved
+}
+
+/// [`kick_drift`] without a Verlet reference.
+fn drift_only(c: &mut GrainChunk<'_>, dt: f64, period_x: Option<f64>) {
+    let half = 0.5 * dt;
+    for i in 0..c.len() {
+        c.vx[i] += half * c.fx[i] * c.inv_mass[i];
+        c.vy[i] += half * c.fy[i] * c.inv_mass[i];
+        c.x[i] += dt * c.vx[i];
+        c.y[i] += dt * c.vy[i];
+        if let Some(l) = period_x {
+            c.x[i] = c.x[i].rem_euclid(l);
+        }
     }
     for ((w, t), ii) in c.omega.iter_mut().zip(c.torque.iter()).zip(c.inv_inertia) {
         *w += half * t * ii;

@@ -152,16 +152,18 @@ impl World {
         let started = Instant::now();
         // 1. Grains: half kick with the old forces, drift, forces zeroed for the new evaluation;
         //    and the Verlet check: did any grain move more than skin/2 since the list was built?
-        let geometry = self.list_geometry();
+        let limit2 = 0.25 * self.config.skin * self.config.skin;
         let list = &self.list;
         let moved = par_chunks(
             &mut self.state.particles,
             &self.ranges,
             self.workers.as_ref(),
             |mut c| {
-                integrate::kick_drift(&mut c, dt, period);
+                let range = c.first..c.first + c.len();
+                let moved =
+                    integrate::kick_drift(&mut c, dt, period, list.reference(range), limit2);
                 integrate::zero_forces(&mut c);
-                list.moved_too_far(c.first..c.first + c.len(), c.x, c.y, &geometry)
+                moved
             },
         );
         // 2. Walls: piston half kick and drift, stage travel, shear drive; glued particles follow.

@@ -77,6 +77,11 @@ impl NeighborList {
         moved
     }
 
+    /// Positions of disks `range` at the last build (None before the first build).
+    pub fn reference(&self, range: std::ops::Range<usize>) -> Option<(&[f64], &[f64])> {
+        Some((self.ref_x.get(range.clone())?, self.ref_y.get(range)?))
+    }
+
     /// Rebuild from the current positions; history of pairs present before and after is kept.
     #[allow(clippy::too_many_arguments)]
     pub fn rebuild(
