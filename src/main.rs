@@ -141,7 +141,9 @@ fn sim(path: &Path, csv: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
         Some(dir) => {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
             let file = dir.join("observables.csv");
-            let mut w = std::io::BufWriter::new(
+            // Line-buffered: every sample is on disk as soon as it is taken, so a run that is
+            // killed keeps all samples up to then.
+            let mut w = std::io::LineWriter::new(
                 std::fs::File::create(&file)
                     .with_context(|| format!("creating {}", file.display()))?,
             );

@@ -174,3 +174,40 @@ fn bench_step_ends_with_its_figure() {
     assert!(cache.exists(), "the settled pack is cached");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn a_killed_run_keeps_every_sample_written_so_far() {
+    let dir = scratch("killed");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/demo.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_shearcell"))
+        .args([
+            "sim",
+            scene.to_str().unwrap(),
+            "--csv",
+            dir.to_str().unwrap(),
+            "--quiet",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let csv = dir.join("observables.csv");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let lines = |p: &Path| {
+        std::fs::read_to_string(p)
+            .map(|s| s.lines().count())
+            .unwrap_or(0)
+    };
+    while lines(&csv) < 4 && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.lines().count() >= 4, "samples lost: {text}");
+    // Every line on disk is a whole sample.
+    for line in text.lines().skip(1) {
+        assert_eq!(line.split(',').count(), 9, "partial line {line:?}");
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
