@@ -13,7 +13,7 @@ use crate::world::World;
 
 /// File magic of a snapshot; its last byte is the format version, bumped whenever a stored type
 /// changes (an old file is then refused, never misread).
-const MAGIC: &[u8; 8] = b"SCSNAP\0\x02";
+const MAGIC: &[u8; 8] = b"SCSNAP\0\x03";
 
 /// Everything needed to continue a run exactly.
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -32,9 +32,9 @@ pub struct StageTimers {
     pub fields: Duration,
 }
 
-/// A force buffer of one worker beyond the first. A worker writes forces only on its own grains,
-/// on grains after them (the half list holds j > i) and on wall particles, so its buffer covers
-/// the disks from its first grain on: `fx[k]` is the force on disk `first + k`.
+/// A force buffer of one worker beyond the first, indexed by disk. A worker writes forces only
+/// on its own grains, on grains after them (the half list holds j > i) and on wall particles, so
+/// only the disks from `first` on are zeroed and read.
 #[derive(Default)]
 struct ForceBuffer {
     first: usize,
@@ -382,7 +382,6 @@ impl World {
             law: self.config.law,
             period_x: self.config.period_x(),
             dt: self.config.timestep.dt,
-            index_offset: 0,
         };
         let (start, neighbors, pair) = (&self.list.start, &self.list.neighbors, &self.list.pair);
         let mut main_out = KernelOutput {
@@ -439,26 +438,23 @@ impl World {
                         .zip(histories.into_par_iter())
                         .zip(other_ranges.par_iter())
                         .map(|((buf, history), range)| {
+                            // Only disks from the worker's first grain on are written: zero those.
                             buf.first = range.start;
                             for v in [&mut buf.fx, &mut buf.fy] {
-                                v.clear();
-                                v.resize(n - range.start, 0.0);
+                                v.resize(n, 0.0);
+                                v[range.start..].fill(0.0);
                             }
-                            buf.torque.clear();
                             if ROTATION {
-                                buf.torque.resize(n - range.start, 0.0);
+                                buf.torque.resize(n, 0.0);
+                                buf.torque[range.start..].fill(0.0);
                             }
                             let mut out = KernelOutput {
                                 fx: &mut buf.fx,
                                 fy: &mut buf.fy,
                                 torque: &mut buf.torque,
                             };
-                            let shifted = KernelInput {
-                                index_offset: range.start,
-                                ..input
-                            };
                             accumulate::<FRICTION, ROTATION>(
-                                &shifted,
+                                &input,
                                 start,
                                 neighbors,
                                 pair,
@@ -549,10 +545,7 @@ fn add_buffers(
         if from >= range.end {
             continue;
         }
-        let (dst, src) = (
-            from - range.start..range.end - range.start,
-            from - buf.first..range.end - buf.first,
-        );
+        let (dst, src) = (from - range.start..range.end - range.start, from..range.end);
         for (f, b) in fx[dst.clone()].iter_mut().zip(&buf.fx[src.clone()]) {
             *f += b;
         }

@@ -61,7 +61,7 @@ fn restored_run_continues_bit_identically() {
 fn a_corrupt_snapshot_is_refused_with_its_path() {
     let dir = tempfile_dir();
     let path = dir.join("bad.snap");
-    std::fs::write(&path, b"SCSNAP\0\x02garbage").unwrap();
+    std::fs::write(&path, b"SCSNAP\0\x03garbage").unwrap();
     let err = Snapshot::load(&path).unwrap_err().to_string();
     assert!(err.contains("bad.snap") && err.contains("corrupt"), "{err}");
     std::fs::write(&path, b"not a snapshot").unwrap();

@@ -26,9 +26,6 @@ pub struct KernelInput<'a> {
     pub period_x: Option<f64>,
     /// Timestep (the tangential spring integrates v_t dt).
     pub dt: f64,
-    /// The output arrays start at this disk index (a worker's buffer covers disks from its
-    /// first grain on).
-    pub index_offset: usize,
 }
 
 /// Where the force loop accumulates: one set per worker.
@@ -64,7 +61,7 @@ impl ContactStats {
 }
 
 /// Accumulate contact forces of grains `grains` (their list entries `start[i]..start[i+1]`, with
-/// `pair[k]` = [R_eff, m_eff γ_n′, m_eff γ_t′] of entry k) into `out`. `history` holds the tangential springs of
+/// `pair[k]` = [R_i + R_j, R_eff, m_eff γ_n′, m_eff γ_t′] of entry k) into `out`. `history` holds the tangential springs of
 /// exactly those entries (empty without friction); `n_grains` tells grains from wall particles for
 /// the stats.
 ///
@@ -77,7 +74,7 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
     input: &KernelInput<'_>,
     start: &[u32],
     neighbors: &[u32],
-    pair: &[[f64; 3]],
+    pair: &[[f64; 4]],
     grains: std::ops::Range<usize>,
     n_grains: usize,
     history: &mut [f64],
@@ -93,18 +90,16 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
         law,
         period_x,
         dt,
-        index_offset,
         ..
     } = *input;
     // Slicing every array to one length lets the compiler check an index once for all of them.
     let n = x.len();
     let (y, vx, vy, radius) = (&y[..n], &vx[..n], &vy[..n], &radius[..n]);
     let omega = if ROTATION { &omega[..n] } else { omega };
-    let m = n - index_offset;
-    let fx = &mut out.fx[..m];
-    let fy = &mut out.fy[..m];
+    let fx = &mut out.fx[..n];
+    let fy = &mut out.fy[..n];
     let torque: &mut [f64] = if ROTATION {
-        &mut out.torque[..m]
+        &mut out.torque[..n]
     } else {
         &mut out.torque[..]
     };
@@ -138,8 +133,7 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
                 }
             }
             let dy = yi - y[j];
-            let rj = radius[j];
-            let rsum = ri + rj;
+            let [rsum, reff, damp_n, damp_t] = pr[m];
             let r2 = dx * dx + dy * dy;
             if r2 >= rsum * rsum {
                 if FRICTION {
@@ -154,7 +148,8 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
             let inv_r = 1.0 / r;
             let (nx, ny) = (dx * inv_r, dy * inv_r);
             let overlap = rsum - r;
-            let [reff, damp_n, damp_t] = pr[m];
+            // R_j from the stored sum: spares a gather per entry (round-off of R_i only).
+            let rj = rsum - ri;
             let sq = (overlap * reff).sqrt();
             let dvx = vxi - vx[j];
             let dvy = vyi - vy[j];
@@ -187,13 +182,13 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
                 if ROTATION {
                     // τ = −R n × F_t, and n × (ft t̂) = ft.
                     ti -= ri * ft;
-                    torque[j - index_offset] -= rj * ft;
+                    torque[j] -= rj * ft;
                 }
             }
             fxi += fpx;
             fyi += fpy;
-            fx[j - index_offset] -= fpx;
-            fy[j - index_offset] -= fpy;
+            fx[j] -= fpx;
+            fy[j] -= fpy;
             let with_wall = (j >= n_grains) as usize;
             stats.grain_wall += with_wall;
             stats.grain_grain += 1 - with_wall;
@@ -201,10 +196,10 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
                 stats.max_overlap = overlap;
             }
         }
-        fx[i - index_offset] += fxi;
-        fy[i - index_offset] += fyi;
+        fx[i] += fxi;
+        fy[i] += fyi;
         if ROTATION {
-            torque[i - index_offset] += ti;
+            torque[i] += ti;
         }
     }
     stats

@@ -17,9 +17,9 @@ pub struct NeighborList {
     pub start: Vec<u32>,
     /// Neighbour indices, sorted within each grain's range.
     pub neighbors: Vec<u32>,
-    /// [R_eff, m_eff γ_n′, m_eff γ_t′] of each entry, computed once per build (spares two
-    /// divisions and two products per contact).
-    pub pair: Vec<[f64; 3]>,
+    /// [R_i + R_j, R_eff, m_eff γ_n′, m_eff γ_t′] of each entry, computed once per build
+    /// (spares a gather, two divisions and two products per contact).
+    pub pair: Vec<[f64; 4]>,
     /// Tangential spring ξ of each entry (along t̂ = ẑ × n); empty when the scene has no friction.
     pub history: Vec<f64>,
     /// Positions at the last build (all disks).
@@ -131,8 +131,10 @@ impl NeighborList {
                         let j = j as usize;
                         let meff = 1.0 / (inv_mass[i] + inv_mass[j]);
                         let [gamma_n, gamma_t] = geometry.damping;
+                        let rsum = radius[i] + radius[j];
                         [
-                            radius[i] * radius[j] / (radius[i] + radius[j]),
+                            rsum,
+                            radius[i] * radius[j] / rsum,
                             meff * gamma_n,
                             meff * gamma_t,
                         ]
