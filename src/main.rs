@@ -6,6 +6,10 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use std::io::Write;
+
+use shearcell_daq::log::{export, read_log, LogOptions, LogWriter};
+use shearcell_daq::{sim_record, DaqError};
 use shearcell_sim::{bench_scene, Observables, Scene, SimError, World};
 
 #[derive(Parser)]
@@ -33,9 +37,30 @@ enum Command {
         /// Write the observables as DIR/observables.csv.
         #[arg(long, value_name = "DIR")]
         csv: Option<PathBuf>,
+        /// Record the run as an MCAP log (docs/log-format.md).
+        #[arg(long, value_name = "RUN.mcap")]
+        out: Option<PathBuf>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Write a valid, indexed log from a truncated one.
+    Recover {
+        /// The broken log.
+        broken: PathBuf,
+        /// Where the whole one goes.
+        fixed: PathBuf,
+    },
+    /// Print one topic of a log as CSV or JSON lines.
+    Export {
+        /// The log.
+        file: PathBuf,
+        /// The topic, e.g. /sensor/pressure.
+        #[arg(long)]
+        topic: String,
+        /// Output format.
+        #[arg(long, value_enum, default_value = "csv")]
+        format: ExportFormat,
     },
     /// Benchmarks.
     Bench {
@@ -67,6 +92,15 @@ enum BenchCommand {
     },
 }
 
+/// Formats of `export`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ExportFormat {
+    /// Comma-separated, with a header.
+    Csv,
+    /// One JSON object per line.
+    Json,
+}
+
 /// An error and the exit status it maps to.
 struct Failure {
     error: anyhow::Error,
@@ -75,10 +109,15 @@ struct Failure {
 
 impl From<anyhow::Error> for Failure {
     fn from(error: anyhow::Error) -> Self {
-        let code = match error.downcast_ref::<SimError>() {
-            Some(SimError::Io { .. } | SimError::Parse { .. } | SimError::Invalid { .. }) => 2,
-            _ => 1,
+        let bad_input = matches!(
+            error.downcast_ref::<SimError>(),
+            Some(SimError::Io { .. } | SimError::Parse { .. } | SimError::Invalid { .. })
+        ) || match error.downcast_ref::<DaqError>() {
+            Some(DaqError::NotALog { .. } | DaqError::NoSuchTopic { .. }) => true,
+            Some(DaqError::Io { source, .. }) => source.kind() == std::io::ErrorKind::NotFound,
+            _ => false,
         };
+        let code = if bad_input { 2 } else { 1 };
         Failure { error, code }
     }
 }
@@ -97,7 +136,18 @@ fn main() -> ExitCode {
 fn run(command: Command) -> Result<(), Failure> {
     let result = match command {
         Command::Check { file } => check(&file),
-        Command::Sim { scene, csv, quiet } => sim(&scene, csv.as_deref(), quiet),
+        Command::Sim {
+            scene,
+            csv,
+            out,
+            quiet,
+        } => sim(&scene, csv.as_deref(), out.as_deref(), quiet),
+        Command::Recover { broken, fixed } => recover(&broken, &fixed),
+        Command::Export {
+            file,
+            topic,
+            format,
+        } => export(&file, &topic, format),
         Command::Bench {
             what:
                 BenchCommand::Step {
@@ -134,54 +184,137 @@ fn check(file: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn sim(path: &Path, csv: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
-    let scene = Scene::load(path)?;
+fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let scene = Scene::from_toml(&text, &path.display().to_string())?;
     let mut world = World::new(&scene)?;
-    let mut writer = match csv {
-        Some(dir) => {
-            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-            let file = dir.join("observables.csv");
-            // Line-buffered: every sample is on disk as soon as it is taken, so a run that is
-            // killed keeps all samples up to then.
-            let mut w = std::io::LineWriter::new(
-                std::fs::File::create(&file)
-                    .with_context(|| format!("creating {}", file.display()))?,
-            );
-            use std::io::Write;
-            writeln!(w, "{}", Observables::CSV_HEADER).context("writing observables.csv")?;
+    let mut csv_sink = csv.map(CsvSink::create).transpose()?;
+    let mut log = match out {
+        Some(file) => {
+            let start_unix_nanos = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos() as u64);
+            let options = LogOptions {
+                start_unix_nanos,
+                ..LogOptions::default()
+            };
+            let mut w = LogWriter::create(file, options)?;
+            let run_id = file
+                .file_stem()
+                .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
+            sim_record::write_run_metadata(&mut w, &scene, &text, &run_id, start_unix_nanos)?;
             Some((file, w))
         }
         None => None,
     };
     let duration = scene.spec.run.duration;
     let bar = progress_bar(duration, quiet);
-    let mut write_error = None;
+    let mut sink_error: Option<anyhow::Error> = None;
     let mut last = None;
     let result = world.run_sampled(duration, scene.spec.run.sample_interval, |obs| {
         bar.set_position((obs.t / duration.max(f64::MIN_POSITIVE) * 1000.0) as u64);
-        if let Some((_, w)) = writer.as_mut() {
-            use std::io::Write;
-            if let Err(e) = writeln!(w, "{}", obs.csv_row()) {
-                write_error.get_or_insert(e);
+        if let Some(c) = csv_sink.as_mut() {
+            if let Err(e) = c.write(obs) {
+                sink_error.get_or_insert(e);
+            }
+        }
+        if let Some((_, w)) = log.as_mut() {
+            if let Err(e) = sim_record::log_observables(w, &scene, obs) {
+                sink_error.get_or_insert(e.into());
             }
         }
         last = Some(*obs);
     });
     bar.finish_and_clear();
-    // Whatever happened, keep every sample taken so far.
-    if let Some((file, mut w)) = writer {
-        use std::io::Write;
-        w.flush()
-            .with_context(|| format!("writing {}", file.display()))?;
-        if let Some(e) = write_error {
-            return Err(anyhow::Error::from(e).context(format!("writing {}", file.display())));
-        }
-        eprintln!("wrote {}", file.display());
+    // Whatever happened, close the sinks: every sample taken so far stays readable.
+    if let Some(c) = csv_sink {
+        c.finish()?;
+    }
+    if let Some((file, w)) = log {
+        let summary = w.finish()?;
+        eprintln!("wrote {} ({} messages)", file.display(), summary.messages);
+    }
+    if let Some(e) = sink_error {
+        return Err(e);
     }
     result.with_context(|| format!("running {}", path.display()))?;
     if let Some(o) = last {
         println!("{}", o.summary(&scene.spec.units));
     }
+    Ok(())
+}
+
+/// DIR/observables.csv, line-buffered: every sample is on disk as soon as it is taken, so a run
+/// that is killed keeps all samples up to then.
+struct CsvSink {
+    file: PathBuf,
+    writer: std::io::LineWriter<std::fs::File>,
+}
+
+impl CsvSink {
+    fn create(dir: &Path) -> anyhow::Result<CsvSink> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let file = dir.join("observables.csv");
+        let f =
+            std::fs::File::create(&file).with_context(|| format!("creating {}", file.display()))?;
+        let mut sink = CsvSink {
+            file,
+            writer: std::io::LineWriter::new(f),
+        };
+        writeln!(sink.writer, "{}", Observables::CSV_HEADER)
+            .with_context(|| format!("writing {}", sink.file.display()))?;
+        Ok(sink)
+    }
+
+    fn write(&mut self, obs: &Observables) -> anyhow::Result<()> {
+        writeln!(self.writer, "{}", obs.csv_row())
+            .with_context(|| format!("writing {}", self.file.display()))
+    }
+
+    fn finish(mut self) -> anyhow::Result<()> {
+        self.writer
+            .flush()
+            .with_context(|| format!("writing {}", self.file.display()))?;
+        eprintln!("wrote {}", self.file.display());
+        Ok(())
+    }
+}
+
+fn recover(broken: &Path, fixed: &Path) -> anyhow::Result<()> {
+    let log = shearcell_daq::log::recover(broken, fixed)?;
+    match &log.truncated {
+        Some(why) => println!(
+            "{}: {} messages recovered into {} ({why})",
+            broken.display(),
+            log.messages.len(),
+            fixed.display()
+        ),
+        None => println!(
+            "{}: complete; {} messages copied into {}",
+            broken.display(),
+            log.messages.len(),
+            fixed.display()
+        ),
+    }
+    Ok(())
+}
+
+fn export(file: &Path, topic: &str, format: ExportFormat) -> anyhow::Result<()> {
+    let log = read_log(file)?;
+    if let Some(why) = &log.truncated {
+        eprintln!("warning: {}: {why}", file.display());
+    }
+    let format = match format {
+        ExportFormat::Csv => export::Format::Csv,
+        ExportFormat::Json => export::Format::Json,
+    };
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    export::export(&log, &file.display().to_string(), topic, format, &mut out)?;
+    out.flush().context("writing to standard output")?;
     Ok(())
 }
 

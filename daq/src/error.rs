@@ -1,0 +1,53 @@
+//! The one error type of the DAQ crate.
+
+/// What can go wrong recording or reading a log.
+#[derive(Debug, thiserror::Error)]
+pub enum DaqError {
+    /// The file could not be opened, read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// Which file.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The MCAP layer refused a record.
+    #[error("{path}: {message}")]
+    Mcap {
+        /// Which file.
+        path: String,
+        /// What the MCAP library said.
+        message: String,
+    },
+    /// A message could not be encoded or decoded.
+    #[error("{path}: topic {topic}: {message}")]
+    Message {
+        /// Which file.
+        path: String,
+        /// Which topic.
+        topic: String,
+        /// What was wrong.
+        message: String,
+    },
+    /// The file holds no readable MCAP data at all.
+    #[error("{path}: not an MCAP log ({message})")]
+    NotALog {
+        /// Which file.
+        path: String,
+        /// What was found instead.
+        message: String,
+    },
+    /// A topic was asked for that the log does not have.
+    #[error("{path}: no topic {topic}; the log has {available}")]
+    NoSuchTopic {
+        /// Which file.
+        path: String,
+        /// The topic asked for.
+        topic: String,
+        /// The topics present.
+        available: String,
+    },
+}
+
+/// Result alias of the DAQ crate.
+pub type Result<T> = std::result::Result<T, DaqError>;

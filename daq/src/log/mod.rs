@@ -1,0 +1,28 @@
+//! The MCAP log: a writer that closes a chunk at least every `flush_interval` (so a killed
+//! recorder loses at most that much), a reader that reads a truncated file up to its last
+//! complete chunk and says so, recovery of a truncated file into a whole one, and export.
+
+pub mod export;
+pub mod reader;
+pub mod writer;
+
+pub use reader::{read_log, ChannelInfo, Log, LogMessage};
+pub use writer::{LogOptions, LogWriter};
+
+/// Rewrite everything readable of `broken` into `fixed`, a valid, indexed, finished log.
+/// Returns what was read (to report how much was saved and whether it was truncated).
+pub fn recover(broken: &std::path::Path, fixed: &std::path::Path) -> crate::Result<Log> {
+    let log = read_log(broken)?;
+    let mut out = LogWriter::create(fixed, LogOptions::default())?;
+    for (name, entries) in &log.metadata {
+        out.write_metadata(name, entries)?;
+    }
+    for m in &log.messages {
+        let Some(channel) = log.channels.get(&m.topic) else {
+            continue;
+        };
+        out.write_raw(channel, m.log_time_nanos, &m.data)?;
+    }
+    out.finish()?;
+    Ok(log)
+}

@@ -1,0 +1,136 @@
+//! The log's topics and their messages (the contract between daq, replay and analysis; see
+//! docs/log-format.md). Messages are JSON (MCAP message encoding `json`, schemas in JSON Schema),
+//! which Foxglove and the python `mcap` package decode without generated code. Every message
+//! carries the device time `t_s`, seconds since run start, and SI units in its field names.
+
+use serde::{Deserialize, Serialize};
+
+/// Capacitive sensor: a batch of consecutive samples of the shear boundary's displacement.
+pub const DISPLACEMENT: &str = "/sensor/displacement";
+/// Compression boundary position.
+pub const STAGE_POSITION: &str = "/stage/position";
+/// Force on the compression boundary per unit length.
+pub const PRESSURE: &str = "/sensor/pressure";
+/// Shear boundary speed.
+pub const SHEAR_DRIVE: &str = "/shear/drive";
+/// Protocol phase transitions.
+pub const PROTOCOL_PHASE: &str = "/protocol/phase";
+/// Simulated rig diagnostics.
+pub const SIM_DIAGNOSTICS: &str = "/sim/diagnostics";
+
+/// `/sensor/displacement`: `displacement_m[k]` was sampled at `t_s + k / sample_rate_hz`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DisplacementBatch {
+    /// Device time of the first sample, s.
+    pub t_s: f64,
+    /// Sampling rate, Hz.
+    pub sample_rate_hz: f64,
+    /// The samples, m.
+    pub displacement_m: Vec<f64>,
+}
+
+/// `/stage/position`: the compression boundary (for the simulated cell: the top wall's centre
+/// line above the bottom wall's, i.e. the wall gap L_y).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StagePosition {
+    /// Device time, s.
+    pub t_s: f64,
+    /// Position, m.
+    pub position_m: f64,
+}
+
+/// `/sensor/pressure`: force on the compression boundary per unit length.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pressure {
+    /// Device time, s.
+    pub t_s: f64,
+    /// Line pressure, N/m.
+    pub pressure_n_per_m: f64,
+}
+
+/// `/sim/diagnostics`: what the engine saw at this time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimDiagnostics {
+    /// Device (simulated) time, s.
+    pub t_s: f64,
+    /// Kinetic energy of the grains, J.
+    pub kinetic_energy_j: f64,
+    /// Number of contacts.
+    pub contacts: u64,
+    /// Coordination number.
+    pub coordination: f64,
+    /// Largest overlap, m.
+    pub max_overlap_m: f64,
+    /// Packing fraction Φ.
+    pub packing_fraction: f64,
+    /// Timestep, s.
+    pub dt_s: f64,
+}
+
+/// A message type that can be logged on its topic.
+pub trait Topic: Serialize {
+    /// The topic it goes on.
+    const TOPIC: &'static str;
+    /// The schema name.
+    const SCHEMA_NAME: &'static str;
+    /// Its JSON Schema.
+    const JSON_SCHEMA: &'static str;
+    /// Device time, s.
+    fn t_s(&self) -> f64;
+}
+
+macro_rules! topic {
+    ($ty:ty, $topic:expr, $name:expr, $schema:expr) => {
+        impl Topic for $ty {
+            const TOPIC: &'static str = $topic;
+            const SCHEMA_NAME: &'static str = $name;
+            const JSON_SCHEMA: &'static str = $schema;
+            fn t_s(&self) -> f64 {
+                self.t_s
+            }
+        }
+    };
+}
+
+topic!(
+    DisplacementBatch,
+    DISPLACEMENT,
+    "shearcell.DisplacementBatch",
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"sample_rate_hz":{"type":"number"},"displacement_m":{"type":"array","items":{"type":"number"}}},"required":["t_s","sample_rate_hz","displacement_m"]}"#
+);
+topic!(
+    StagePosition,
+    STAGE_POSITION,
+    "shearcell.StagePosition",
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"position_m":{"type":"number"}},"required":["t_s","position_m"]}"#
+);
+topic!(
+    Pressure,
+    PRESSURE,
+    "shearcell.Pressure",
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"pressure_n_per_m":{"type":"number"}},"required":["t_s","pressure_n_per_m"]}"#
+);
+topic!(
+    SimDiagnostics,
+    SIM_DIAGNOSTICS,
+    "shearcell.SimDiagnostics",
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"kinetic_energy_j":{"type":"number"},"contacts":{"type":"integer"},"coordination":{"type":"number"},"max_overlap_m":{"type":"number"},"packing_fraction":{"type":"number"},"dt_s":{"type":"number"}},"required":["t_s"]}"#
+);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_schema_is_valid_json_naming_t_s() {
+        for schema in [
+            DisplacementBatch::JSON_SCHEMA,
+            StagePosition::JSON_SCHEMA,
+            Pressure::JSON_SCHEMA,
+            SimDiagnostics::JSON_SCHEMA,
+        ] {
+            let v: serde_json::Value = serde_json::from_str(schema).unwrap();
+            assert!(v["properties"]["t_s"].is_object(), "{schema}");
+        }
+    }
+}

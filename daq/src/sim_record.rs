@@ -1,0 +1,96 @@
+//! Recording a simulation into the log: the engine's observables in SI on the same topics the
+//! physical cell uses, plus the run, sample and scene metadata. (The simulated rig of the
+//! recorded-runs issue will produce the full set of topics; this is what `shearcell sim --out`
+//! records until then.)
+
+use std::collections::BTreeMap;
+
+use shearcell_sim::{Observables, Scene};
+
+use crate::error::Result;
+use crate::log::LogWriter;
+use crate::schema::{Pressure, SimDiagnostics, StagePosition};
+
+/// Log one sample of the observables: the wall gap on `/stage/position`, the pressure on the top
+/// wall on `/sensor/pressure`, and the diagnostics on `/sim/diagnostics`.
+pub fn log_observables(w: &mut LogWriter, scene: &Scene, obs: &Observables) -> Result<()> {
+    let u = &scene.spec.units;
+    let t_s = u.t_s(obs.t);
+    if let Some(gap) = obs.wall_gap {
+        w.log(&StagePosition {
+            t_s,
+            position_m: u.length_m(gap),
+        })?;
+    }
+    if let Some(p) = obs.top_pressure {
+        w.log(&Pressure {
+            t_s,
+            pressure_n_per_m: u.pressure_n_per_m(p),
+        })?;
+    }
+    w.log(&SimDiagnostics {
+        t_s,
+        kinetic_energy_j: u.energy_j(obs.kinetic_energy),
+        contacts: obs.contacts as u64,
+        coordination: obs.coordination,
+        max_overlap_m: u.length_m(obs.max_overlap),
+        packing_fraction: obs.packing_fraction,
+        dt_s: u.t_s(scene.config.dt()),
+    })
+}
+
+/// Write the `run`, `sample` and `scene` metadata records of a simulated run.
+pub fn write_run_metadata(
+    w: &mut LogWriter,
+    scene: &Scene,
+    scene_text: &str,
+    run_id: &str,
+    start_unix_nanos: u64,
+) -> Result<()> {
+    let s = |v: &str| v.to_string();
+    let run = BTreeMap::from([
+        (s("id"), s(run_id)),
+        (s("start_unix_nanos"), start_unix_nanos.to_string()),
+        (s("software_version"), s(env!("CARGO_PKG_VERSION"))),
+        (s("rig_backend"), s("simulated/dem")),
+        (s("operator"), std::env::var("USER").unwrap_or_default()),
+        (s("notes"), scene.spec.name.clone()),
+    ]);
+    w.write_metadata("run", &run)?;
+    let p = &scene.state.particles;
+    let mut diameters: Vec<f64> = p.radius[..p.n_grains].iter().map(|r| 2.0 * r).collect();
+    diameters.sort_by(f64::total_cmp);
+    diameters.dedup();
+    let u = &scene.spec.units;
+    let sample = BTreeMap::from([
+        (s("grains"), p.n_grains.to_string()),
+        (
+            s("diameters_m"),
+            diameters
+                .iter()
+                .map(|d| format!("{}", u.length_m(*d)))
+                .collect::<Vec<_>>()
+                .join(" "),
+        ),
+        (s("friction_coefficient"), scene.config.law.mu.to_string()),
+        (
+            s("cell_width_m"),
+            u.length_m(scene.config.width).to_string(),
+        ),
+        (
+            s("cell_height_m"),
+            u.length_m(scene.config.height).to_string(),
+        ),
+        (s("unit_length_m"), u.diameter_m.to_string()),
+        (s("unit_mass_kg"), u.mass_kg.to_string()),
+        (s("unit_time_s"), u.time_s().to_string()),
+    ]);
+    w.write_metadata("sample", &sample)?;
+    w.write_metadata(
+        "scene",
+        &BTreeMap::from([
+            (s("source"), scene.source.clone()),
+            (s("text"), s(scene_text)),
+        ]),
+    )
+}

@@ -1,0 +1,196 @@
+//! End-to-end tests of the log: `shearcell sim --out` writes an MCAP file that the python `mcap`
+//! package decodes to exactly what the Rust reader reads; a killed recording reads back to
+//! within the flush interval and `shearcell recover` makes it whole; `export` prints a topic.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use shearcell_daq::log::read_log;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_shearcell"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("shearcell-log-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn scene(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name)
+}
+
+/// Whether python3 with the `mcap` package is here. CI installs it and sets CI=true, so there a
+/// missing package is a failure, not a skip.
+fn python_mcap() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import mcap"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok && std::env::var("CI").is_ok() {
+        panic!("python3 with the mcap package is required in CI (.ci/run installs it)");
+    }
+    if !ok {
+        eprintln!("skipping: python3 -c 'import mcap' fails (pip install mcap)");
+    }
+    ok
+}
+
+#[test]
+fn python_mcap_decodes_every_topic_schema_and_metadata_record_as_written() {
+    let dir = scratch("python");
+    let run = dir.join("two-disks.mcap");
+    let out = bin()
+        .args([
+            "sim",
+            scene("two-disk-collision.toml").to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = read_log(&run).unwrap();
+    assert!(log.truncated.is_none());
+    if !python_mcap() {
+        return;
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_log.py");
+    let py = Command::new("python3")
+        .arg(&script)
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    let seen: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+    // Same topics, same channels, same messages in the same order, same log times.
+    assert_eq!(
+        seen["topics"].as_object().unwrap().len(),
+        log.channels.len()
+    );
+    for (topic, channel) in &log.channels {
+        let t = &seen["topics"][topic];
+        assert_eq!(t["schema_name"], channel.schema_name.as_str());
+        assert_eq!(t["schema_encoding"], "jsonschema");
+        assert_eq!(t["message_encoding"], "json");
+        let ours: Vec<serde_json::Value> = log
+            .topic(topic)
+            .map(|m| serde_json::from_slice(&m.data).unwrap())
+            .collect();
+        assert_eq!(t["messages"].as_array().unwrap(), &ours, "topic {topic}");
+        let times: Vec<u64> = log.topic(topic).map(|m| m.log_time_nanos).collect();
+        assert_eq!(
+            t["log_time_ns"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_u64().unwrap())
+                .collect::<Vec<_>>(),
+            times
+        );
+    }
+    for (name, entries) in &log.metadata {
+        let m = seen["metadata"][name].as_object().unwrap();
+        assert_eq!(m.len(), entries.len(), "metadata {name}");
+        for (k, v) in entries {
+            assert_eq!(m[k], v.as_str(), "metadata {name}.{k}");
+        }
+    }
+    assert!(seen["metadata"]["scene"]["text"]
+        .as_str()
+        .unwrap()
+        .contains("two unit disks"));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_killed_recording_reads_back_and_recover_makes_it_whole() {
+    let dir = scratch("killed");
+    let run = dir.join("killed.mcap");
+    let mut child = bin()
+        .args([
+            "sim",
+            scene("paper-preparation.toml").to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--quiet",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // The writer closes a chunk at least every second: after 3.5 s some are on disk.
+    std::thread::sleep(std::time::Duration::from_millis(3500));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let log = read_log(&run).unwrap();
+    assert!(log.truncated.is_some(), "a killed recording has no footer");
+    assert!(!log.messages.is_empty(), "flushed chunks must be readable");
+    assert!(log.metadata("run").is_some());
+    let fixed = dir.join("fixed.mcap");
+    let out = bin()
+        .args(["recover", run.to_str().unwrap(), fixed.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("recovered"));
+    let whole = read_log(&fixed).unwrap();
+    assert!(whole.truncated.is_none());
+    assert_eq!(whole.messages, log.messages);
+    let csv = bin()
+        .args([
+            "export",
+            fixed.to_str().unwrap(),
+            "--topic",
+            "/sim/diagnostics",
+        ])
+        .output()
+        .unwrap();
+    assert!(csv.status.success());
+    let text = String::from_utf8(csv.stdout).unwrap();
+    assert!(text.starts_with("t_s,"), "{text}");
+    assert_eq!(
+        text.lines().count(),
+        1 + log.topic("/sim/diagnostics").count()
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn bad_logs_exit_2_naming_the_file() {
+    let dir = scratch("bad");
+    let notes = dir.join("notes.mcap");
+    std::fs::write(&notes, "not a log").unwrap();
+    for args in [
+        vec!["export", notes.to_str().unwrap(), "--topic", "/x"],
+        vec!["recover", notes.to_str().unwrap(), "/tmp/never.mcap"],
+    ] {
+        let out = bin().args(&args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("notes.mcap") && err.contains("not an MCAP log"),
+            "{err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
