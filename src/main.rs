@@ -206,6 +206,8 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
                 .file_stem()
                 .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
             sim_record::write_run_metadata(&mut w, &scene, &text, &run_id, start_unix_nanos)?;
+            // On disk now: a run killed in its first second still leaves a log naming itself.
+            w.flush()?;
             Some((file, w))
         }
         None => None,
@@ -222,25 +224,39 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
             }
         }
         if let Some((_, w)) = log.as_mut() {
-            if let Err(e) = sim_record::log_observables(w, &scene, obs) {
+            // After each sample: a slow run does not hold its last sample in an open chunk.
+            if let Err(e) =
+                sim_record::log_observables(w, &scene, obs).and_then(|()| w.flush_if_due())
+            {
                 sink_error.get_or_insert(e.into());
             }
         }
         last = Some(*obs);
     });
     bar.finish_and_clear();
-    // Whatever happened, close the sinks: every sample taken so far stays readable.
+    // Whatever happened, close both sinks: every sample taken so far stays readable. Then report
+    // the run's own failure first, then the sinks'; the others are printed, not lost.
+    let mut errors: Vec<anyhow::Error> = Vec::new();
+    if let Err(e) = result {
+        errors.push(anyhow::Error::from(e).context(format!("running {}", path.display())));
+    }
+    errors.extend(sink_error);
     if let Some(c) = csv_sink {
-        c.finish()?;
+        errors.extend(c.finish().err());
     }
     if let Some((file, w)) = log {
-        let summary = w.finish()?;
-        eprintln!("wrote {} ({} messages)", file.display(), summary.messages);
+        match w.finish() {
+            Ok(summary) => eprintln!("wrote {} ({} messages)", file.display(), summary.messages),
+            Err(e) => errors.push(e.into()),
+        }
     }
-    if let Some(e) = sink_error {
-        return Err(e);
+    let mut errors = errors.into_iter();
+    if let Some(first) = errors.next() {
+        for other in errors {
+            eprintln!("error: {other:#}");
+        }
+        return Err(first);
     }
-    result.with_context(|| format!("running {}", path.display()))?;
     if let Some(o) = last {
         println!("{}", o.summary(&scene.spec.units));
     }

@@ -77,16 +77,22 @@ pub trait Topic: Serialize {
     const JSON_SCHEMA: &'static str;
     /// Device time, s.
     fn t_s(&self) -> f64;
+    /// Whether every number in it is finite (JSON has no NaN: it would be written as null).
+    fn is_finite(&self) -> bool;
 }
 
 macro_rules! topic {
-    ($ty:ty, $topic:expr, $name:expr, $schema:expr) => {
+    ($ty:ty, $topic:expr, $name:expr, $schema:expr, |$m:ident| $finite:expr) => {
         impl Topic for $ty {
             const TOPIC: &'static str = $topic;
             const SCHEMA_NAME: &'static str = $name;
             const JSON_SCHEMA: &'static str = $schema;
             fn t_s(&self) -> f64 {
                 self.t_s
+            }
+            fn is_finite(&self) -> bool {
+                let $m = self;
+                $finite
             }
         }
     };
@@ -96,25 +102,40 @@ topic!(
     DisplacementBatch,
     DISPLACEMENT,
     "shearcell.DisplacementBatch",
-    r#"{"type":"object","properties":{"t_s":{"type":"number"},"sample_rate_hz":{"type":"number"},"displacement_m":{"type":"array","items":{"type":"number"}}},"required":["t_s","sample_rate_hz","displacement_m"]}"#
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"sample_rate_hz":{"type":"number"},"displacement_m":{"type":"array","items":{"type":"number"}}},"required":["t_s","sample_rate_hz","displacement_m"]}"#,
+    |m| m.t_s.is_finite()
+        && m.sample_rate_hz.is_finite()
+        && m.displacement_m.iter().all(|d| d.is_finite())
 );
 topic!(
     StagePosition,
     STAGE_POSITION,
     "shearcell.StagePosition",
-    r#"{"type":"object","properties":{"t_s":{"type":"number"},"position_m":{"type":"number"}},"required":["t_s","position_m"]}"#
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"position_m":{"type":"number"}},"required":["t_s","position_m"]}"#,
+    |m| m.t_s.is_finite() && m.position_m.is_finite()
 );
 topic!(
     Pressure,
     PRESSURE,
     "shearcell.Pressure",
-    r#"{"type":"object","properties":{"t_s":{"type":"number"},"pressure_n_per_m":{"type":"number"}},"required":["t_s","pressure_n_per_m"]}"#
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"pressure_n_per_m":{"type":"number"}},"required":["t_s","pressure_n_per_m"]}"#,
+    |m| m.t_s.is_finite() && m.pressure_n_per_m.is_finite()
 );
 topic!(
     SimDiagnostics,
     SIM_DIAGNOSTICS,
     "shearcell.SimDiagnostics",
-    r#"{"type":"object","properties":{"t_s":{"type":"number"},"kinetic_energy_j":{"type":"number"},"contacts":{"type":"integer"},"coordination":{"type":"number"},"max_overlap_m":{"type":"number"},"packing_fraction":{"type":"number"},"dt_s":{"type":"number"}},"required":["t_s"]}"#
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"kinetic_energy_j":{"type":"number"},"contacts":{"type":"integer"},"coordination":{"type":"number"},"max_overlap_m":{"type":"number"},"packing_fraction":{"type":"number"},"dt_s":{"type":"number"}},"required":["t_s","kinetic_energy_j","contacts","coordination","max_overlap_m","packing_fraction","dt_s"]}"#,
+    |m| [
+        m.t_s,
+        m.kinetic_energy_j,
+        m.coordination,
+        m.max_overlap_m,
+        m.packing_fraction,
+        m.dt_s
+    ]
+    .iter()
+    .all(|v| v.is_finite())
 );
 
 #[cfg(test)]

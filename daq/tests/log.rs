@@ -218,3 +218,79 @@ fn a_file_that_is_not_a_log_is_refused_with_its_name() {
         .to_string();
     assert!(err.contains("missing.mcap"), "{err}");
 }
+
+#[test]
+fn corrupt_bytes_end_the_read_with_a_report_never_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let mut w = LogWriter::create(&path, options(Duration::ZERO)).unwrap();
+    write_messages(&mut w);
+    w.finish().unwrap();
+    let good = std::fs::read(&path).unwrap();
+    let bad = dir.path().join("bad.mcap");
+    // A record length near u64::MAX right after the magic (would overflow a length sum).
+    let mut huge = good[..8].to_vec();
+    huge.push(0x01);
+    huge.extend_from_slice(&[0xff; 8]);
+    huge.extend_from_slice(&[0u8; 64]);
+    std::fs::write(&bad, &huge).unwrap();
+    let log = read_log(&bad).unwrap();
+    assert!(log.truncated.is_some() && log.messages.is_empty());
+    // Flipped bytes in the middle of the data: the chunk's CRC catches it; what came before stays.
+    for at in [0.3, 0.6] {
+        let mut flipped = good.clone();
+        let k = (good.len() as f64 * at) as usize;
+        for b in &mut flipped[k..k + 16] {
+            *b ^= 0x5a;
+        }
+        std::fs::write(&bad, &flipped).unwrap();
+        let log = read_log(&bad).unwrap();
+        assert!(log.truncated.is_some(), "corruption at {at} not reported");
+        assert!(
+            !log.messages.is_empty() && log.messages.len() < 800,
+            "{} messages",
+            log.messages.len()
+        );
+    }
+    // Pure garbage after a valid magic.
+    let mut garbage = good[..8].to_vec();
+    garbage.extend((0..4096u32).map(|k| (k.wrapping_mul(2654435761) >> 13) as u8));
+    std::fs::write(&bad, &garbage).unwrap();
+    assert!(read_log(&bad).unwrap().truncated.is_some());
+}
+
+#[test]
+fn non_finite_or_negative_times_are_refused_not_written_as_null() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = LogWriter::create(
+        &dir.path().join("run.mcap"),
+        options(Duration::from_secs(1)),
+    )
+    .unwrap();
+    let err = w
+        .log(&Pressure {
+            t_s: 1.0,
+            pressure_n_per_m: f64::NAN,
+        })
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains(PRESSURE) && err.contains("NaN"), "{err}");
+    assert!(w
+        .log(&Pressure {
+            t_s: f64::INFINITY,
+            pressure_n_per_m: 1.0
+        })
+        .is_err());
+    assert!(w
+        .log(&Pressure {
+            t_s: -1.0,
+            pressure_n_per_m: 1.0
+        })
+        .is_err());
+    w.log(&Pressure {
+        t_s: 1.0,
+        pressure_n_per_m: 1.0,
+    })
+    .unwrap();
+    assert_eq!(w.finish().unwrap().messages, 1);
+}

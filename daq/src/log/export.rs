@@ -4,6 +4,7 @@ use std::io::Write;
 
 use super::reader::Log;
 use crate::error::{DaqError, Result};
+use crate::schema::{DisplacementBatch, Topic};
 
 /// Output formats of [`export`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -14,7 +15,8 @@ pub enum Format {
     Json,
 }
 
-/// Write the messages of `topic` to `out`. `path` names the log in errors.
+/// Write the messages of `topic` to `out`. `path` names the log in errors. CSV columns are the
+/// fields of the topic's schema, `t_s` first; a displacement batch becomes one row per sample.
 pub fn export(
     log: &Log,
     path: &str,
@@ -22,13 +24,13 @@ pub fn export(
     format: Format,
     out: &mut impl Write,
 ) -> Result<u64> {
-    if !log.channels.contains_key(topic) {
+    let Some(channel) = log.channels.get(topic) else {
         return Err(DaqError::NoSuchTopic {
             path: path.to_string(),
             topic: topic.to_string(),
             available: log.channels.keys().cloned().collect::<Vec<_>>().join(", "),
         });
-    }
+    };
     let io = |source| DaqError::Io {
         path: "<output>".to_string(),
         source,
@@ -39,50 +41,81 @@ pub fn export(
         message,
     };
     let mut rows = 0;
-    let mut header: Option<Vec<String>> = None;
-    for m in log.topic(topic) {
-        if format == Format::Json {
+    if format == Format::Json {
+        for m in log.topic(topic) {
             out.write_all(&m.data).map_err(io)?;
             out.write_all(b"\n").map_err(io)?;
             rows += 1;
-            continue;
         }
-        let value: serde_json::Value =
-            serde_json::from_slice(&m.data).map_err(|e| bad(e.to_string()))?;
-        let Some(object) = value.as_object() else {
-            return Err(bad("message is not a JSON object".to_string()));
-        };
-        // A displacement batch becomes one row per sample: t_s, displacement_m.
-        if let (Some(t0), Some(rate), Some(samples)) = (
-            object.get("t_s").and_then(|v| v.as_f64()),
-            object.get("sample_rate_hz").and_then(|v| v.as_f64()),
-            object.get("displacement_m").and_then(|v| v.as_array()),
-        ) {
-            if header.is_none() {
-                writeln!(out, "t_s,displacement_m").map_err(io)?;
-                header = Some(vec![]);
-            }
-            for (k, s) in samples.iter().enumerate() {
-                writeln!(out, "{},{}", t0 + k as f64 / rate, s).map_err(io)?;
+        return Ok(rows);
+    }
+    let batches = channel.schema_name == DisplacementBatch::SCHEMA_NAME;
+    let columns: Vec<String> = if batches {
+        vec!["t_s".to_string(), "displacement_m".to_string()]
+    } else {
+        let schema: serde_json::Value =
+            serde_json::from_slice(&channel.schema).map_err(|e| bad(format!("schema: {e}")))?;
+        let mut c: Vec<String> = schema["properties"]
+            .as_object()
+            .map(|p| p.keys().cloned().collect())
+            .unwrap_or_default();
+        c.retain(|k| k != "t_s");
+        c.insert(0, "t_s".to_string());
+        c
+    };
+    writeln!(out, "{}", columns.join(",")).map_err(io)?;
+    for m in log.topic(topic) {
+        if batches {
+            let b: DisplacementBatch =
+                serde_json::from_slice(&m.data).map_err(|e| bad(e.to_string()))?;
+            for (k, d) in b.displacement_m.iter().enumerate() {
+                writeln!(out, "{},{d}", b.t_s + k as f64 / b.sample_rate_hz).map_err(io)?;
                 rows += 1;
             }
             continue;
         }
-        let columns = header.get_or_insert_with(|| {
-            // t_s first, then the other fields in name order.
-            let mut c: Vec<String> = object.keys().filter(|k| *k != "t_s").cloned().collect();
-            c.insert(0, "t_s".to_string());
-            c
-        });
-        if rows == 0 {
-            writeln!(out, "{}", columns.join(",")).map_err(io)?;
-        }
+        let value: serde_json::Value =
+            serde_json::from_slice(&m.data).map_err(|e| bad(e.to_string()))?;
         let cells: Vec<String> = columns
             .iter()
-            .map(|c| object.get(c).map(|v| v.to_string()).unwrap_or_default())
+            .map(|c| csv_cell(&value[c.as_str()]))
             .collect();
         writeln!(out, "{}", cells.join(",")).map_err(io)?;
         rows += 1;
     }
     Ok(rows)
+}
+
+/// One CSV cell: numbers and booleans as written, strings quoted when needed, absent fields
+/// empty, arrays and objects as quoted JSON.
+fn csv_cell(v: &serde_json::Value) -> String {
+    let quote = |s: &str| {
+        if s.contains([',', '"', '\n', '\r']) {
+            format!("\"{}\"", s.replace('"', "\"\""))
+        } else {
+            s.to_string()
+        }
+    };
+    match v {
+        serde_json::Value::Null => String::new(),
+        serde_json::Value::Number(n) => n.to_string(),
+        serde_json::Value::Bool(b) => b.to_string(),
+        serde_json::Value::String(s) => quote(s),
+        other => quote(&other.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::csv_cell;
+    use serde_json::json;
+
+    #[test]
+    fn cells_are_quoted_as_csv_wants() {
+        assert_eq!(csv_cell(&json!(1.5)), "1.5");
+        assert_eq!(csv_cell(&json!(null)), "");
+        assert_eq!(csv_cell(&json!("a,b")), "\"a,b\"");
+        assert_eq!(csv_cell(&json!("say \"hi\"")), "\"say \"\"hi\"\"\"");
+        assert_eq!(csv_cell(&json!([1, 2])), "\"[1,2]\"");
+    }
 }

@@ -10,10 +10,15 @@ pub use reader::{read_log, ChannelInfo, Log, LogMessage};
 pub use writer::{LogOptions, LogWriter};
 
 /// Rewrite everything readable of `broken` into `fixed`, a valid, indexed, finished log.
-/// Returns what was read (to report how much was saved and whether it was truncated).
+/// Returns what was read (to report how much was saved and whether it was truncated). The new
+/// file is written beside `fixed` and renamed into place only when finished, so `fixed` may
+/// even be `broken` itself.
 pub fn recover(broken: &std::path::Path, fixed: &std::path::Path) -> crate::Result<Log> {
     let log = read_log(broken)?;
-    let mut out = LogWriter::create(fixed, LogOptions::default())?;
+    let mut partial = fixed.as_os_str().to_owned();
+    partial.push(".partial");
+    let partial = std::path::PathBuf::from(partial);
+    let mut out = LogWriter::create(&partial, LogOptions::default())?;
     for (name, entries) in &log.metadata {
         out.write_metadata(name, entries)?;
     }
@@ -24,5 +29,9 @@ pub fn recover(broken: &std::path::Path, fixed: &std::path::Path) -> crate::Resu
         out.write_raw(channel, m.log_time_nanos, &m.data)?;
     }
     out.finish()?;
+    std::fs::rename(&partial, fixed).map_err(|source| crate::DaqError::Io {
+        path: fixed.display().to_string(),
+        source,
+    })?;
     Ok(log)
 }

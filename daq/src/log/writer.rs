@@ -103,13 +103,31 @@ impl LogWriter {
         r.map_err(|e| self.mcap_err(e))
     }
 
-    /// Log a message on its topic at its device time.
+    /// Log a message on its topic at its device time. Refused: a NaN or infinite field (JSON
+    /// has no such numbers), a negative time.
     pub fn log<T: Topic>(&mut self, message: &T) -> Result<()> {
-        let data = serde_json::to_vec(message).map_err(|e| DaqError::Message {
+        let refuse = |what: String| DaqError::Message {
             path: self.path.clone(),
             topic: T::TOPIC.to_string(),
-            message: e.to_string(),
-        })?;
+            message: what,
+        };
+        if !message.is_finite() {
+            return Err(refuse("a field is NaN or infinite".to_string()));
+        }
+        if message.t_s() < 0.0 {
+            return Err(refuse(format!(
+                "t_s = {} is before the run started",
+                message.t_s()
+            )));
+        }
+        let offset = (message.t_s() * 1e9).round() as u64;
+        let Some(log_time) = self.options.start_unix_nanos.checked_add(offset) else {
+            return Err(refuse(format!(
+                "t_s = {} is beyond the timestamps MCAP can hold",
+                message.t_s()
+            )));
+        };
+        let data = serde_json::to_vec(message).map_err(|e| refuse(e.to_string()))?;
         let channel = ChannelInfo {
             topic: T::TOPIC.to_string(),
             schema_name: T::SCHEMA_NAME.to_string(),
@@ -117,8 +135,6 @@ impl LogWriter {
             schema: T::JSON_SCHEMA.as_bytes().to_vec(),
             message_encoding: "json".to_string(),
         };
-        let log_time =
-            self.options.start_unix_nanos + (message.t_s().max(0.0) * 1e9).round() as u64;
         self.write_raw(&channel, log_time, &data)
     }
 
@@ -129,6 +145,8 @@ impl LogWriter {
         log_time_nanos: u64,
         data: &[u8],
     ) -> Result<()> {
+        // Close the chunk first if it is due, so that what was written before is safe now.
+        self.flush_if_due()?;
         let id = match self.channels.get(&channel.topic) {
             Some(&id) => id,
             None => {
@@ -160,6 +178,12 @@ impl LogWriter {
         };
         let r = self.writer()?.write_to_known_channel(&header, data);
         r.map_err(|e| self.mcap_err(e))?;
+        self.flush_if_due()
+    }
+
+    /// Close the chunk if it has been open for the flush interval. A recorder calls this on
+    /// every tick, so that a quiet stream is not held in memory either.
+    pub fn flush_if_due(&mut self) -> Result<()> {
         if self.last_flush.elapsed() >= self.options.flush_interval {
             self.flush()?;
         }
