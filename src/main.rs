@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 use std::io::Write;
 
 use shearcell_daq::log::{export, read_log, LogOptions, LogWriter};
-use shearcell_daq::{sim_record, DaqError};
+use shearcell_daq::{protocol, sim_record, DaqError};
 use shearcell_sim::{bench_scene, Observables, Scene, SimError, World};
 
 #[derive(Parser)]
@@ -113,7 +113,9 @@ impl From<anyhow::Error> for Failure {
             error.downcast_ref::<SimError>(),
             Some(SimError::Io { .. } | SimError::Parse { .. } | SimError::Invalid { .. })
         ) || match error.downcast_ref::<DaqError>() {
-            Some(DaqError::NotALog { .. } | DaqError::NoSuchTopic { .. }) => true,
+            Some(
+                DaqError::NotALog { .. } | DaqError::NoSuchTopic { .. } | DaqError::Invalid { .. },
+            ) => true,
             Some(DaqError::Io { source, .. }) => source.kind() == std::io::ErrorKind::NotFound,
             _ => false,
         };
@@ -169,7 +171,29 @@ fn run(command: Command) -> Result<(), Failure> {
 }
 
 fn check(file: &Path) -> anyhow::Result<()> {
-    let scene = Scene::load(file)?;
+    let name = file.display().to_string();
+    let text = std::fs::read_to_string(file).map_err(|source| SimError::Io {
+        file: file.to_path_buf(),
+        source,
+    })?;
+    if protocol::is_protocol(&text) {
+        let p = protocol::parse(&text, &name)?;
+        let steps: usize = p
+            .plan
+            .iter()
+            .map(|ph| ph.pressure_targets_n_per_m.len())
+            .sum();
+        println!(
+            "{name}: ok — protocol: {} training cycles to P_max = {} N/m, then shear at P_w = {} N/m for {} s; {} phases, {steps} pressure steps",
+            p.spec.training.cycles,
+            p.spec.training.max_pressure_n_per_m,
+            p.spec.shear.working_pressure_n_per_m,
+            p.spec.shear.duration_s,
+            p.plan.len()
+        );
+        return Ok(());
+    }
+    let scene = Scene::from_toml(&text, &name)?;
     let t = scene.config.timestep;
     println!(
         "{}: ok — {} grains, {} wall particles; dt = {:.4e} (collision time {:.4e}, stable bound {:.4e}, F_max = {:.4e} m g)",

@@ -47,6 +47,32 @@ fn every_shipped_scene_validates() {
 }
 
 #[test]
+fn every_shipped_protocol_validates_and_a_bad_one_exits_2() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("protocols");
+    for name in ["paper-sim.toml", "lab.toml"] {
+        let out = shearcell(&["check", dir.join(name).to_str().unwrap()]);
+        assert!(out.status.success(), "{name}: {}", text(&out.stderr));
+        assert!(
+            text(&out.stdout).contains("ok — protocol: 9 training cycles"),
+            "{}",
+            text(&out.stdout)
+        );
+    }
+    let scratch = scratch("bad-protocol");
+    let bad = scratch.join("bad.toml");
+    let good = std::fs::read_to_string(dir.join("paper-sim.toml")).unwrap();
+    std::fs::write(&bad, good.replace("duration_s = 22.4", "duration_s = 0.0")).unwrap();
+    let out = shearcell(&["check", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("bad.toml: shear.duration_s: expected a finite number > 0"),
+        "{}",
+        text(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(scratch);
+}
+
+#[test]
 fn bad_scenes_name_the_file_and_the_field_and_exit_2() {
     let dir = scratch("bad");
     let cases = [

@@ -37,6 +37,16 @@ pub enum DaqError {
         /// What was found instead.
         message: String,
     },
+    /// A protocol file is not valid TOML, does not match the schema, or is invalid.
+    #[error("{file}: {field}: {message}")]
+    Invalid {
+        /// Which file.
+        file: String,
+        /// Dotted path of the offending field.
+        field: String,
+        /// What was wrong and what was expected.
+        message: String,
+    },
     /// A topic was asked for that the log does not have.
     #[error("{path}: no topic {topic}; the log has {available}")]
     NoSuchTopic {
@@ -51,3 +61,14 @@ pub enum DaqError {
 
 /// Result alias of the DAQ crate.
 pub type Result<T> = std::result::Result<T, DaqError>;
+
+impl DaqError {
+    /// An invalid-protocol error for the field at `field`.
+    pub fn invalid(file: &str, field: impl Into<String>, message: impl Into<String>) -> Self {
+        DaqError::Invalid {
+            file: file.to_string(),
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}

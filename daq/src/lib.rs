@@ -5,6 +5,7 @@
 
 pub mod error;
 pub mod log;
+pub mod protocol;
 pub mod schema;
 pub mod sim_record;
 

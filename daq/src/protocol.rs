@@ -1,0 +1,433 @@
+//! The experiment as data: a protocol file (TOML, SI units; the same file runs on the cell and on
+//! the simulated rig) and its plan, the sequence of phases the executor will drive.
+//!
+//! A protocol: preparation (a small initial pressure, then settling); `training.cycles` cycles of
+//! quasi-static compression to P_max and decompression to 0 in steps, each step relaxed to
+//! mechanical equilibrium; compression to the working pressure P_w; shear at rate γ̇ (the wall
+//! speed is V = γ̇ L_y(0), L_y(0) the gap when shear starts) for a duration. The measurement the
+//! paper labels n is the shear after n − 1 training cycles: `training.cycles = n − 1`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DaqError, Result};
+
+/// A protocol file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProtocolSpec {
+    /// Free-text name.
+    #[serde(default)]
+    pub name: String,
+    /// Before training.
+    pub preparation: Preparation,
+    /// The compression–decompression cycles.
+    pub training: Training,
+    /// When a step is at rest.
+    pub equilibrium: Equilibrium,
+    /// The shear measurement after training.
+    pub shear: Shear,
+    /// Sampling rates.
+    #[serde(default)]
+    pub sampling: Sampling,
+}
+
+/// Before training: a small pressure to close the cell, then settling.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Preparation {
+    /// The small initial pressure, N/m.
+    pub initial_pressure_n_per_m: f64,
+}
+
+/// The training cycles.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Training {
+    /// Number of full compression–decompression cycles (n − 1 for the paper's measurement n).
+    pub cycles: u32,
+    /// P_max, N/m.
+    pub max_pressure_n_per_m: f64,
+    /// How the compression boundary is driven.
+    pub control: Control,
+}
+
+/// How the compression boundary reaches each pressure step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Control {
+    /// The paper's simulation: a free piston under a prescribed pressure, raised and lowered in
+    /// steps of `step_n_per_m`.
+    PressureSteps {
+        /// Pressure step, N/m.
+        step_n_per_m: f64,
+    },
+    /// The lab: the stage moves in steps of `step_m` (1 µm) under force feedback until the gauge
+    /// reads the next pressure target, `pressure_step_n_per_m` apart.
+    StageSteps {
+        /// Stage step, m.
+        step_m: f64,
+        /// Stage speed, m/s.
+        speed_m_per_s: f64,
+        /// Spacing of the pressure targets at which the stage holds for equilibrium, N/m.
+        pressure_step_n_per_m: f64,
+    },
+}
+
+/// When a step counts as relaxed to mechanical equilibrium.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Equilibrium {
+    /// The criterion.
+    pub criterion: Criterion,
+    /// How often it is checked, s.
+    pub check_interval_s: f64,
+    /// Longest wait for it; a step that times out is logged as such and the protocol goes on, s.
+    pub timeout_s: f64,
+}
+
+/// Equilibrium criteria.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Criterion {
+    /// Simulation: kinetic energy per grain below `per_grain_j`.
+    KineticEnergy {
+        /// Threshold, J per grain.
+        per_grain_j: f64,
+    },
+    /// Lab: the gauge stays within `tolerance_n_per_m` of its mean over `window_s`.
+    ForceStable {
+        /// Tolerance, N/m.
+        tolerance_n_per_m: f64,
+        /// Window, s.
+        window_s: f64,
+    },
+}
+
+/// The shear measurement.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shear {
+    /// P_w, N/m.
+    pub working_pressure_n_per_m: f64,
+    /// γ̇, 1/s.
+    pub rate_per_s: f64,
+    /// How long the shear lasts, s.
+    pub duration_s: f64,
+    /// The window of ⟨δ⟩ and its spectrum, s after shear start.
+    pub averaging_window_s: [f64; 2],
+    /// Clamp the compression boundary before shearing (the lab's electromagnetic clamps). Default false.
+    #[serde(default)]
+    pub clamp_compression_boundary: bool,
+}
+
+/// Sampling rates, Hz.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sampling {
+    /// Displacement sensor. Default 10 000.
+    #[serde(default = "default_displacement_hz")]
+    pub displacement_hz: f64,
+    /// Stage position. Default 100.
+    #[serde(default = "default_slow_hz")]
+    pub stage_hz: f64,
+    /// Force gauge. Default 100.
+    #[serde(default = "default_slow_hz")]
+    pub pressure_hz: f64,
+}
+
+fn default_displacement_hz() -> f64 {
+    10_000.0
+}
+fn default_slow_hz() -> f64 {
+    100.0
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        Sampling {
+            displacement_hz: default_displacement_hz(),
+            stage_hz: default_slow_hz(),
+            pressure_hz: default_slow_hz(),
+        }
+    }
+}
+
+/// What a phase does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PhaseKind {
+    /// Close the cell at the initial pressure and settle.
+    Prepare,
+    /// Raise the pressure step by step to P_max.
+    Compress,
+    /// Lower it step by step to 0.
+    Decompress,
+    /// Raise it to P_w for the shear.
+    CompressToWorking,
+    /// Clamp the compression boundary.
+    Clamp,
+    /// Shear at the prescribed rate.
+    Shear,
+}
+
+/// One phase of the plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Phase {
+    /// What it does.
+    pub kind: PhaseKind,
+    /// Training cycle it belongs to (1-based; 0 before and after training).
+    pub cycle: u32,
+    /// The pressure targets held in turn, each relaxed to equilibrium, N/m.
+    pub pressure_targets_n_per_m: Vec<f64>,
+    /// Fixed duration (the shear), s.
+    pub duration_s: Option<f64>,
+}
+
+/// A validated protocol.
+#[derive(Debug, Clone)]
+pub struct Protocol {
+    /// As written.
+    pub spec: ProtocolSpec,
+    /// The phases in order.
+    pub plan: Vec<Phase>,
+}
+
+/// Parse and validate protocol text; `file` names it in errors.
+pub fn parse(text: &str, file: &str) -> Result<Protocol> {
+    let deserializer = toml::Deserializer::new(text);
+    let spec: ProtocolSpec = serde_path_to_error::deserialize(deserializer).map_err(|err| {
+        let path = err.path().to_string();
+        let inner = err.into_inner();
+        let line = inner
+            .span()
+            .map(|span| {
+                format!(
+                    " (line {})",
+                    text[..span.start.min(text.len())].matches('\n').count() + 1
+                )
+            })
+            .unwrap_or_default();
+        DaqError::invalid(
+            file,
+            if path.is_empty() {
+                ".".to_string()
+            } else {
+                path
+            },
+            format!("{}{line}", inner.message().trim_end()),
+        )
+    })?;
+    validate(&spec, file)?;
+    let plan = plan(&spec);
+    Ok(Protocol { spec, plan })
+}
+
+/// Whether `text` is a protocol file (it has a `[training]` table) rather than a scene.
+pub fn is_protocol(text: &str) -> bool {
+    text.parse::<toml::Table>()
+        .is_ok_and(|t| t.contains_key("training"))
+}
+
+/// Read, parse and validate a protocol file.
+pub fn load(path: &std::path::Path) -> Result<Protocol> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| DaqError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    parse(&text, &name)
+}
+
+fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
+    let positive = |field: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(DaqError::invalid(
+                file,
+                field,
+                format!("expected a finite number > 0, got {v}"),
+            ))
+        }
+    };
+    let non_negative = |field: &str, v: f64| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(DaqError::invalid(
+                file,
+                field,
+                format!("expected a finite number ≥ 0, got {v}"),
+            ))
+        }
+    };
+    non_negative(
+        "preparation.initial_pressure_n_per_m",
+        s.preparation.initial_pressure_n_per_m,
+    )?;
+    positive(
+        "training.max_pressure_n_per_m",
+        s.training.max_pressure_n_per_m,
+    )?;
+    if s.training.cycles > 10_000 {
+        return Err(DaqError::invalid(
+            file,
+            "training.cycles",
+            format!("expected at most 10000, got {}", s.training.cycles),
+        ));
+    }
+    let step = match s.training.control {
+        Control::PressureSteps { step_n_per_m } => {
+            positive("training.control.step_n_per_m", step_n_per_m)?;
+            step_n_per_m
+        }
+        Control::StageSteps {
+            step_m,
+            speed_m_per_s,
+            pressure_step_n_per_m,
+        } => {
+            positive("training.control.step_m", step_m)?;
+            positive("training.control.speed_m_per_s", speed_m_per_s)?;
+            positive(
+                "training.control.pressure_step_n_per_m",
+                pressure_step_n_per_m,
+            )?;
+            pressure_step_n_per_m
+        }
+    };
+    if step > s.training.max_pressure_n_per_m {
+        return Err(DaqError::invalid(
+            file,
+            "training.control",
+            format!(
+                "the pressure step {step} exceeds P_max = {}",
+                s.training.max_pressure_n_per_m
+            ),
+        ));
+    }
+    if s.training.max_pressure_n_per_m / step > 100_000.0 {
+        return Err(DaqError::invalid(
+            file,
+            "training.control",
+            "more than 100 000 steps per leg: the step is too small",
+        ));
+    }
+    if s.preparation.initial_pressure_n_per_m > s.training.max_pressure_n_per_m {
+        return Err(DaqError::invalid(
+            file,
+            "preparation.initial_pressure_n_per_m",
+            "exceeds training.max_pressure_n_per_m",
+        ));
+    }
+    match s.equilibrium.criterion {
+        Criterion::KineticEnergy { per_grain_j } => {
+            positive("equilibrium.criterion.per_grain_j", per_grain_j)?
+        }
+        Criterion::ForceStable {
+            tolerance_n_per_m,
+            window_s,
+        } => {
+            positive("equilibrium.criterion.tolerance_n_per_m", tolerance_n_per_m)?;
+            positive("equilibrium.criterion.window_s", window_s)?;
+        }
+    }
+    positive(
+        "equilibrium.check_interval_s",
+        s.equilibrium.check_interval_s,
+    )?;
+    positive("equilibrium.timeout_s", s.equilibrium.timeout_s)?;
+    if s.equilibrium.timeout_s < s.equilibrium.check_interval_s {
+        return Err(DaqError::invalid(
+            file,
+            "equilibrium.timeout_s",
+            "shorter than equilibrium.check_interval_s",
+        ));
+    }
+    positive(
+        "shear.working_pressure_n_per_m",
+        s.shear.working_pressure_n_per_m,
+    )?;
+    non_negative("shear.rate_per_s", s.shear.rate_per_s)?;
+    positive("shear.duration_s", s.shear.duration_s)?;
+    let [w0, w1] = s.shear.averaging_window_s;
+    if !(w0.is_finite() && w1.is_finite() && 0.0 <= w0 && w0 < w1 && w1 <= s.shear.duration_s) {
+        return Err(DaqError::invalid(
+            file,
+            "shear.averaging_window_s",
+            format!(
+                "expected 0 ≤ start < end ≤ shear.duration_s = {}, got [{w0}, {w1}]",
+                s.shear.duration_s
+            ),
+        ));
+    }
+    positive("sampling.displacement_hz", s.sampling.displacement_hz)?;
+    positive("sampling.stage_hz", s.sampling.stage_hz)?;
+    positive("sampling.pressure_hz", s.sampling.pressure_hz)
+}
+
+/// Pressure targets from `from` to `to` (exclusive of `from`, inclusive of `to`) in steps.
+fn ramp(from: f64, to: f64, step: f64) -> Vec<f64> {
+    let n = ((to - from).abs() / step).ceil().max(1.0) as usize;
+    (1..=n)
+        .map(|k| {
+            if k == n {
+                to
+            } else {
+                from + (to - from) * k as f64 / n as f64
+            }
+        })
+        .collect()
+}
+
+/// The phases of a validated protocol.
+fn plan(s: &ProtocolSpec) -> Vec<Phase> {
+    let step = match s.training.control {
+        Control::PressureSteps { step_n_per_m } => step_n_per_m,
+        Control::StageSteps {
+            pressure_step_n_per_m,
+            ..
+        } => pressure_step_n_per_m,
+    };
+    let p0 = s.preparation.initial_pressure_n_per_m;
+    let p_max = s.training.max_pressure_n_per_m;
+    let phase = |kind, cycle, targets: Vec<f64>| Phase {
+        kind,
+        cycle,
+        pressure_targets_n_per_m: targets,
+        duration_s: None,
+    };
+    let mut phases = vec![phase(PhaseKind::Prepare, 0, vec![p0])];
+    let mut p = p0;
+    for cycle in 1..=s.training.cycles {
+        phases.push(phase(PhaseKind::Compress, cycle, ramp(p, p_max, step)));
+        phases.push(phase(PhaseKind::Decompress, cycle, ramp(p_max, 0.0, step)));
+        p = 0.0;
+    }
+    phases.push(phase(
+        PhaseKind::CompressToWorking,
+        0,
+        ramp(p, s.shear.working_pressure_n_per_m, step),
+    ));
+    if s.shear.clamp_compression_boundary {
+        phases.push(phase(PhaseKind::Clamp, 0, vec![]));
+    }
+    phases.push(Phase {
+        kind: PhaseKind::Shear,
+        cycle: 0,
+        pressure_targets_n_per_m: vec![],
+        duration_s: Some(s.shear.duration_s),
+    });
+    phases
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ramps_end_exactly_on_their_target() {
+        assert_eq!(ramp(0.0, 10.0, 2.5), vec![2.5, 5.0, 7.5, 10.0]);
+        assert_eq!(ramp(10.0, 0.0, 3.0), vec![7.5, 5.0, 2.5, 0.0]);
+        assert_eq!(ramp(1.0, 1.0, 3.0), vec![1.0]);
+    }
+}
