@@ -9,7 +9,9 @@ use clap::{Parser, Subcommand};
 use std::io::Write;
 
 use shearcell_daq::log::{export, read_log, LogOptions, LogWriter};
-use shearcell_daq::{protocol, sim_record, DaqError};
+use shearcell_daq::rig::kinematic::KinematicRig;
+use shearcell_daq::{executor, protocol, sim_record, DaqError};
+use shearcell_sim::scene::spec::Fidelity;
 use shearcell_sim::{bench_scene, Observables, Scene, SimError, World};
 
 #[derive(Parser)]
@@ -43,6 +45,21 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Run a protocol on a rig and record it.
+    Run {
+        /// Which rig: the simulated one (in process) or the cell over serial ports.
+        #[arg(long, value_enum)]
+        rig: RigKind,
+        /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic, analytic or dem).
+        #[arg(long, value_name = "SCENE.toml")]
+        scene: Option<PathBuf>,
+        /// The protocol.
+        #[arg(long, value_name = "P.toml")]
+        protocol: PathBuf,
+        /// The log to write.
+        #[arg(long, value_name = "RUN.mcap")]
+        out: PathBuf,
     },
     /// Write a valid, indexed log from a truncated one.
     Recover {
@@ -92,6 +109,15 @@ enum BenchCommand {
     },
 }
 
+/// Rigs of `run`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum RigKind {
+    /// The simulated rig, in process.
+    Sim,
+    /// The physical cell over serial ports.
+    Serial,
+}
+
 /// Formats of `export`.
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum ExportFormat {
@@ -107,6 +133,18 @@ struct Failure {
     code: u8,
 }
 
+/// A command line that parses but does not make sense (exit status 2).
+#[derive(Debug)]
+struct UsageError(String);
+
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
 impl From<anyhow::Error> for Failure {
     fn from(error: anyhow::Error) -> Self {
         let bad_input = matches!(
@@ -119,7 +157,11 @@ impl From<anyhow::Error> for Failure {
             Some(DaqError::Io { source, .. }) => source.kind() == std::io::ErrorKind::NotFound,
             _ => false,
         };
-        let code = if bad_input { 2 } else { 1 };
+        let code = if bad_input || error.downcast_ref::<UsageError>().is_some() {
+            2
+        } else {
+            1
+        };
         Failure { error, code }
     }
 }
@@ -144,6 +186,12 @@ fn run(command: Command) -> Result<(), Failure> {
             out,
             quiet,
         } => sim(&scene, csv.as_deref(), out.as_deref(), quiet),
+        Command::Run {
+            rig,
+            scene,
+            protocol,
+            out,
+        } => run_protocol(rig, scene.as_deref(), &protocol, &out),
         Command::Recover { broken, fixed } => recover(&broken, &fixed),
         Command::Export {
             file,
@@ -323,6 +371,76 @@ impl CsvSink {
     }
 }
 
+fn run_protocol(
+    rig: RigKind,
+    scene: Option<&Path>,
+    protocol_file: &Path,
+    out: &Path,
+) -> anyhow::Result<()> {
+    let protocol_text = std::fs::read_to_string(protocol_file).map_err(|source| DaqError::Io {
+        path: protocol_file.display().to_string(),
+        source,
+    })?;
+    let protocol = protocol::parse(&protocol_text, &protocol_file.display().to_string())?;
+    let RigKind::Sim = rig else {
+        anyhow::bail!("the serial rig is not built yet (the serial-rig issue); use --rig sim");
+    };
+    let Some(scene_file) = scene else {
+        return Err(UsageError("--rig sim needs --scene SCENE.toml".to_string()).into());
+    };
+    let scene_text = std::fs::read_to_string(scene_file).map_err(|source| SimError::Io {
+        file: scene_file.to_path_buf(),
+        source,
+    })?;
+    let scene = Scene::from_toml(&scene_text, &scene_file.display().to_string())?;
+    let fidelity = scene.spec.rig.fidelity;
+    if fidelity != Fidelity::Kinematic {
+        anyhow::bail!(
+            "{}: rig.fidelity = {fidelity:?}: only the kinematic simulated rig is built so far (the recorded-runs issue)",
+            scene_file.display()
+        );
+    }
+    let start_unix_nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let mut log = LogWriter::create(
+        out,
+        LogOptions {
+            start_unix_nanos,
+            ..LogOptions::default()
+        },
+    )?;
+    let run_id = out
+        .file_stem()
+        .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
+    sim_record::write_run_metadata(&mut log, &scene, &scene_text, &run_id, start_unix_nanos)?;
+    log.write_metadata(
+        "protocol",
+        &std::collections::BTreeMap::from([
+            ("source".to_string(), protocol_file.display().to_string()),
+            ("text".to_string(), protocol_text.clone()),
+        ]),
+    )?;
+    log.flush()?;
+    let mut rig = KinematicRig::new(protocol.spec.sampling);
+    let result = executor::execute(&protocol, &mut rig, &mut log);
+    // The log is finished whatever happened: every sample recorded so far stays readable.
+    let summary = log.finish();
+    let run = result?;
+    let summary = summary?;
+    println!(
+        "{}: {} phases, {} pressure steps ({} unsettled), shear from L_y(0) = {:.6} m, {:.3} s of rig time; {} messages",
+        out.display(),
+        run.phases,
+        run.steps,
+        run.unsettled_steps,
+        run.shear_gap_m,
+        run.end_t_s,
+        summary.messages
+    );
+    Ok(())
+}
+
 fn recover(broken: &Path, fixed: &Path) -> anyhow::Result<()> {
     let log = shearcell_daq::log::recover(broken, fixed)?;
     match &log.truncated {
@@ -353,9 +471,21 @@ fn export(file: &Path, topic: &str, format: ExportFormat) -> anyhow::Result<()> 
     };
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    export::export(&log, &file.display().to_string(), topic, format, &mut out)?;
-    out.flush().context("writing to standard output")?;
-    Ok(())
+    let written =
+        export::export(&log, &file.display().to_string(), topic, format, &mut out).map(|_| ());
+    let flushed = written.and_then(|()| {
+        out.flush().map_err(|source| DaqError::Io {
+            path: "<output>".to_string(),
+            source,
+        })
+    });
+    match flushed {
+        // A reader that stopped early (`| head`) is not a failure.
+        Err(DaqError::Io { source, .. }) if source.kind() == std::io::ErrorKind::BrokenPipe => {
+            Ok(())
+        }
+        other => Ok(other?),
+    }
 }
 
 fn progress_bar(duration: f64, quiet: bool) -> indicatif::ProgressBar {

@@ -194,3 +194,75 @@ fn bad_logs_exit_2_naming_the_file() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn run_on_the_kinematic_rig_records_the_protocol_and_its_phases() {
+    let dir = scratch("run");
+    let out = dir.join("kinematic.mcap");
+    let protocol = Path::new(env!("CARGO_MANIFEST_DIR")).join("protocols/paper-sim.toml");
+    let result = bin()
+        .args([
+            "run",
+            "--rig",
+            "sim",
+            "--scene",
+            scene("kinematic-rig.toml").to_str().unwrap(),
+        ])
+        .args([
+            "--protocol",
+            protocol.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(String::from_utf8_lossy(&result.stdout)
+        .contains("21 phases, 362 pressure steps (0 unsettled)"));
+    let log = read_log(&out).unwrap();
+    assert!(log.truncated.is_none());
+    assert!(log.metadata("protocol").unwrap()["text"].contains("training cycles"));
+    let starts = log
+        .topic("/protocol/phase")
+        .filter(|m| String::from_utf8_lossy(&m.data).contains("\"event\":\"start\""))
+        .count();
+    assert_eq!(starts, 21);
+    // Without a scene, or with a fidelity not built yet: a clear refusal.
+    let no_scene = bin()
+        .args([
+            "run",
+            "--rig",
+            "sim",
+            "--protocol",
+            protocol.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(no_scene.status.code(), Some(2));
+    let dem = bin()
+        .args([
+            "run",
+            "--rig",
+            "sim",
+            "--scene",
+            scene("demo.toml").to_str().unwrap(),
+        ])
+        .args([
+            "--protocol",
+            protocol.to_str().unwrap(),
+            "--out",
+            dir.join("dem.mcap").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(dem.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&dem.stderr)
+        .contains("only the kinematic simulated rig is built so far"));
+    let _ = std::fs::remove_dir_all(dir);
+}

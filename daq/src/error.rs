@@ -4,7 +4,7 @@
 #[derive(Debug, thiserror::Error)]
 pub enum DaqError {
     /// The file could not be opened, read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// Which file.
         path: String,

@@ -4,8 +4,10 @@
 //! recorded-runs and serial-rig issues.
 
 pub mod error;
+pub mod executor;
 pub mod log;
 pub mod protocol;
+pub mod rig;
 pub mod schema;
 pub mod sim_record;
 

@@ -18,6 +18,23 @@ pub const PROTOCOL_PHASE: &str = "/protocol/phase";
 /// Simulated rig diagnostics.
 pub const SIM_DIAGNOSTICS: &str = "/sim/diagnostics";
 
+/// `/protocol/phase`: a phase starts, or one of its pressure steps ends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProtocolPhase {
+    /// Device time, s.
+    pub t_s: f64,
+    /// Training cycle (1-based; 0 outside training).
+    pub cycle: u32,
+    /// `prepare`, `compress`, `decompress`, `compress_to_working`, `clamp`, `shear`, `done`.
+    pub phase: String,
+    /// `start` of the phase, `step` (a pressure target held to equilibrium), or `end`.
+    pub event: String,
+    /// The pressure target of a step, N/m (0 otherwise).
+    pub target_pressure_n_per_m: f64,
+    /// For a step: whether the equilibrium criterion was met before the timeout.
+    pub settled: bool,
+}
+
 /// `/sensor/displacement`: `displacement_m[k]` was sampled at `t_s + k / sample_rate_hz`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DisplacementBatch {
@@ -138,6 +155,14 @@ topic!(
     .all(|v| v.is_finite())
 );
 
+topic!(
+    ProtocolPhase,
+    PROTOCOL_PHASE,
+    "shearcell.ProtocolPhase",
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"cycle":{"type":"integer"},"phase":{"type":"string"},"event":{"type":"string"},"target_pressure_n_per_m":{"type":"number"},"settled":{"type":"boolean"}},"required":["t_s","cycle","phase","event"]}"#,
+    |m| m.t_s.is_finite() && m.target_pressure_n_per_m.is_finite()
+);
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -149,6 +174,7 @@ mod tests {
             StagePosition::JSON_SCHEMA,
             Pressure::JSON_SCHEMA,
             SimDiagnostics::JSON_SCHEMA,
+            ProtocolPhase::JSON_SCHEMA,
         ] {
             let v: serde_json::Value = serde_json::from_str(schema).unwrap();
             assert!(v["properties"]["t_s"].is_object(), "{schema}");

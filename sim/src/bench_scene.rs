@@ -72,6 +72,7 @@ pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec 
             ..Default::default()
         },
         run: RunSpec::default(),
+        rig: Default::default(),
     }
 }
 

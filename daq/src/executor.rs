@@ -1,0 +1,108 @@
+//! The protocol executor: drives a [`Rig`] through a protocol's plan on the rig's clock,
+//! records every sample and a `/protocol/phase` event at each phase start, step and end.
+
+use crate::error::Result;
+use crate::log::LogWriter;
+use crate::protocol::{Phase, PhaseKind, Protocol};
+use crate::rig::{Rig, Sample};
+use crate::schema::ProtocolPhase;
+
+/// How a protocol run went.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Execution {
+    /// Phases run.
+    pub phases: usize,
+    /// Pressure steps held.
+    pub steps: usize,
+    /// Steps whose equilibrium criterion timed out.
+    pub unsettled_steps: usize,
+    /// The gap when shear started, L_y(0), m.
+    pub shear_gap_m: f64,
+    /// The rig's clock at the end, s.
+    pub end_t_s: f64,
+}
+
+fn phase_name(kind: PhaseKind) -> &'static str {
+    match kind {
+        PhaseKind::Prepare => "prepare",
+        PhaseKind::Compress => "compress",
+        PhaseKind::Decompress => "decompress",
+        PhaseKind::CompressToWorking => "compress_to_working",
+        PhaseKind::Clamp => "clamp",
+        PhaseKind::Shear => "shear",
+    }
+}
+
+/// Record one sample of the rig on its topic.
+fn record(log: &mut LogWriter, sample: &Sample) -> Result<()> {
+    match sample {
+        Sample::Displacement(m) => log.log(m),
+        Sample::Stage(m) => log.log(m),
+        Sample::Pressure(m) => log.log(m),
+        Sample::Diagnostics(m) => log.log(m),
+    }
+}
+
+/// Log a `/protocol/phase` event now.
+fn event(
+    log: &mut LogWriter,
+    rig: &dyn Rig,
+    phase: &Phase,
+    what: &str,
+    target: f64,
+    settled: bool,
+) -> Result<()> {
+    log.log(&ProtocolPhase {
+        t_s: rig.time_s(),
+        cycle: phase.cycle,
+        phase: phase_name(phase.kind).to_string(),
+        event: what.to_string(),
+        target_pressure_n_per_m: target,
+        settled,
+    })
+}
+
+/// Run `protocol` on `rig`, recording into `log`. Each pressure step is held until the
+/// protocol's equilibrium criterion holds (checked every `check_interval_s` of the rig's clock)
+/// or `timeout_s` passes; a step that times out is logged as unsettled and the protocol goes on.
+pub fn execute(protocol: &Protocol, rig: &mut dyn Rig, log: &mut LogWriter) -> Result<Execution> {
+    let mut run = Execution::default();
+    let eq = protocol.spec.equilibrium;
+    for phase in &protocol.plan {
+        event(log, rig, phase, "start", 0.0, false)?;
+        match phase.kind {
+            PhaseKind::Clamp => rig.set_clamp(true)?,
+            PhaseKind::Shear => {
+                run.shear_gap_m = rig.gap_m();
+                rig.set_shear_speed(protocol.spec.shear.rate_per_s * run.shear_gap_m)?;
+                rig.advance(phase.duration_s.unwrap_or(0.0), &mut |s| record(log, s))?;
+                rig.set_shear_speed(0.0)?;
+            }
+            PhaseKind::Prepare
+            | PhaseKind::Compress
+            | PhaseKind::Decompress
+            | PhaseKind::CompressToWorking => {
+                for &target in &phase.pressure_targets_n_per_m {
+                    rig.set_pressure_target(target)?;
+                    let started = rig.time_s();
+                    let settled = loop {
+                        rig.advance(eq.check_interval_s, &mut |s| record(log, s))?;
+                        if rig.at_equilibrium(&eq.criterion) {
+                            break true;
+                        }
+                        if rig.time_s() - started >= eq.timeout_s {
+                            break false;
+                        }
+                    };
+                    run.steps += 1;
+                    run.unsettled_steps += usize::from(!settled);
+                    event(log, rig, phase, "step", target, settled)?;
+                }
+            }
+        }
+        event(log, rig, phase, "end", 0.0, false)?;
+        run.phases += 1;
+    }
+    run.end_t_s = rig.time_s();
+    Ok(run)
+}

@@ -1,0 +1,46 @@
+//! The rig: the devices of the cell as the protocol executor sees them (compression boundary
+//! under a pressure target, clamps, shear drive) and the samples they produce. Backends: the
+//! simulated rig's fidelities ([`kinematic`] so far); the serial rig comes with its issue.
+
+pub mod kinematic;
+
+use crate::error::Result;
+use crate::protocol::Criterion;
+use crate::schema::{DisplacementBatch, Pressure, SimDiagnostics, StagePosition};
+
+/// One sample from the rig.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Sample {
+    /// Displacement sensor batch.
+    Displacement(DisplacementBatch),
+    /// Stage position.
+    Stage(StagePosition),
+    /// Force gauge.
+    Pressure(Pressure),
+    /// Simulated rigs: engine diagnostics.
+    Diagnostics(SimDiagnostics),
+}
+
+/// The cell, whatever drives it. All times are the rig's clock (real time on the cell, simulated
+/// time on the simulated rig): the executor never waits on the wall clock.
+pub trait Rig {
+    /// The rig's clock, s since the run started.
+    fn time_s(&self) -> f64;
+    /// The gap between the boundaries L_y, m.
+    fn gap_m(&self) -> f64;
+    /// Hold the compression boundary at this line pressure (a piston's pressure, or the stage's
+    /// force-feedback target).
+    fn set_pressure_target(&mut self, pressure_n_per_m: f64) -> Result<()>;
+    /// Clamp or release the compression boundary.
+    fn set_clamp(&mut self, clamped: bool) -> Result<()>;
+    /// Drive the shear boundary at this speed.
+    fn set_shear_speed(&mut self, speed_m_per_s: f64) -> Result<()>;
+    /// Run for `duration_s` of the rig's clock, passing every sample to `sink`.
+    fn advance(
+        &mut self,
+        duration_s: f64,
+        sink: &mut dyn FnMut(&Sample) -> Result<()>,
+    ) -> Result<()>;
+    /// Whether the cell is at rest by `criterion` now.
+    fn at_equilibrium(&self, criterion: &Criterion) -> bool;
+}

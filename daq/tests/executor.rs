@@ -1,0 +1,109 @@
+//! The protocol executor on the kinematic rig: the log holds exactly the phases and cycles the
+//! protocol file says, every pressure step, and every stream at its sampling rate.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::Path;
+
+use shearcell_daq::executor::execute;
+use shearcell_daq::log::{read_log, LogOptions, LogWriter};
+use shearcell_daq::protocol::parse;
+use shearcell_daq::rig::kinematic::{KinematicRig, DISPLACEMENT_BATCH};
+use shearcell_daq::schema::{
+    DisplacementBatch, ProtocolPhase, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE,
+};
+
+#[test]
+fn a_protocol_on_the_kinematic_rig_logs_exactly_its_phases_and_cycles() {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../protocols/paper-sim.toml"),
+    )
+    .unwrap();
+    // A shorter shear keeps the test quick; the training is the file's.
+    let text = text
+        .replace("duration_s = 22.4", "duration_s = 2.0")
+        .replace("[6.4, 22.4]", "[0.5, 2.0]");
+    let protocol = parse(&text, "paper-sim.toml").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("kinematic.mcap");
+    let mut log = LogWriter::create(&path, LogOptions::default()).unwrap();
+    let mut rig = KinematicRig::new(protocol.spec.sampling);
+    let run = execute(&protocol, &mut rig, &mut log).unwrap();
+    log.finish().unwrap();
+    assert_eq!(run.unsettled_steps, 0);
+    assert_eq!(run.steps, 362);
+
+    let log = read_log(&path).unwrap();
+    let events: Vec<ProtocolPhase> = log
+        .topic(PROTOCOL_PHASE)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    let starts: Vec<(String, u32)> = events
+        .iter()
+        .filter(|e| e.event == "start")
+        .map(|e| (e.phase.clone(), e.cycle))
+        .collect();
+    let mut expect = vec![("prepare".to_string(), 0)];
+    for c in 1..=9 {
+        expect.push(("compress".to_string(), c));
+        expect.push(("decompress".to_string(), c));
+    }
+    expect.push(("compress_to_working".to_string(), 0));
+    expect.push(("shear".to_string(), 0));
+    assert_eq!(starts, expect);
+    // Each compression leg ends holding P_max, settled.
+    for c in 1..=9 {
+        let last = events
+            .iter()
+            .rfind(|e| e.cycle == c && e.phase == "compress" && e.event == "step")
+            .unwrap();
+        assert_eq!(last.target_pressure_n_per_m, 98.1);
+        assert!(last.settled);
+    }
+    // Events are in time order.
+    assert!(events.windows(2).all(|w| w[0].t_s <= w[1].t_s));
+    // Streams at their rates: displacement batches cover the run at 10 kHz without gaps.
+    let batches: Vec<DisplacementBatch> = log
+        .topic(DISPLACEMENT)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    assert!(batches
+        .iter()
+        .all(|b| b.displacement_m.len() == DISPLACEMENT_BATCH));
+    for w in batches.windows(2) {
+        let expected = w[0].t_s + DISPLACEMENT_BATCH as f64 / 10_000.0;
+        assert!(
+            (w[1].t_s - expected).abs() < 1e-9,
+            "gap between batches at {}",
+            w[0].t_s
+        );
+    }
+    let covered = batches.len() as f64 * DISPLACEMENT_BATCH as f64 / 10_000.0;
+    assert!(
+        (covered - run.end_t_s).abs() < 0.011,
+        "displacement covers {covered} s of {} s",
+        run.end_t_s
+    );
+    let pressures = log.topic(PRESSURE).count() as f64;
+    assert!(
+        (pressures - run.end_t_s * 100.0).abs() <= 2.0,
+        "{pressures} pressure samples in {} s",
+        run.end_t_s
+    );
+    // The shear moved the wall: dilation during the shear, none before.
+    let shear_start = events.iter().find(|e| e.phase == "shear").unwrap().t_s;
+    let during = batches
+        .iter()
+        .filter(|b| b.t_s > shear_start + 1.0)
+        .flat_map(|b| b.displacement_m.iter())
+        .fold(0.0_f64, |m, d| m.max(*d));
+    let before = batches
+        .iter()
+        .filter(|b| b.t_s < shear_start - 0.1)
+        .flat_map(|b| b.displacement_m.iter())
+        .fold(0.0_f64, |m, d| m.max(d.abs()));
+    assert!(
+        during > 5e-6 && before == 0.0,
+        "during {during}, before {before}"
+    );
+}
