@@ -9,7 +9,9 @@ use clap::{Parser, Subcommand};
 use std::io::Write;
 
 use shearcell_daq::log::{export, read_log, LogOptions, LogWriter};
+use shearcell_daq::rig::dem::DemRig;
 use shearcell_daq::rig::kinematic::KinematicRig;
+use shearcell_daq::rig::Rig;
 use shearcell_daq::{executor, protocol, sim_record, DaqError};
 use shearcell_sim::scene::spec::Fidelity;
 use shearcell_sim::{bench_scene, Observables, Scene, SimError, World};
@@ -51,7 +53,7 @@ enum Command {
         /// Which rig: the simulated one (in process) or the cell over serial ports.
         #[arg(long, value_enum)]
         rig: RigKind,
-        /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic, analytic or dem).
+        /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic or dem).
         #[arg(long, value_name = "SCENE.toml")]
         scene: Option<PathBuf>,
         /// The protocol.
@@ -394,9 +396,9 @@ fn run_protocol(
     })?;
     let scene = Scene::from_toml(&scene_text, &scene_file.display().to_string())?;
     let fidelity = scene.spec.rig.fidelity;
-    if fidelity != Fidelity::Kinematic {
+    if fidelity == Fidelity::Analytic {
         anyhow::bail!(
-            "{}: rig.fidelity = {fidelity:?}: only the kinematic simulated rig is built so far (the recorded-runs issue)",
+            "{}: rig.fidelity = analytic: the analytic simulated rig is not built yet (the recorded-runs issue); use kinematic or dem",
             scene_file.display()
         );
     }
@@ -422,8 +424,11 @@ fn run_protocol(
         ]),
     )?;
     log.flush()?;
-    let mut rig = KinematicRig::new(protocol.spec.sampling);
-    let result = executor::execute(&protocol, &mut rig, &mut log);
+    let mut rig: Box<dyn Rig> = match fidelity {
+        Fidelity::Kinematic => Box::new(KinematicRig::new(protocol.spec.sampling)),
+        _ => Box::new(DemRig::new(scene, protocol.spec.sampling)?),
+    };
+    let result = executor::execute(&protocol, rig.as_mut(), &mut log);
     // The log is finished whatever happened: every sample recorded so far stays readable.
     let summary = log.finish();
     let run = result?;

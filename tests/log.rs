@@ -245,24 +245,107 @@ fn run_on_the_kinematic_rig_records_the_protocol_and_its_phases() {
         .output()
         .unwrap();
     assert_eq!(no_scene.status.code(), Some(2));
-    let dem = bin()
+    let analytic = dir.join("analytic.toml");
+    let text = std::fs::read_to_string(scene("kinematic-rig.toml")).unwrap();
+    std::fs::write(&analytic, text.replace("\"kinematic\"", "\"analytic\"")).unwrap();
+    let refused = bin()
+        .args(["run", "--rig", "sim", "--scene", analytic.to_str().unwrap()])
+        .args([
+            "--protocol",
+            protocol.to_str().unwrap(),
+            "--out",
+            dir.join("a.mcap").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(refused.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&refused.stderr)
+        .contains("analytic simulated rig is not built yet"));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn run_on_the_dem_rig_holds_each_pressure_step_at_equilibrium() {
+    let dir = scratch("dem");
+    let out = dir.join("dem.mcap");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let result = bin()
         .args([
             "run",
             "--rig",
             "sim",
             "--scene",
-            scene("demo.toml").to_str().unwrap(),
+            data.join("dem-rig-small.toml").to_str().unwrap(),
         ])
         .args([
             "--protocol",
-            protocol.to_str().unwrap(),
+            data.join("short-protocol.toml").to_str().unwrap(),
             "--out",
-            dir.join("dem.mcap").to_str().unwrap(),
+            out.to_str().unwrap(),
         ])
         .output()
         .unwrap();
-    assert_eq!(dem.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&dem.stderr)
-        .contains("only the kinematic simulated rig is built so far"));
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&result.stdout)
+            .contains("5 phases, 6 pressure steps (0 unsettled)"),
+        "{}",
+        String::from_utf8_lossy(&result.stdout)
+    );
+    let log = read_log(&out).unwrap();
+    let value = |m: &shearcell_daq::log::LogMessage| {
+        serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()
+    };
+    let pressures: Vec<(f64, f64)> = log
+        .topic("/sensor/pressure")
+        .map(&value)
+        .map(|v| {
+            (
+                v["t_s"].as_f64().unwrap(),
+                v["pressure_n_per_m"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    // The gauge reads the load on the top wall: the applied pressure plus the piston's weight
+    // per length, M g / L_x = 5 m g / 10 d = 0.4905 N/m. At a settled step (kinetic energy below
+    // 1e-12 J per grain) the residual dynamic forces are far below 2% of that.
+    let mut checked = 0;
+    for m in log.topic("/protocol/phase") {
+        let e = value(m);
+        if e["event"] != "step" {
+            continue;
+        }
+        assert_eq!(e["settled"], true);
+        let (t, target) = (
+            e["t_s"].as_f64().unwrap(),
+            e["target_pressure_n_per_m"].as_f64().unwrap(),
+        );
+        let (_, gauge) = *pressures
+            .iter()
+            .rev()
+            .find(|(tp, _)| *tp <= t + 1e-9)
+            .unwrap();
+        let expect = target + 0.4905;
+        assert!(
+            (gauge - expect).abs() / expect < 0.02,
+            "step {target} N/m: gauge {gauge}, expected {expect}"
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 6);
+    // The displacement sensor runs at 10 kHz of simulated time throughout.
+    let samples: usize = log
+        .topic("/sensor/displacement")
+        .map(|m| value(m)["displacement_m"].as_array().unwrap().len())
+        .sum();
+    let end = pressures.last().unwrap().0;
+    assert!(
+        (samples as f64 - end * 10_000.0).abs() < 200.0,
+        "{samples} samples in {end} s"
+    );
     let _ = std::fs::remove_dir_all(dir);
 }

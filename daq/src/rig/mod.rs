@@ -1,7 +1,8 @@
 //! The rig: the devices of the cell as the protocol executor sees them (compression boundary
 //! under a pressure target, clamps, shear drive) and the samples they produce. Backends: the
-//! simulated rig's fidelities ([`kinematic`] so far); the serial rig comes with its issue.
+//! simulated rig's fidelities ([`kinematic`], [`dem`]); the serial rig comes with its issue.
 
+pub mod dem;
 pub mod kinematic;
 
 use crate::error::Result;
