@@ -28,15 +28,21 @@ pub fn log_observables(w: &mut LogWriter, scene: &Scene, obs: &Observables) -> R
             pressure_n_per_m: u.pressure_n_per_m(p),
         })?;
     }
-    w.log(&SimDiagnostics {
-        t_s,
+    w.log(&diagnostics(scene, obs))
+}
+
+/// The engine's observables as `/sim/diagnostics`, in SI.
+pub fn diagnostics(scene: &Scene, obs: &Observables) -> SimDiagnostics {
+    let u = &scene.spec.units;
+    SimDiagnostics {
+        t_s: u.t_s(obs.t),
         kinetic_energy_j: u.energy_j(obs.kinetic_energy),
         contacts: obs.contacts as u64,
         coordination: obs.coordination,
         max_overlap_m: u.length_m(obs.max_overlap),
         packing_fraction: obs.packing_fraction,
         dt_s: u.t_s(scene.config.dt()),
-    })
+    }
 }
 
 /// Write the `run`, `sample` and `scene` metadata records of a simulated run.

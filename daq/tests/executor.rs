@@ -8,7 +8,8 @@ use std::path::Path;
 use shearcell_daq::executor::execute;
 use shearcell_daq::log::{read_log, LogOptions, LogWriter};
 use shearcell_daq::protocol::parse;
-use shearcell_daq::rig::kinematic::{KinematicRig, DISPLACEMENT_BATCH};
+use shearcell_daq::rig::kinematic::KinematicRig;
+use shearcell_daq::rig::DISPLACEMENT_BATCH;
 use shearcell_daq::schema::{
     DisplacementBatch, ProtocolPhase, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE,
 };

@@ -5,11 +5,10 @@
 
 use shearcell_sim::{Scene, WallRole, World};
 
-use super::{Rig, Sample};
+use super::{DisplacementBatcher, Rig, Sample};
 use crate::error::{DaqError, Result};
 use crate::protocol::{Criterion, Sampling};
-use crate::rig::kinematic::DISPLACEMENT_BATCH;
-use crate::schema::{DisplacementBatch, Pressure, SimDiagnostics, StagePosition};
+use crate::schema::{Pressure, StagePosition};
 
 /// Diagnostics rate, Hz of simulated time.
 const DIAGNOSTICS_HZ: f64 = 10.0;
@@ -23,8 +22,7 @@ pub struct DemRig {
     sensor_zero: f64,
     target_n_per_m: f64,
     next: [u64; 3],
-    pending: Vec<f64>,
-    pending_t0: f64,
+    batcher: DisplacementBatcher,
 }
 
 fn rig_error(message: String) -> DaqError {
@@ -53,8 +51,7 @@ impl DemRig {
             sensor_zero,
             target_n_per_m: 0.0,
             next: [0; 3],
-            pending: Vec::new(),
-            pending_t0: 0.0,
+            batcher: DisplacementBatcher::new(sampling.displacement_hz),
         })
     }
 
@@ -81,16 +78,7 @@ impl DemRig {
             .map_or(self.sensor_zero, |b| b.y);
         match k {
             0 => {
-                if self.pending.is_empty() {
-                    self.pending_t0 = t_s;
-                }
-                self.pending.push(u.length_m(top_y - self.sensor_zero));
-                if self.pending.len() == DISPLACEMENT_BATCH {
-                    let batch = DisplacementBatch {
-                        t_s: self.pending_t0,
-                        sample_rate_hz: self.sampling.displacement_hz,
-                        displacement_m: std::mem::take(&mut self.pending),
-                    };
+                if let Some(batch) = self.batcher.push(t_s, u.length_m(top_y - self.sensor_zero)) {
                     sink(&Sample::Displacement(batch))?;
                 }
             }
@@ -106,16 +94,9 @@ impl DemRig {
                 }))?;
             }
             _ => {
-                let o = self.world.observe();
-                sink(&Sample::Diagnostics(SimDiagnostics {
-                    t_s,
-                    kinetic_energy_j: u.energy_j(o.kinetic_energy),
-                    contacts: o.contacts as u64,
-                    coordination: o.coordination,
-                    max_overlap_m: u.length_m(o.max_overlap),
-                    packing_fraction: o.packing_fraction,
-                    dt_s: u.t_s(self.world.dt()),
-                }))?;
+                let mut d = crate::sim_record::diagnostics(&self.scene, &self.world.observe());
+                d.t_s = t_s;
+                sink(&Sample::Diagnostics(d))?;
             }
         }
         self.next[k] += 1;

@@ -2,13 +2,10 @@
 //! are synthetic (a linear elastic gap, a sinusoidal dilation while shearing). For plumbing tests:
 //! it runs a whole protocol in milliseconds and produces every topic at its sampling rate.
 
-use super::{Rig, Sample};
+use super::{DisplacementBatcher, Rig, Sample};
 use crate::error::Result;
 use crate::protocol::{Criterion, Sampling};
-use crate::schema::{DisplacementBatch, Pressure, StagePosition};
-
-/// Samples per displacement message (docs/log-format.md: chosen by measurement).
-pub const DISPLACEMENT_BATCH: usize = 100;
+use crate::schema::{Pressure, StagePosition};
 
 /// The kinematic rig's state.
 #[derive(Debug, Clone)]
@@ -29,8 +26,7 @@ pub struct KinematicRig {
     /// Samples taken so far of each stream (their times are k / rate, so nothing drifts).
     slow_samples: u64,
     displacement_samples: u64,
-    pending: Vec<f64>,
-    pending_t0: f64,
+    batcher: DisplacementBatcher,
 }
 
 impl KinematicRig {
@@ -49,8 +45,7 @@ impl KinematicRig {
             shear_started_s: 0.0,
             slow_samples: 0,
             displacement_samples: 0,
-            pending: Vec::with_capacity(DISPLACEMENT_BATCH),
-            pending_t0: 0.0,
+            batcher: DisplacementBatcher::new(sampling.displacement_hz),
         }
     }
 
@@ -116,17 +111,8 @@ impl Rig for KinematicRig {
                 self.target_n_per_m + (self.pressure_n_per_m - self.target_n_per_m) * relax;
             self.t_s = t;
             if t_fast <= t_slow {
-                if self.pending.is_empty() {
-                    self.pending_t0 = t;
-                }
-                self.pending.push(self.displacement_at(t));
                 self.displacement_samples += 1;
-                if self.pending.len() == DISPLACEMENT_BATCH {
-                    let batch = DisplacementBatch {
-                        t_s: self.pending_t0,
-                        sample_rate_hz: self.sampling.displacement_hz,
-                        displacement_m: std::mem::take(&mut self.pending),
-                    };
+                if let Some(batch) = self.batcher.push(t, self.displacement_at(t)) {
                     sink(&Sample::Displacement(batch))?;
                 }
             } else {

@@ -9,6 +9,44 @@ use crate::error::Result;
 use crate::protocol::Criterion;
 use crate::schema::{DisplacementBatch, Pressure, SimDiagnostics, StagePosition};
 
+/// Samples per displacement message (docs/log-format.md: chosen by measurement).
+pub const DISPLACEMENT_BATCH: usize = 100;
+
+/// Gathers the displacement sensor's samples into messages of [`DISPLACEMENT_BATCH`].
+#[derive(Debug, Clone)]
+pub struct DisplacementBatcher {
+    rate_hz: f64,
+    t0_s: f64,
+    samples: Vec<f64>,
+}
+
+impl DisplacementBatcher {
+    /// A batcher for a sensor sampled at `rate_hz`.
+    pub fn new(rate_hz: f64) -> DisplacementBatcher {
+        DisplacementBatcher {
+            rate_hz,
+            t0_s: 0.0,
+            samples: Vec::with_capacity(DISPLACEMENT_BATCH),
+        }
+    }
+
+    /// Add the sample taken at `t_s`; returns the batch it completes, if it does.
+    pub fn push(&mut self, t_s: f64, displacement_m: f64) -> Option<DisplacementBatch> {
+        if self.samples.is_empty() {
+            self.t0_s = t_s;
+        }
+        self.samples.push(displacement_m);
+        (self.samples.len() == DISPLACEMENT_BATCH).then(|| DisplacementBatch {
+            t_s: self.t0_s,
+            sample_rate_hz: self.rate_hz,
+            displacement_m: std::mem::replace(
+                &mut self.samples,
+                Vec::with_capacity(DISPLACEMENT_BATCH),
+            ),
+        })
+    }
+}
+
 /// One sample from the rig.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Sample {
