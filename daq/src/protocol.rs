@@ -194,29 +194,8 @@ pub struct Protocol {
 
 /// Parse and validate protocol text; `file` names it in errors.
 pub fn parse(text: &str, file: &str) -> Result<Protocol> {
-    let deserializer = toml::Deserializer::new(text);
-    let spec: ProtocolSpec = serde_path_to_error::deserialize(deserializer).map_err(|err| {
-        let path = err.path().to_string();
-        let inner = err.into_inner();
-        let line = inner
-            .span()
-            .map(|span| {
-                format!(
-                    " (line {})",
-                    text[..span.start.min(text.len())].matches('\n').count() + 1
-                )
-            })
-            .unwrap_or_default();
-        DaqError::invalid(
-            file,
-            if path.is_empty() {
-                ".".to_string()
-            } else {
-                path
-            },
-            format!("{}{line}", inner.message().trim_end()),
-        )
-    })?;
+    let spec: ProtocolSpec = shearcell_sim::toml_input::parse_toml(text)
+        .map_err(|e| DaqError::invalid(file, e.field, e.message))?;
     validate(&spec, file)?;
     let plan = plan(&spec);
     Ok(Protocol { spec, plan })

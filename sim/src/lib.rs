@@ -22,6 +22,7 @@ pub mod scene;
 pub mod snapshot;
 pub mod state;
 pub mod timestep;
+pub mod toml_input;
 pub mod units;
 pub mod walls;
 pub mod world;

@@ -50,27 +50,9 @@ impl Scene {
 
 /// Parse TOML into a spec; errors carry the field path and the line.
 pub fn parse(text: &str, source: &str) -> Result<SceneSpec> {
-    let deserializer = toml::Deserializer::new(text);
-    serde_path_to_error::deserialize(deserializer).map_err(|err| {
-        let path = err.path().to_string();
-        let inner = err.into_inner();
-        let line = inner
-            .span()
-            .map(|span| {
-                format!(
-                    " (line {})",
-                    text[..span.start.min(text.len())].matches('\n').count() + 1
-                )
-            })
-            .unwrap_or_default();
-        SimError::Parse {
-            file: source.to_string(),
-            field: if path.is_empty() {
-                ".".to_string()
-            } else {
-                path
-            },
-            message: format!("{}{line}", inner.message().trim_end()),
-        }
+    crate::toml_input::parse_toml(text).map_err(|e| SimError::Parse {
+        file: source.to_string(),
+        field: e.field,
+        message: e.message,
     })
 }
