@@ -5,7 +5,7 @@ use crate::error::Result;
 use crate::log::LogWriter;
 use crate::protocol::{Phase, PhaseKind, Protocol};
 use crate::rig::{Rig, Sample};
-use crate::schema::ProtocolPhase;
+use crate::schema::{ProtocolPhase, RigState, ShearDrive};
 
 /// How a protocol run went.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -71,12 +71,27 @@ pub fn execute(protocol: &Protocol, rig: &mut dyn Rig, log: &mut LogWriter) -> R
     for phase in &protocol.plan {
         event(log, rig, phase, "start", 0.0, false)?;
         match phase.kind {
-            PhaseKind::Clamp => rig.set_clamp(true)?,
+            PhaseKind::Clamp => {
+                rig.set_clamp(true)?;
+                log.log(&RigState {
+                    t_s: rig.time_s(),
+                    compression_clamped: true,
+                })?;
+            }
             PhaseKind::Shear => {
                 run.shear_gap_m = rig.gap_m();
-                rig.set_shear_speed(protocol.spec.shear.rate_per_s * run.shear_gap_m)?;
+                let speed = protocol.spec.shear.rate_per_s * run.shear_gap_m;
+                rig.set_shear_speed(speed)?;
+                log.log(&ShearDrive {
+                    t_s: rig.time_s(),
+                    speed_m_per_s: speed,
+                })?;
                 rig.advance(phase.duration_s.unwrap_or(0.0), &mut |s| record(log, s))?;
                 rig.set_shear_speed(0.0)?;
+                log.log(&ShearDrive {
+                    t_s: rig.time_s(),
+                    speed_m_per_s: 0.0,
+                })?;
             }
             PhaseKind::Prepare
             | PhaseKind::Compress

@@ -15,8 +15,28 @@ pub const PRESSURE: &str = "/sensor/pressure";
 pub const SHEAR_DRIVE: &str = "/shear/drive";
 /// Protocol phase transitions.
 pub const PROTOCOL_PHASE: &str = "/protocol/phase";
+/// Rig state: clamps, interlocks, faults, counters.
+pub const RIG_STATE: &str = "/rig/state";
 /// Simulated rig diagnostics.
 pub const SIM_DIAGNOSTICS: &str = "/sim/diagnostics";
+
+/// `/shear/drive`: the shear boundary's commanded speed, on change.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShearDrive {
+    /// Device time, s.
+    pub t_s: f64,
+    /// Speed, m/s.
+    pub speed_m_per_s: f64,
+}
+
+/// `/rig/state`: clamps (interlocks, faults and counters come with the serial rig), on change.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RigState {
+    /// Device time, s.
+    pub t_s: f64,
+    /// Whether the compression boundary is clamped.
+    pub compression_clamped: bool,
+}
 
 /// `/protocol/phase`: a phase starts, or one of its pressure steps ends.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -156,6 +176,20 @@ topic!(
 );
 
 topic!(
+    ShearDrive,
+    SHEAR_DRIVE,
+    "shearcell.ShearDrive",
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"speed_m_per_s":{"type":"number"}},"required":["t_s","speed_m_per_s"]}"#,
+    |m| m.t_s.is_finite() && m.speed_m_per_s.is_finite()
+);
+topic!(
+    RigState,
+    RIG_STATE,
+    "shearcell.RigState",
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"compression_clamped":{"type":"boolean"}},"required":["t_s","compression_clamped"]}"#,
+    |m| m.t_s.is_finite()
+);
+topic!(
     ProtocolPhase,
     PROTOCOL_PHASE,
     "shearcell.ProtocolPhase",
@@ -175,6 +209,8 @@ mod tests {
             Pressure::JSON_SCHEMA,
             SimDiagnostics::JSON_SCHEMA,
             ProtocolPhase::JSON_SCHEMA,
+            ShearDrive::JSON_SCHEMA,
+            RigState::JSON_SCHEMA,
         ] {
             let v: serde_json::Value = serde_json::from_str(schema).unwrap();
             assert!(v["properties"]["t_s"].is_object(), "{schema}");

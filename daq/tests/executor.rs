@@ -61,6 +61,15 @@ fn a_protocol_on_the_kinematic_rig_logs_exactly_its_phases_and_cycles() {
         assert_eq!(last.target_pressure_n_per_m, 98.1);
         assert!(last.settled);
     }
+    // The shear drive was logged on and off, at γ̇ L_y(0).
+    let drive: Vec<serde_json::Value> = log
+        .topic("/shear/drive")
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect();
+    assert_eq!(drive.len(), 2);
+    let expect = 0.0313 * run.shear_gap_m;
+    assert!((drive[0]["speed_m_per_s"].as_f64().unwrap() - expect).abs() < 1e-12);
+    assert_eq!(drive[1]["speed_m_per_s"].as_f64().unwrap(), 0.0);
     // Events are in time order.
     assert!(events.windows(2).all(|w| w[0].t_s <= w[1].t_s));
     // Streams at their rates: displacement batches cover the run at 10 kHz without gaps.
