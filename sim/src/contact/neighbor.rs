@@ -226,18 +226,16 @@ impl CellGrid {
             None => min_max(x),
         };
         let periodic = geometry.period_x.is_some();
-        let span_x = (x_hi - x_lo).max(size);
-        let mut nx = (span_x / size).floor().max(1.0) as usize;
-        // A periodic grid needs three distinct columns for its 3×3 stencil; fewer means one.
-        if periodic && nx < 3 {
-            nx = 1;
-        }
-        let width = if periodic { span_x / nx as f64 } else { size };
         let ny = (((y_hi - y_lo) / size).floor() as usize + 1).max(1);
-        let nx = if periodic {
-            nx
+        // Periodic: columns tile the period exactly, and the 3×3 stencil needs three distinct
+        // ones (fewer means a single column). Open: columns of the cut-off's width over the span.
+        let (nx, width) = if periodic {
+            let span = x_hi - x_lo;
+            let nx = (span / size).floor().max(1.0) as usize;
+            let nx = if nx < 3 { 1 } else { nx };
+            (nx, span / nx as f64)
         } else {
-            ((x_hi - x_lo) / size).floor() as usize + 1
+            (((x_hi - x_lo) / size).floor() as usize + 1, size)
         };
         let mut grid = CellGrid {
             x0: x_lo,

@@ -184,7 +184,7 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
         initial_overlap,
     )?;
 
-    let state = assemble_state(&spec, &resolved, &grains, &walls, law.mu > 0.0);
+    let state = assemble_state(&spec, &resolved, &grains, &walls);
     let config = EngineConfig {
         law,
         effects: resolved.effects,
@@ -777,9 +777,7 @@ fn assemble_state(
     r: &Resolved,
     grains: &[GrainPlan],
     walls: &[WallPlan],
-    friction: bool,
 ) -> State {
-    let _ = friction;
     let n_grains = grains.len();
     let n_walls: usize = walls.iter().map(|w| w.particles.len()).sum();
     let n = n_grains + n_walls;
