@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::io::Write;
 
@@ -12,9 +11,10 @@ use shearcell_daq::log::{export, read_log, LogOptions, LogWriter};
 use shearcell_daq::rig::dem::DemRig;
 use shearcell_daq::rig::kinematic::KinematicRig;
 use shearcell_daq::rig::Rig;
+use shearcell_daq::sim_record::CsvSink;
 use shearcell_daq::{executor, protocol, sim_record, DaqError};
 use shearcell_sim::scene::spec::Fidelity;
-use shearcell_sim::{bench_scene, Observables, Scene, SimError, World};
+use shearcell_sim::{bench_scene, Scene, SimError, World};
 
 #[derive(Parser)]
 #[command(
@@ -294,7 +294,7 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
         bar.set_position((obs.t / duration.max(f64::MIN_POSITIVE) * 1000.0) as u64);
         if let Some(c) = csv_sink.as_mut() {
             if let Err(e) = c.write(obs) {
-                sink_error.get_or_insert(e);
+                sink_error.get_or_insert(e.into());
             }
         }
         if let Some((_, w)) = log.as_mut() {
@@ -316,7 +316,10 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
     }
     errors.extend(sink_error);
     if let Some(c) = csv_sink {
-        errors.extend(c.finish().err());
+        match c.finish() {
+            Ok(file) => eprintln!("wrote {}", file.display()),
+            Err(e) => errors.push(e.into()),
+        }
     }
     if let Some((file, w)) = log {
         match w.finish() {
@@ -335,42 +338,6 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
         println!("{}", o.summary(&scene.spec.units));
     }
     Ok(())
-}
-
-/// DIR/observables.csv, line-buffered: every sample is on disk as soon as it is taken, so a run
-/// that is killed keeps all samples up to then.
-struct CsvSink {
-    file: PathBuf,
-    writer: std::io::LineWriter<std::fs::File>,
-}
-
-impl CsvSink {
-    fn create(dir: &Path) -> anyhow::Result<CsvSink> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let file = dir.join("observables.csv");
-        let f =
-            std::fs::File::create(&file).with_context(|| format!("creating {}", file.display()))?;
-        let mut sink = CsvSink {
-            file,
-            writer: std::io::LineWriter::new(f),
-        };
-        writeln!(sink.writer, "{}", Observables::CSV_HEADER)
-            .with_context(|| format!("writing {}", sink.file.display()))?;
-        Ok(sink)
-    }
-
-    fn write(&mut self, obs: &Observables) -> anyhow::Result<()> {
-        writeln!(self.writer, "{}", obs.csv_row())
-            .with_context(|| format!("writing {}", self.file.display()))
-    }
-
-    fn finish(mut self) -> anyhow::Result<()> {
-        self.writer
-            .flush()
-            .with_context(|| format!("writing {}", self.file.display()))?;
-        eprintln!("wrote {}", self.file.display());
-        Ok(())
-    }
 }
 
 fn run_protocol(

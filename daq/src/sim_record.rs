@@ -4,10 +4,12 @@
 //! records until then.)
 
 use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use shearcell_sim::{Observables, Scene};
 
-use crate::error::Result;
+use crate::error::{DaqError, Result};
 use crate::log::LogWriter;
 use crate::schema::{Pressure, SimDiagnostics, StagePosition};
 
@@ -99,4 +101,46 @@ pub fn write_run_metadata(
             (s("text"), s(scene_text)),
         ]),
     )
+}
+
+/// DIR/observables.csv (the engine's observables in its own units, one row per sample),
+/// line-buffered: every sample is on disk as soon as it is taken, so a run that is killed keeps
+/// all samples up to then.
+pub struct CsvSink {
+    file: PathBuf,
+    writer: std::io::LineWriter<std::fs::File>,
+}
+
+impl CsvSink {
+    /// Create DIR (if needed) and DIR/observables.csv with its header.
+    pub fn create(dir: &Path) -> Result<CsvSink> {
+        let io = |path: &Path| {
+            let path = path.display().to_string();
+            move |source| DaqError::Io { path, source }
+        };
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let file = dir.join("observables.csv");
+        let f = std::fs::File::create(&file).map_err(io(&file))?;
+        let mut sink = CsvSink {
+            writer: std::io::LineWriter::new(f),
+            file,
+        };
+        writeln!(sink.writer, "{}", Observables::CSV_HEADER).map_err(io(&sink.file))?;
+        Ok(sink)
+    }
+
+    /// Append one sample.
+    pub fn write(&mut self, obs: &Observables) -> Result<()> {
+        let path = self.file.display().to_string();
+        writeln!(self.writer, "{}", obs.csv_row()).map_err(|source| DaqError::Io { path, source })
+    }
+
+    /// Flush and close; returns the file written.
+    pub fn finish(mut self) -> Result<PathBuf> {
+        let path = self.file.display().to_string();
+        self.writer
+            .flush()
+            .map_err(|source| DaqError::Io { path, source })?;
+        Ok(self.file)
+    }
 }
