@@ -4,26 +4,11 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn shearcell(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_shearcell"))
-        .args(args)
-        .output()
-        .expect("run shearcell")
-}
+mod common;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("shearcell-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
+use common::{bin, scratch, shearcell, text};
 
 #[test]
 fn every_shipped_scene_validates() {
@@ -205,7 +190,7 @@ fn bench_step_ends_with_its_figure() {
 fn a_killed_run_keeps_every_sample_written_so_far() {
     let dir = scratch("killed");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/demo.toml");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_shearcell"))
+    let mut child = bin()
         .args([
             "sim",
             scene.to_str().unwrap(),

@@ -9,16 +9,9 @@ use std::process::Command;
 
 use shearcell_daq::log::read_log;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_shearcell"))
-}
+mod common;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("shearcell-log-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use common::{bin, run_protocol, scratch};
 
 fn scene(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -200,22 +193,7 @@ fn run_on_the_kinematic_rig_records_the_protocol_and_its_phases() {
     let dir = scratch("run");
     let out = dir.join("kinematic.mcap");
     let protocol = Path::new(env!("CARGO_MANIFEST_DIR")).join("protocols/paper-sim.toml");
-    let result = bin()
-        .args([
-            "run",
-            "--rig",
-            "sim",
-            "--scene",
-            scene("kinematic-rig.toml").to_str().unwrap(),
-        ])
-        .args([
-            "--protocol",
-            protocol.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let result = run_protocol(&scene("kinematic-rig.toml"), &protocol, &out);
     assert!(
         result.status.success(),
         "{}",
@@ -248,16 +226,7 @@ fn run_on_the_kinematic_rig_records_the_protocol_and_its_phases() {
     let analytic = dir.join("analytic.toml");
     let text = std::fs::read_to_string(scene("kinematic-rig.toml")).unwrap();
     std::fs::write(&analytic, text.replace("\"kinematic\"", "\"analytic\"")).unwrap();
-    let refused = bin()
-        .args(["run", "--rig", "sim", "--scene", analytic.to_str().unwrap()])
-        .args([
-            "--protocol",
-            protocol.to_str().unwrap(),
-            "--out",
-            dir.join("a.mcap").to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let refused = run_protocol(&analytic, &protocol, &dir.join("a.mcap"));
     assert_eq!(refused.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&refused.stderr)
         .contains("analytic simulated rig is not built yet"));
@@ -269,22 +238,11 @@ fn run_on_the_dem_rig_holds_each_pressure_step_at_equilibrium() {
     let dir = scratch("dem");
     let out = dir.join("dem.mcap");
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    let result = bin()
-        .args([
-            "run",
-            "--rig",
-            "sim",
-            "--scene",
-            data.join("dem-rig-small.toml").to_str().unwrap(),
-        ])
-        .args([
-            "--protocol",
-            data.join("short-protocol.toml").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let result = run_protocol(
+        &data.join("dem-rig-small.toml"),
+        &data.join("short-protocol.toml"),
+        &out,
+    );
     assert!(
         result.status.success(),
         "{}",

@@ -7,6 +7,7 @@
 
 use std::ops::Range;
 
+use crate::contact::neighbor::displaced_beyond;
 use crate::state::Particles;
 
 /// Mutable views of one contiguous range of grains.
@@ -120,7 +121,6 @@ pub fn kick_drift(
     let (fx, fy, inv_mass) = (&c.fx[..n], &c.fy[..n], &c.inv_mass[..n]);
     let (vx, vy, x, y) = (&mut c.vx[..n], &mut c.vy[..n], &mut c.x[..n], &mut c.y[..n]);
     let l = period_x.unwrap_or(f64::INFINITY);
-    let half_l = 0.5 * l;
     let mut moved = false;
     for i in 0..n {
         vx[i] += half * fx[i] * inv_mass[i];
@@ -134,16 +134,7 @@ pub fn kick_drift(
         }
         x[i] = xi;
         y[i] += dt * vy[i];
-        let mut dx = xi - ref_x[i];
-        if dx > half_l {
-            dx -= l;
-        } else if dx < -half_l {
-            dx += l;
-        }
-        let dy = y[i] - ref_y[i];
-        let d2 = dx * dx + dy * dy;
-        // NaN counts as moved: the rebuild then reports it.
-        moved |= d2 > limit2 || d2.is_nan();
+        moved |= displaced_beyond(xi - ref_x[i], y[i] - ref_y[i], l, limit2);
     }
     for ((w, t), ii) in c.omega.iter_mut().zip(c.torque.iter()).zip(c.inv_inertia) {
         *w += half * t * ii;

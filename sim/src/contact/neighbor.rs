@@ -56,23 +56,12 @@ impl NeighborList {
         else {
             return true;
         };
-        let limit = 0.25 * geometry.skin * geometry.skin;
-        let period = geometry.period_x.unwrap_or(0.0);
-        let half = 0.5 * period;
+        let limit2 = 0.25 * geometry.skin * geometry.skin;
+        let period = geometry.period_x.unwrap_or(f64::INFINITY);
         let mut moved = false;
+        // No early exit keeps the loop vectorisable.
         for (((x, y), rx), ry) in x.iter().zip(y).zip(ref_x).zip(ref_y) {
-            let mut dx = x - rx;
-            if geometry.period_x.is_some() {
-                if dx > half {
-                    dx -= period;
-                } else if dx < -half {
-                    dx += period;
-                }
-            }
-            let dy = y - ry;
-            // NaN also counts as moved; no early exit keeps the loop vectorisable.
-            let d2 = dx * dx + dy * dy;
-            moved |= d2 > limit || d2.is_nan();
+            moved |= displaced_beyond(x - rx, y - ry, period, limit2);
         }
         moved
     }
@@ -171,6 +160,20 @@ impl NeighborList {
     pub fn history_len(&self) -> usize {
         self.history.len()
     }
+}
+
+/// Whether a displacement (dx, dy) since the last build, dx taken to its minimum image for the
+/// period (∞ when not periodic), is longer than √`limit2`. NaN counts as displaced: the rebuild
+/// that follows reports it.
+#[inline(always)]
+pub fn displaced_beyond(mut dx: f64, dy: f64, period: f64, limit2: f64) -> bool {
+    if dx > 0.5 * period {
+        dx -= period;
+    } else if dx < -0.5 * period {
+        dx += period;
+    }
+    let d2 = dx * dx + dy * dy;
+    d2 > limit2 || d2.is_nan()
 }
 
 /// Map each old entry's spring onto the same pair in the new list (both sorted per grain).
