@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use std::io::Write;
 
+use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
 use shearcell_daq::log::{export, read_log, LogOptions, LogWriter};
 use shearcell_daq::rig::dem::DemRig;
 use shearcell_daq::rig::kinematic::KinematicRig;
@@ -62,6 +63,38 @@ enum Command {
         /// The log to write.
         #[arg(long, value_name = "RUN.mcap")]
         out: PathBuf,
+    },
+    /// Run a simulation campaign: realizations × n × γ̇ × μ × P_w on the DEM rig.
+    Campaign {
+        /// The campaign (TOML).
+        file: PathBuf,
+        /// The output folder (resumable: finished runs in it are skipped).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Tasks run at once (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Write Slurm job-array scripts under DIR/slurm/ instead of running.
+        #[arg(long)]
+        slurm: bool,
+        /// An extra #SBATCH option of the Slurm scripts (repeatable), e.g. --partition=short.
+        #[arg(long, value_name = "OPTION", requires = "slurm")]
+        sbatch_option: Vec<String>,
+        /// Run only this task, train:K or measure:K (what a Slurm array task does).
+        #[arg(long, value_name = "TASK", conflicts_with = "slurm")]
+        task: Option<campaign::schedule::Task>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// The embedded default: a small campaign run end to end, and its summary.
+    Demo {
+        /// The output folder.
+        #[arg(long, value_name = "DIR", default_value = "out/demo")]
+        out: PathBuf,
+        /// Tasks run at once (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
     },
     /// Write a valid, indexed log from a truncated one.
     Recover {
@@ -194,6 +227,16 @@ fn run(command: Command) -> Result<(), Failure> {
             protocol,
             out,
         } => run_protocol(rig, scene.as_deref(), &protocol, &out),
+        Command::Campaign {
+            file,
+            out,
+            jobs,
+            slurm,
+            sbatch_option,
+            task,
+            quiet,
+        } => run_campaign(&file, &out, jobs, slurm, &sbatch_option, task, quiet).map(|_| ()),
+        Command::Demo { out, jobs } => demo(&out, jobs),
         Command::Recover { broken, fixed } => recover(&broken, &fixed),
         Command::Export {
             file,
@@ -226,6 +269,15 @@ fn check(file: &Path) -> anyhow::Result<()> {
         file: file.to_path_buf(),
         source,
     })?;
+    if campaign::is_campaign(&text) {
+        let c = Campaign::load(file)?;
+        println!(
+            "{name}: ok — campaign: {} training trajectories, {} shear measurements",
+            c.trajectories.len(),
+            c.measurements.len()
+        );
+        return Ok(());
+    }
     if protocol::is_protocol(&text) {
         let p = protocol::parse(&text, &name)?;
         let steps: usize = p
@@ -268,9 +320,7 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
     let mut csv_sink = csv.map(CsvSink::create).transpose()?;
     let mut log = match out {
         Some(file) => {
-            let start_unix_nanos = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_nanos() as u64);
+            let start_unix_nanos = sim_record::unix_nanos_now();
             let options = LogOptions {
                 start_unix_nanos,
                 ..LogOptions::default()
@@ -369,31 +419,22 @@ fn run_protocol(
             scene_file.display()
         );
     }
-    let start_unix_nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64);
-    let mut log = LogWriter::create(
+    let mut log = sim_record::create_run_log(
         out,
-        LogOptions {
-            start_unix_nanos,
-            ..LogOptions::default()
+        &scene,
+        &scene_text,
+        &sim_record::ProtocolSource {
+            source: &protocol_file.display().to_string(),
+            text: &protocol_text,
         },
     )?;
-    let run_id = out
-        .file_stem()
-        .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
-    sim_record::write_run_metadata(&mut log, &scene, &scene_text, &run_id, start_unix_nanos)?;
-    log.write_metadata(
-        "protocol",
-        &std::collections::BTreeMap::from([
-            ("source".to_string(), protocol_file.display().to_string()),
-            ("text".to_string(), protocol_text.clone()),
-        ]),
-    )?;
-    log.flush()?;
     let mut rig: Box<dyn Rig> = match fidelity {
         Fidelity::Kinematic => Box::new(KinematicRig::new(protocol.spec.sampling)),
-        _ => Box::new(DemRig::new(scene, protocol.spec.sampling)?),
+        _ => Box::new(DemRig::new(
+            scene,
+            protocol.spec.sampling,
+            protocol.spec.training.control,
+        )?),
     };
     let result = executor::execute(&protocol, rig.as_mut(), &mut log);
     // The log is finished whatever happened: every sample recorded so far stays readable.
@@ -410,6 +451,118 @@ fn run_protocol(
         run.end_t_s,
         summary.messages
     );
+    Ok(())
+}
+
+fn default_jobs(jobs: Option<usize>) -> usize {
+    jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+fn run_campaign(
+    file: &Path,
+    out: &Path,
+    jobs: Option<usize>,
+    slurm: bool,
+    sbatch_options: &[String],
+    task: Option<schedule::Task>,
+    quiet: bool,
+) -> anyhow::Result<Option<schedule::Manifest>> {
+    let c = Campaign::load(file)?;
+    let layout = Layout::new(out);
+    if slurm {
+        let binary = std::env::current_exe()?;
+        let s = campaign::slurm::write_scripts(&c, &layout, &binary, sbatch_options)?;
+        println!(
+            "wrote {}: {} training tasks, then {} measurement tasks; submit with: bash {}",
+            s.submit.parent().unwrap_or(out).display(),
+            s.train_tasks,
+            s.measure_tasks,
+            s.submit.display()
+        );
+        return Ok(None);
+    }
+    if let Some(task) = task {
+        let ran = schedule::run_one(&c, &layout, task)?;
+        if !quiet {
+            eprintln!(
+                "{}: {}",
+                out.display(),
+                if ran { "done" } else { "already done" }
+            );
+        }
+        return Ok(None);
+    }
+    let jobs = default_jobs(jobs);
+    let total = c.trajectories.len() + c.measurements.len();
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(total as u64)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} tasks ({msg}), elapsed {elapsed}, ETA {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_message(format!("{jobs} at once"));
+    let started = std::time::Instant::now();
+    let result = schedule::run_all(&c, &layout, jobs, &|p: schedule::Progress| {
+        if p.done == p.skipped && p.skipped > 0 {
+            bar.set_message(format!("{} done before, {jobs} at once", p.skipped));
+            // The ETA counts only this run's tasks.
+            bar.reset_eta();
+        }
+        bar.set_position(p.done as u64);
+    });
+    bar.finish_and_clear();
+    let manifest = result?;
+    eprintln!(
+        "{}: {} training trajectories and {} measurements done in {:.1} s; manifest {}",
+        out.display(),
+        manifest.trajectories.len(),
+        manifest.measurements.len(),
+        started.elapsed().as_secs_f64(),
+        layout.manifest().display()
+    );
+    Ok(Some(manifest))
+}
+
+/// The demo campaign, embedded: written to DIR/inputs/ and run from there.
+const DEMO_FILES: [(&str, &str); 3] = [
+    (
+        "campaign.toml",
+        include_str!("../campaigns/demo/campaign.toml"),
+    ),
+    ("scene.toml", include_str!("../campaigns/demo/scene.toml")),
+    (
+        "protocol.toml",
+        include_str!("../campaigns/demo/protocol.toml"),
+    ),
+];
+
+fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
+    let inputs = out.join("inputs");
+    std::fs::create_dir_all(&inputs).map_err(|source| DaqError::Io {
+        path: inputs.display().to_string(),
+        source,
+    })?;
+    for (name, text) in DEMO_FILES {
+        let path = inputs.join(name);
+        std::fs::write(&path, text).map_err(|source| DaqError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+    }
+    let campaign_file = inputs.join("campaign.toml");
+    eprintln!(
+        "demo: the campaign {} (rerun to resume; the analysis issue will add the full report)",
+        campaign_file.display()
+    );
+    let Some(manifest) = run_campaign(&campaign_file, out, jobs, false, &[], None, false)? else {
+        return Ok(());
+    };
+    print!("{}", campaign::summary::render(&manifest));
     Ok(())
 }
 

@@ -7,8 +7,25 @@ use crate::protocol::{Phase, PhaseKind, Protocol};
 use crate::rig::{Rig, Sample};
 use crate::schema::{ProtocolPhase, RigState, ShearDrive};
 
+/// One pressure step as it ended: what the boundary held and where it was.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepRecord {
+    /// The phase the step belongs to.
+    pub kind: PhaseKind,
+    /// Its training cycle (0 outside training).
+    pub cycle: u32,
+    /// The pressure target held, N/m.
+    pub target_n_per_m: f64,
+    /// The gap L_y when the step ended, m.
+    pub gap_m: f64,
+    /// The packing fraction then, where the rig knows it (simulated rigs).
+    pub packing_fraction: Option<f64>,
+    /// Whether the equilibrium criterion held.
+    pub settled: bool,
+}
+
 /// How a protocol run went.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Execution {
     /// Phases run.
     pub phases: usize,
@@ -16,8 +33,10 @@ pub struct Execution {
     pub steps: usize,
     /// Steps whose equilibrium criterion timed out.
     pub unsettled_steps: usize,
-    /// The gap when shear started, L_y(0), m.
+    /// The gap when shear started, L_y(0), m (0 if the phases run had no shear).
     pub shear_gap_m: f64,
+    /// Every pressure step in order.
+    pub step_records: Vec<StepRecord>,
     /// The rig's clock at the end, s.
     pub end_t_s: f64,
 }
@@ -67,8 +86,21 @@ fn event(
 /// or `timeout_s` passes; a step that times out is logged as unsettled and the protocol goes on.
 pub fn execute(protocol: &Protocol, rig: &mut dyn Rig, log: &mut LogWriter) -> Result<Execution> {
     let mut run = Execution::default();
+    execute_phases(protocol, &protocol.plan, rig, log, &mut run)?;
+    Ok(run)
+}
+
+/// Run some of a protocol's phases (campaigns run the training and each measurement apart,
+/// branching from snapshots in between), adding to `run`.
+pub fn execute_phases(
+    protocol: &Protocol,
+    phases: &[Phase],
+    rig: &mut dyn Rig,
+    log: &mut LogWriter,
+    run: &mut Execution,
+) -> Result<()> {
     let eq = protocol.spec.equilibrium;
-    for phase in &protocol.plan {
+    for phase in phases {
         event(log, rig, phase, "start", 0.0, false)?;
         match phase.kind {
             PhaseKind::Clamp => {
@@ -111,6 +143,14 @@ pub fn execute(protocol: &Protocol, rig: &mut dyn Rig, log: &mut LogWriter) -> R
                     };
                     run.steps += 1;
                     run.unsettled_steps += usize::from(!settled);
+                    run.step_records.push(StepRecord {
+                        kind: phase.kind,
+                        cycle: phase.cycle,
+                        target_n_per_m: target,
+                        gap_m: rig.gap_m(),
+                        packing_fraction: rig.packing_fraction(),
+                        settled,
+                    });
                     event(log, rig, phase, "step", target, settled)?;
                 }
             }
@@ -119,5 +159,5 @@ pub fn execute(protocol: &Protocol, rig: &mut dyn Rig, log: &mut LogWriter) -> R
         run.phases += 1;
     }
     run.end_t_s = rig.time_s();
-    Ok(run)
+    Ok(())
 }

@@ -3,6 +3,7 @@
 //! messages, [`log`] to write, read, recover and export MCAP files). The rest comes with the
 //! recorded-runs and serial-rig issues.
 
+pub mod campaign;
 pub mod error;
 pub mod executor;
 pub mod log;

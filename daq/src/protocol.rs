@@ -196,6 +196,12 @@ pub struct Protocol {
 pub fn parse(text: &str, file: &str) -> Result<Protocol> {
     let spec: ProtocolSpec = shearcell_sim::toml_input::parse_toml(text)
         .map_err(|e| DaqError::invalid(file, e.field, e.message))?;
+    from_spec(spec, file)
+}
+
+/// Validate a spec (one read from `file`, perhaps edited: a campaign sets the cycles, the rate
+/// and P_w of each run) and plan it.
+pub fn from_spec(spec: ProtocolSpec, file: &str) -> Result<Protocol> {
     validate(&spec, file)?;
     let plan = plan(&spec);
     Ok(Protocol { spec, plan })

@@ -47,6 +47,58 @@ pub fn diagnostics(scene: &Scene, obs: &Observables) -> SimDiagnostics {
     }
 }
 
+/// Now, in ns since the Unix epoch (0 if the clock is before it).
+pub fn unix_nanos_now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// A protocol as recorded in the `protocol` metadata record: where it came from and its text.
+pub struct ProtocolSource<'a> {
+    /// File it was read from.
+    pub source: &'a str,
+    /// Its text (for a campaign's run, the protocol as that run executes it).
+    pub text: &'a str,
+}
+
+/// Create the log of a protocol run on the simulated rig at `path`, with its `run`, `sample`,
+/// `scene` and `protocol` metadata, flushed: a run killed in its first second still leaves a log
+/// naming itself. The run's id is the file's stem.
+pub fn create_run_log(
+    path: &Path,
+    scene: &Scene,
+    scene_text: &str,
+    protocol: &ProtocolSource<'_>,
+) -> Result<LogWriter> {
+    let start_unix_nanos = unix_nanos_now();
+    let mut log = LogWriter::create(
+        path,
+        crate::log::LogOptions {
+            start_unix_nanos,
+            ..crate::log::LogOptions::default()
+        },
+    )?;
+    // `x.mcap.partial` is the run `x`.
+    let stem = path
+        .file_name()
+        .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
+    let run_id = stem
+        .trim_end_matches(".partial")
+        .trim_end_matches(".mcap")
+        .to_string();
+    write_run_metadata(&mut log, scene, scene_text, &run_id, start_unix_nanos)?;
+    log.write_metadata(
+        "protocol",
+        &BTreeMap::from([
+            ("source".to_string(), protocol.source.to_string()),
+            ("text".to_string(), protocol.text.to_string()),
+        ]),
+    )?;
+    log.flush()?;
+    Ok(log)
+}
+
 /// Write the `run`, `sample` and `scene` metadata records of a simulated run.
 pub fn write_run_metadata(
     w: &mut LogWriter,

@@ -107,6 +107,27 @@ impl World {
         }
     }
 
+    /// Change how a wall moves (clamping holds it `Fixed`, at rest); returns how it moved before.
+    pub fn set_wall_motion(&mut self, wall: WallRole, motion: BodyMotion) -> Result<BodyMotion> {
+        match self.state.body_mut(wall) {
+            Some(body) => {
+                if motion == BodyMotion::Fixed {
+                    body.vy = 0.0;
+                    body.ay = 0.0;
+                }
+                if let BodyMotion::Stage { .. } = motion {
+                    body.vy = 0.0;
+                }
+                Ok(std::mem::replace(&mut body.motion, motion))
+            }
+            None => Err(SimError::invalid(
+                "<protocol>",
+                "clamp",
+                format!("the scene has no {wall:?} wall"),
+            )),
+        }
+    }
+
     /// Set the horizontal speed of the top or bottom wall (the shear drive).
     pub fn set_shear_velocity(&mut self, wall: WallRole, velocity: f64) -> Result<()> {
         match self.state.body_mut(wall) {

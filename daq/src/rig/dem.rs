@@ -2,12 +2,21 @@
 //! pressure, the shear drive the top wall's speed, and the devices are sampled on the simulated
 //! clock (the displacement sensor at its 10 kHz of simulated time), in SI through the scene's
 //! units. A run of this rig produces the same topics as the cell.
+//!
+//! The top wall is the one moving boundary, compressing and shearing as in the paper's
+//! simulations. A piston takes the pressure target directly; a stage (the lab's compression
+//! boundary) moves in the protocol's steps under force feedback until the gauge reaches the
+//! target, then holds. Clamping holds the top wall rigid (the lab's two-boundary geometry, with the
+//! shear boundary on soft springs, is not modelled: a clamped DEM cell shears at constant volume).
+//! The displacement sensor reads the top wall's travel from where it was when the rig started
+//! (a campaign's measurement starts at its branch point).
 
-use shearcell_sim::{Scene, WallRole, World};
+use shearcell_sim::state::BodyMotion;
+use shearcell_sim::{Scene, Snapshot, WallRole, World};
 
 use super::{DisplacementBatcher, Rig, Sample};
 use crate::error::{DaqError, Result};
-use crate::protocol::{Criterion, Sampling};
+use crate::protocol::{Control, Criterion, Sampling};
 use crate::schema::{Pressure, StagePosition};
 
 /// Diagnostics rate, Hz of simulated time.
@@ -23,6 +32,12 @@ pub struct DemRig {
     target_n_per_m: f64,
     next: [u64; 3],
     batcher: DisplacementBatcher,
+    /// Stage step under force feedback, d (stage scenes).
+    stage_step: f64,
+    /// Where the stage is heading: −1 compressing, +1 releasing, 0 holding.
+    stage_direction: f64,
+    /// The top wall's motion before it was clamped.
+    unclamped: Option<BodyMotion>,
 }
 
 fn rig_error(message: String) -> DaqError {
@@ -34,25 +49,116 @@ fn rig_error(message: String) -> DaqError {
 }
 
 impl DemRig {
-    /// Build the rig of a scene; it needs a piston (pressure control) as its top wall.
-    pub fn new(scene: Scene, sampling: Sampling) -> Result<DemRig> {
+    /// Build the rig of a scene; its top wall must be a piston or a stage. `control` is the
+    /// protocol's: a stage scene needs stage steps, a piston scene pressure steps.
+    pub fn new(scene: Scene, sampling: Sampling, control: Control) -> Result<DemRig> {
         let world = World::new(&scene).map_err(|e| rig_error(e.to_string()))?;
+        DemRig::over(scene, world, sampling, control)
+    }
+
+    /// A rig continuing from a snapshot of a world built from `scene` (a campaign's branch).
+    pub fn resume(
+        scene: Scene,
+        snapshot: Snapshot,
+        sampling: Sampling,
+        control: Control,
+    ) -> Result<DemRig> {
+        let world = World::restore(snapshot).map_err(|e| rig_error(e.to_string()))?;
+        DemRig::over(scene, world, sampling, control)
+    }
+
+    fn over(scene: Scene, world: World, sampling: Sampling, control: Control) -> Result<DemRig> {
         let Some(top) = world.state().body(WallRole::Top) else {
             return Err(rig_error(format!(
-                "{}: the DEM rig needs a top wall (a piston)",
+                "{}: the DEM rig needs a top wall (a piston or a stage)",
                 scene.source
             )));
         };
+        let stage_step = match (top.motion, control) {
+            (BodyMotion::Piston { .. }, Control::PressureSteps { .. }) => 0.0,
+            (BodyMotion::Stage { .. }, Control::StageSteps { step_m, .. }) => {
+                step_m / scene.spec.units.length_m(1.0)
+            }
+            (motion, _) => {
+                return Err(rig_error(format!(
+                    "{}: the scene's top wall ({}) does not match the protocol's training.control \
+                     (pressure_steps needs a piston, stage_steps a stage)",
+                    scene.source,
+                    match motion {
+                        BodyMotion::Piston { .. } => "a piston",
+                        BodyMotion::Stage { .. } => "a stage",
+                        BodyMotion::Fixed => "a fixed lid",
+                    }
+                )))
+            }
+        };
         let sensor_zero = top.y;
+        // Samples continue on the grid of the rig's clock from where the world is.
+        let t_s = scene.spec.units.t_s(world.time());
+        let rates = [sampling.displacement_hz, sampling.stage_hz, DIAGNOSTICS_HZ];
+        let next = rates.map(|r| (t_s * r).ceil() as u64);
         Ok(DemRig {
             world,
             scene,
             sampling,
             sensor_zero,
             target_n_per_m: 0.0,
-            next: [0; 3],
+            next,
             batcher: DisplacementBatcher::new(sampling.displacement_hz),
+            stage_step,
+            stage_direction: 0.0,
+            unclamped: None,
         })
+    }
+
+    /// The whole state now, to branch measurements from.
+    pub fn snapshot(&self) -> Snapshot {
+        self.world.snapshot()
+    }
+
+    /// The engine's observables now.
+    pub fn observe(&self) -> shearcell_sim::Observables {
+        self.world.observe()
+    }
+
+    /// The gauge: force per length on the top wall, m g / d.
+    fn gauge(&self) -> f64 {
+        self.world
+            .state()
+            .body(WallRole::Top)
+            .map_or(0.0, |b| b.contact_fy / self.scene.config.width)
+    }
+
+    /// Force feedback: when the stage has arrived, stop if the gauge has reached the target,
+    /// else take the next step.
+    fn stage_feedback(&mut self) -> Result<()> {
+        let Some(top) = self.world.state().body(WallRole::Top) else {
+            return Ok(());
+        };
+        let BodyMotion::Stage { target_y, .. } = top.motion else {
+            return Ok(());
+        };
+        if self.stage_direction == 0.0 || top.y != target_y {
+            return Ok(());
+        }
+        let target = self
+            .scene
+            .spec
+            .units
+            .pressure_from_n_per_m(self.target_n_per_m);
+        let p = self.gauge();
+        let reached = if self.stage_direction < 0.0 {
+            p >= target
+        } else {
+            p <= target
+        };
+        if reached {
+            self.stage_direction = 0.0;
+            return Ok(());
+        }
+        self.world
+            .set_stage_target(target_y + self.stage_direction * self.stage_step)
+            .map_err(|e| rig_error(e.to_string()))
     }
 
     fn sample_times(&self, k: usize) -> f64 {
@@ -117,23 +223,50 @@ impl Rig for DemRig {
     }
 
     fn set_pressure_target(&mut self, pressure_n_per_m: f64) -> Result<()> {
+        if self.unclamped.is_some() {
+            return Err(rig_error(
+                "a pressure target was set while the compression boundary is clamped".to_string(),
+            ));
+        }
         self.target_n_per_m = pressure_n_per_m;
         let p = self
             .scene
             .spec
             .units
             .pressure_from_n_per_m(pressure_n_per_m);
+        if self.stage_step > 0.0 {
+            let gauge = self.gauge();
+            self.stage_direction = if gauge < p {
+                -1.0
+            } else if gauge > p {
+                1.0
+            } else {
+                0.0
+            };
+            return Ok(());
+        }
         self.world
             .set_piston_pressure(p)
             .map_err(|e| rig_error(format!("{}: {e}", self.scene.source)))
     }
 
     fn set_clamp(&mut self, clamped: bool) -> Result<()> {
+        let motion = match (clamped, self.unclamped.take()) {
+            (true, None) => BodyMotion::Fixed,
+            (false, Some(released)) => released,
+            // Already in the state asked for.
+            (_, already) => {
+                self.unclamped = already;
+                return Ok(());
+            }
+        };
+        let before = self
+            .world
+            .set_wall_motion(WallRole::Top, motion)
+            .map_err(|e| rig_error(e.to_string()))?;
         if clamped {
-            return Err(rig_error(
-                "the DEM rig's piston cannot be clamped (the lab's clamps are not modelled)"
-                    .to_string(),
-            ));
+            self.stage_direction = 0.0;
+            self.unclamped = Some(before);
         }
         Ok(())
     }
@@ -163,13 +296,24 @@ impl Rig for DemRig {
             if now >= end {
                 return Ok(());
             }
+            if self.stage_step > 0.0 {
+                self.stage_feedback()?;
+            }
             self.world
                 .step()
                 .map_err(|e| rig_error(format!("{}: {e}", self.scene.source)))?;
         }
     }
 
+    fn packing_fraction(&self) -> Option<f64> {
+        Some(self.world.observe().packing_fraction)
+    }
+
     fn at_equilibrium(&self, criterion: &Criterion) -> bool {
+        if self.stage_direction != 0.0 {
+            // The stage is still stepping towards its target.
+            return false;
+        }
         let u = self.scene.spec.units;
         match *criterion {
             Criterion::KineticEnergy { per_grain_j } => {

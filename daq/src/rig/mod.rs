@@ -82,4 +82,9 @@ pub trait Rig {
     ) -> Result<()>;
     /// Whether the cell is at rest by `criterion` now.
     fn at_equilibrium(&self, criterion: &Criterion) -> bool;
+    /// The packing fraction now, where the rig knows it (simulated rigs; the cell's comes from
+    /// the analysis of the gap and the sample metadata).
+    fn packing_fraction(&self) -> Option<f64> {
+        None
+    }
 }

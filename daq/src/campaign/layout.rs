@@ -1,0 +1,111 @@
+//! Where a campaign's outputs live under its folder, and how they are written so that a killed
+//! campaign never leaves a file that looks finished: each output is written as `NAME.partial`
+//! and renamed to `NAME` when complete.
+//!
+//! ```text
+//! DIR/manifest.json                      the tasks, their parameters, outputs and summaries
+//! DIR/training/<trajectory>.mcap         the training log (+ .json: its summary)
+//! DIR/snapshots/<trajectory>-c<k>.snap   the state after k cycles (k = 0: after the preparation)
+//! DIR/runs/<measurement>.mcap            one log per shear measurement (+ .json: its summary)
+//! DIR/slurm/                             job-array scripts (--slurm)
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use super::{Measurement, Trajectory};
+use crate::error::{DaqError, Result};
+
+/// The output folder of a campaign.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    /// The folder.
+    pub dir: PathBuf,
+}
+
+/// `path` with `.partial` appended: where an output is written until it is complete.
+pub fn partial(path: &Path) -> PathBuf {
+    let mut p = path.as_os_str().to_owned();
+    p.push(".partial");
+    PathBuf::from(p)
+}
+
+/// Rename a completed `NAME.partial` to `NAME`.
+pub fn commit(path: &Path) -> Result<()> {
+    std::fs::rename(partial(path), path).map_err(|source| DaqError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Write `bytes` to `path` through its `.partial`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(partial(path), bytes).map_err(|source| DaqError::Io {
+        path: partial(path).display().to_string(),
+        source,
+    })?;
+    commit(path)
+}
+
+impl Layout {
+    /// The layout under `dir`.
+    pub fn new(dir: &Path) -> Layout {
+        Layout {
+            dir: dir.to_path_buf(),
+        }
+    }
+
+    /// Create the folders.
+    pub fn create(&self) -> Result<()> {
+        for sub in ["training", "snapshots", "runs"] {
+            let d = self.dir.join(sub);
+            std::fs::create_dir_all(&d).map_err(|source| DaqError::Io {
+                path: d.display().to_string(),
+                source,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The manifest.
+    pub fn manifest(&self) -> PathBuf {
+        self.dir.join("manifest.json")
+    }
+
+    /// A trajectory's training log.
+    pub fn training_log(&self, t: &Trajectory) -> PathBuf {
+        self.dir.join("training").join(format!("{}.mcap", t.id))
+    }
+
+    /// A trajectory's snapshot after `cycles` cycles.
+    pub fn snapshot(&self, t: &Trajectory, cycles: u32) -> PathBuf {
+        self.dir
+            .join("snapshots")
+            .join(format!("{}-c{cycles:02}.snap", t.id))
+    }
+
+    /// A measurement's log.
+    pub fn run_log(&self, m: &Measurement) -> PathBuf {
+        self.dir.join("runs").join(format!("{}.mcap", m.id))
+    }
+
+    /// The summary beside a log.
+    pub fn summary(log: &Path) -> PathBuf {
+        log.with_extension("json")
+    }
+
+    /// Whether a trajectory's outputs are all complete.
+    pub fn trajectory_done(&self, t: &Trajectory) -> bool {
+        let log = self.training_log(t);
+        log.is_file()
+            && Layout::summary(&log).is_file()
+            && t.snapshot_cycles
+                .iter()
+                .all(|&k| self.snapshot(t, k).is_file())
+    }
+
+    /// Whether a measurement's outputs are complete.
+    pub fn measurement_done(&self, m: &Measurement) -> bool {
+        let log = self.run_log(m);
+        log.is_file() && Layout::summary(&log).is_file()
+    }
+}

@@ -1,0 +1,41 @@
+//! The campaign file (TOML): a scene, a protocol, and the axes of the paper's numerics —
+//! realizations × n × γ̇ × μ × P_w.
+
+use serde::{Deserialize, Serialize};
+
+/// A campaign file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignSpec {
+    /// Free-text name.
+    #[serde(default)]
+    pub name: String,
+    /// The scene of the simulated rig, relative to the campaign file. Its `seed` is the first
+    /// realization's; realization r uses `seed + r`.
+    pub scene: String,
+    /// The protocol, relative to the campaign file. Its `training.cycles` is replaced by the
+    /// largest n − 1, and the axes below replace its shear rate and working pressure.
+    pub protocol: String,
+    /// Independent realizations (random initial packings).
+    pub realizations: u32,
+    /// What varies.
+    pub axes: Axes,
+}
+
+/// The axes of a campaign. One training trajectory per (realization, μ); one shear measurement
+/// per (trajectory, n, γ̇, P_w), branching from the snapshot after n − 1 cycles.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Axes {
+    /// The measurements' n: the shear after n − 1 training cycles (n ≥ 1).
+    pub n: Vec<u32>,
+    /// Shear rates γ̇, 1/s. Default: the protocol's.
+    #[serde(default)]
+    pub shear_rate_per_s: Vec<f64>,
+    /// Friction coefficients μ, replacing the scene's. Default: the scene's.
+    #[serde(default)]
+    pub friction: Vec<f64>,
+    /// Working pressures P_w, N/m. Default: the protocol's.
+    #[serde(default)]
+    pub working_pressure_n_per_m: Vec<f64>,
+}

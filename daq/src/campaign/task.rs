@@ -1,0 +1,358 @@
+//! One campaign task: a trajectory's training (with its snapshots), or one shear measurement
+//! branching from a snapshot. Each writes its log and a JSON summary of what the run measured
+//! directly (the analysis computes the rest from the logs).
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use shearcell_sim::Snapshot;
+
+use super::layout::{self, Layout};
+use super::{Campaign, Measurement, Trajectory};
+use crate::error::{DaqError, Result};
+use crate::executor::{execute_phases, Execution};
+use crate::log::{read_log, LogWriter};
+use crate::protocol::{PhaseKind, Protocol};
+use crate::rig::dem::DemRig;
+use crate::rig::Rig;
+use crate::schema::{SimDiagnostics, StagePosition, SIM_DIAGNOSTICS, STAGE_POSITION};
+use crate::sim_record::{create_run_log, ProtocolSource};
+
+/// One training cycle at its two turning points.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CycleSummary {
+    /// The cycle, from 1.
+    pub cycle: u32,
+    /// L_y holding P_max, m.
+    pub gap_at_max_m: f64,
+    /// Φ holding P_max.
+    pub packing_fraction_at_max: Option<f64>,
+    /// L_y after decompression to 0, m.
+    pub gap_unloaded_m: f64,
+    /// Φ after decompression.
+    pub packing_fraction_unloaded: Option<f64>,
+}
+
+/// What a training trajectory measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    /// Its cycles in order.
+    pub cycles: Vec<CycleSummary>,
+    /// Pressure steps held.
+    pub steps: usize,
+    /// Steps whose equilibrium criterion timed out.
+    pub unsettled_steps: usize,
+    /// The rig's clock at the end, s.
+    pub rig_time_s: f64,
+    /// Wall-clock time the task took, s.
+    pub wall_time_s: f64,
+}
+
+/// What a shear measurement measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeasurementSummary {
+    /// L_y(0), the gap when shear started, m.
+    pub shear_gap_m: f64,
+    /// Φ_n(P_w): the packing fraction at P_w before shear.
+    pub packing_fraction_before_shear: Option<f64>,
+    /// ⟨δ⟩ = ⟨L_y(t)⟩ − L_y(0) over the protocol's averaging window, m.
+    pub mean_dilation_m: f64,
+    /// Φ*_n: the mean packing fraction over the window.
+    pub mean_packing_fraction_sheared: Option<f64>,
+    /// D_n = Φ_n(P_w)/Φ*_n − 1.
+    pub dilatancy: Option<f64>,
+    /// Pressure steps held (the compression to P_w).
+    pub steps: usize,
+    /// Steps whose equilibrium criterion timed out.
+    pub unsettled_steps: usize,
+    /// Wall-clock time the task took, s.
+    pub wall_time_s: f64,
+}
+
+fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> DaqError + '_ {
+    move |source| DaqError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+fn rig_err(e: shearcell_sim::SimError) -> DaqError {
+    DaqError::invalid("<rig>", "rig", e.to_string())
+}
+
+/// Write a summary as pretty JSON through its `.partial`.
+fn write_summary<T: Serialize>(path: &std::path::Path, summary: &T) -> Result<()> {
+    let text = serde_json::to_vec_pretty(summary).map_err(|e| DaqError::Message {
+        path: path.display().to_string(),
+        topic: "summary".to_string(),
+        message: e.to_string(),
+    })?;
+    layout::write_atomically(path, &text)
+}
+
+/// Read a task's summary back.
+pub fn read_summary<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> Result<T> {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    serde_json::from_slice(&bytes).map_err(|e| DaqError::Message {
+        path: path.display().to_string(),
+        topic: "summary".to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// The campaign metadata record of a task's log.
+fn campaign_metadata(
+    c: &Campaign,
+    t: &Trajectory,
+    role: &str,
+    m: Option<&Measurement>,
+) -> BTreeMap<String, String> {
+    let s = |v: &str| v.to_string();
+    let mut e = BTreeMap::from([
+        (s("name"), c.spec.name.clone()),
+        (s("file"), c.file.display().to_string()),
+        (s("role"), s(role)),
+        (s("trajectory"), t.id.clone()),
+        (s("realization"), t.realization.to_string()),
+        (s("seed"), t.seed.to_string()),
+    ]);
+    if let Some(mu) = t.friction {
+        e.insert(s("friction_coefficient"), mu.to_string());
+    }
+    if let Some(m) = m {
+        e.insert(s("measurement"), m.id.clone());
+        e.insert(s("n"), m.n.to_string());
+        e.insert(s("branch_after_cycles"), (m.n - 1).to_string());
+        e.insert(s("shear_rate_per_s"), m.shear_rate_per_s.to_string());
+        e.insert(
+            s("working_pressure_n_per_m"),
+            m.working_pressure_n_per_m.to_string(),
+        );
+    } else {
+        e.insert(s("cycles"), t.cycles.to_string());
+    }
+    e
+}
+
+/// Open a task's log (at its `.partial`) with the scene and protocol as this task runs them.
+fn open_log(
+    c: &Campaign,
+    t: &Trajectory,
+    protocol: &Protocol,
+    path: &std::path::Path,
+    m: Option<&Measurement>,
+) -> Result<LogWriter> {
+    let scene = c.scene(t)?;
+    // The scene and protocol as run (seed, μ, cycles, γ̇ and P_w are the campaign's).
+    let scene_text = toml::to_string(&c.scene_spec(t)).unwrap_or_else(|_| c.scene_text.clone());
+    let protocol_text = toml::to_string(&protocol.spec).unwrap_or_default();
+    let mut log = create_run_log(
+        &layout::partial(path),
+        &scene,
+        &scene_text,
+        &ProtocolSource {
+            source: &c.protocol_file.display().to_string(),
+            text: &protocol_text,
+        },
+    )?;
+    let role = if m.is_some() {
+        "measurement"
+    } else {
+        "training"
+    };
+    log.write_metadata("campaign", &campaign_metadata(c, t, role, m))?;
+    log.flush()?;
+    Ok(log)
+}
+
+/// Run a trajectory's training: its log, a snapshot after each cycle a measurement branches
+/// from, and its summary.
+pub fn train(c: &Campaign, t: &Trajectory, out: &Layout) -> Result<TrainingSummary> {
+    let started = Instant::now();
+    let protocol = c.training_protocol(t)?;
+    let path = out.training_log(t);
+    let mut log = open_log(c, t, &protocol, &path, None)?;
+    let mut rig = DemRig::new(
+        c.scene(t)?,
+        protocol.spec.sampling,
+        protocol.spec.training.control,
+    )?;
+    let mut run = Execution::default();
+    let snapshot = |rig: &DemRig, cycles: u32| -> Result<()> {
+        if !t.snapshot_cycles.contains(&cycles) {
+            return Ok(());
+        }
+        let file = out.snapshot(t, cycles);
+        rig.snapshot()
+            .save(&layout::partial(&file))
+            .map_err(rig_err)?;
+        layout::commit(&file)
+    };
+    let end = Campaign::branch_phase(t.cycles);
+    let result = (|| {
+        for phase in &protocol.plan[..end] {
+            execute_phases(
+                &protocol,
+                std::slice::from_ref(phase),
+                &mut rig,
+                &mut log,
+                &mut run,
+            )?;
+            match phase.kind {
+                PhaseKind::Prepare => snapshot(&rig, 0)?,
+                PhaseKind::Decompress => snapshot(&rig, phase.cycle)?,
+                _ => {}
+            }
+        }
+        Ok(())
+    })();
+    // The log is finished whatever happened: what was recorded stays readable (as .partial).
+    let finished = log.finish();
+    result?;
+    finished?;
+    let summary = TrainingSummary {
+        cycles: cycle_summaries(&run),
+        steps: run.steps,
+        unsettled_steps: run.unsettled_steps,
+        rig_time_s: rig.time_s(),
+        wall_time_s: started.elapsed().as_secs_f64(),
+    };
+    write_summary(&Layout::summary(&path), &summary)?;
+    layout::commit(&path)?;
+    Ok(summary)
+}
+
+/// Each cycle's last compression step (holding P_max) and last decompression step.
+fn cycle_summaries(run: &Execution) -> Vec<CycleSummary> {
+    let last = |kind: PhaseKind, cycle: u32| {
+        run.step_records
+            .iter()
+            .rfind(|r| r.kind == kind && r.cycle == cycle)
+    };
+    let cycles = run.step_records.iter().map(|r| r.cycle).max().unwrap_or(0);
+    (1..=cycles)
+        .filter_map(|cycle| {
+            let at_max = last(PhaseKind::Compress, cycle)?;
+            let unloaded = last(PhaseKind::Decompress, cycle)?;
+            Some(CycleSummary {
+                cycle,
+                gap_at_max_m: at_max.gap_m,
+                packing_fraction_at_max: at_max.packing_fraction,
+                gap_unloaded_m: unloaded.gap_m,
+                packing_fraction_unloaded: unloaded.packing_fraction,
+            })
+        })
+        .collect()
+}
+
+/// Run one shear measurement from its trajectory's snapshot: its log and its summary.
+pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<MeasurementSummary> {
+    let started = Instant::now();
+    let t = &c.trajectories[m.trajectory];
+    let protocol = c.measurement_protocol(m)?;
+    let snapshot_file = out.snapshot(t, m.n - 1);
+    if !snapshot_file.is_file() {
+        return Err(DaqError::invalid(
+            &snapshot_file.display().to_string(),
+            "snapshot",
+            format!(
+                "missing: the training of {} has not run (or not finished) yet",
+                t.id
+            ),
+        ));
+    }
+    let snapshot = Snapshot::load(&snapshot_file).map_err(rig_err)?;
+    let path = out.run_log(m);
+    let mut log = open_log(c, t, &protocol, &path, Some(m))?;
+    let mut rig = DemRig::resume(
+        c.scene(t)?,
+        snapshot,
+        protocol.spec.sampling,
+        protocol.spec.training.control,
+    )?;
+    let mut run = Execution::default();
+    let mut shear_start_s = f64::NAN;
+    let result = (|| {
+        for phase in &protocol.plan[Campaign::branch_phase(m.n - 1)..] {
+            if phase.kind == PhaseKind::Shear {
+                shear_start_s = rig.time_s();
+            }
+            execute_phases(
+                &protocol,
+                std::slice::from_ref(phase),
+                &mut rig,
+                &mut log,
+                &mut run,
+            )?;
+        }
+        Ok(())
+    })();
+    let finished = log.finish();
+    result?;
+    finished?;
+    let before = run
+        .step_records
+        .iter()
+        .rfind(|r| r.kind == PhaseKind::CompressToWorking)
+        .and_then(|r| r.packing_fraction);
+    let window = protocol.spec.shear.averaging_window_s;
+    let (mean_gap_m, mean_phi) = window_means(
+        &layout::partial(&path),
+        shear_start_s + window[0],
+        shear_start_s + window[1],
+    )?;
+    let mean_packing_fraction_sheared = mean_phi;
+    let summary = MeasurementSummary {
+        shear_gap_m: run.shear_gap_m,
+        packing_fraction_before_shear: before,
+        mean_dilation_m: mean_gap_m - run.shear_gap_m,
+        mean_packing_fraction_sheared,
+        dilatancy: before
+            .zip(mean_packing_fraction_sheared)
+            .map(|(phi_n, phi_star)| phi_n / phi_star - 1.0),
+        steps: run.steps,
+        unsettled_steps: run.unsettled_steps,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    };
+    write_summary(&Layout::summary(&path), &summary)?;
+    layout::commit(&path)?;
+    Ok(summary)
+}
+
+/// Mean gap (from /stage/position) and mean packing fraction (from /sim/diagnostics) over
+/// `[from_s, to_s]` of the log's clock, read back from the file written.
+fn window_means(path: &std::path::Path, from_s: f64, to_s: f64) -> Result<(f64, Option<f64>)> {
+    let log = read_log(path)?;
+    let decode_err = |topic: &str, e: serde_json::Error| DaqError::Message {
+        path: path.display().to_string(),
+        topic: topic.to_string(),
+        message: e.to_string(),
+    };
+    let inside = |t: f64| (from_s..=to_s).contains(&t);
+    let mut gaps = Vec::new();
+    for m in log.topic(STAGE_POSITION) {
+        let s: StagePosition =
+            serde_json::from_slice(&m.data).map_err(|e| decode_err(STAGE_POSITION, e))?;
+        if inside(s.t_s) {
+            gaps.push(s.position_m);
+        }
+    }
+    let mut phis = Vec::new();
+    for m in log.topic(SIM_DIAGNOSTICS) {
+        let d: SimDiagnostics =
+            serde_json::from_slice(&m.data).map_err(|e| decode_err(SIM_DIAGNOSTICS, e))?;
+        if inside(d.t_s) {
+            phis.push(d.packing_fraction);
+        }
+    }
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let gap = mean(&gaps).ok_or_else(|| {
+        DaqError::invalid(
+            &path.display().to_string(),
+            STAGE_POSITION,
+            format!("no sample in the averaging window [{from_s}, {to_s}] s"),
+        )
+    })?;
+    Ok((gap, mean(&phis)))
+}
