@@ -35,6 +35,8 @@ pub struct Execution {
     pub unsettled_steps: usize,
     /// The gap when shear started, L_y(0), m (0 if the phases run had no shear).
     pub shear_gap_m: f64,
+    /// The rig's clock when shear started, s (0 if the phases run had no shear).
+    pub shear_start_t_s: f64,
     /// Every pressure step in order.
     pub step_records: Vec<StepRecord>,
     /// The rig's clock at the end, s.
@@ -112,6 +114,7 @@ pub fn execute_phases(
             }
             PhaseKind::Shear => {
                 run.shear_gap_m = rig.gap_m();
+                run.shear_start_t_s = rig.time_s();
                 let speed = protocol.spec.shear.rate_per_s * run.shear_gap_m;
                 rig.set_shear_speed(speed)?;
                 log.log(&ShearDrive {

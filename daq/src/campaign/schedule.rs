@@ -22,6 +22,15 @@ pub enum Task {
     Measure(usize),
 }
 
+impl std::fmt::Display for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Task::Train(k) => write!(f, "train:{k}"),
+            Task::Measure(k) => write!(f, "measure:{k}"),
+        }
+    }
+}
+
 impl std::str::FromStr for Task {
     type Err = String;
 

@@ -272,22 +272,13 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
         protocol.spec.training.control,
     )?;
     let mut run = Execution::default();
-    let mut shear_start_s = f64::NAN;
-    let result = (|| {
-        for phase in &protocol.plan[Campaign::branch_phase(m.n - 1)..] {
-            if phase.kind == PhaseKind::Shear {
-                shear_start_s = rig.time_s();
-            }
-            execute_phases(
-                &protocol,
-                std::slice::from_ref(phase),
-                &mut rig,
-                &mut log,
-                &mut run,
-            )?;
-        }
-        Ok(())
-    })();
+    let result = execute_phases(
+        &protocol,
+        &protocol.plan[Campaign::branch_phase(m.n - 1)..],
+        &mut rig,
+        &mut log,
+        &mut run,
+    );
     let finished = log.finish();
     result?;
     finished?;
@@ -299,8 +290,8 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
     let window = protocol.spec.shear.averaging_window_s;
     let (mean_gap_m, mean_phi) = window_means(
         &layout::partial(&path),
-        shear_start_s + window[0],
-        shear_start_s + window[1],
+        run.shear_start_t_s + window[0],
+        run.shear_start_t_s + window[1],
     )?;
     let mean_packing_fraction_sheared = mean_phi;
     let summary = MeasurementSummary {
