@@ -59,10 +59,49 @@ fn python_mcap_decodes_every_topic_schema_and_metadata_record_as_written() {
     if !python_mcap() {
         return;
     }
+    let seen = python_reads_what_rust_reads(&run, &log);
+    assert!(seen["metadata"]["scene"]["text"]
+        .as_str()
+        .unwrap()
+        .contains("two unit disks"));
+    // A protocol run on the DEM rig: phases, shear drive, particles, the protocol metadata.
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let run = dir.join("dem.mcap");
+    let out = run_protocol(
+        &data.join("dem-rig-small.toml"),
+        &data.join("short-protocol.toml"),
+        &run,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = read_log(&run).unwrap();
+    for topic in [
+        "/protocol/phase",
+        "/shear/drive",
+        "/sim/particles",
+        "/sensor/displacement",
+    ] {
+        assert!(log.channels.contains_key(topic), "{topic}");
+    }
+    let seen = python_reads_what_rust_reads(&run, &log);
+    assert!(seen["metadata"]["protocol"]["text"]
+        .as_str()
+        .unwrap()
+        .contains("particles_interval_s"));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Decode `run` with python `mcap` and check it holds exactly what the Rust reader read: same
+/// topics and channels, the same messages in the same order at the same log times, the same
+/// metadata. Returns what python saw.
+fn python_reads_what_rust_reads(run: &Path, log: &shearcell_daq::log::Log) -> serde_json::Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_log.py");
     let py = Command::new("python3")
         .arg(&script)
-        .arg(&run)
+        .arg(run)
         .output()
         .unwrap();
     assert!(
@@ -104,11 +143,7 @@ fn python_mcap_decodes_every_topic_schema_and_metadata_record_as_written() {
             assert_eq!(m[k], v.as_str(), "metadata {name}.{k}");
         }
     }
-    assert!(seen["metadata"]["scene"]["text"]
-        .as_str()
-        .unwrap()
-        .contains("two unit disks"));
-    let _ = std::fs::remove_dir_all(dir);
+    seen
 }
 
 #[test]
@@ -295,6 +330,14 @@ fn run_on_the_dem_rig_holds_each_pressure_step_at_equilibrium() {
         checked += 1;
     }
     assert_eq!(checked, 6);
+    // Every particle every 0.1 s of rig time (the protocol asks for it): grains and walls.
+    let pictures: Vec<serde_json::Value> = log.topic("/sim/particles").map(&value).collect();
+    let end = pressures.last().unwrap().0;
+    assert_eq!(pictures.len(), (end / 0.1).floor() as usize + 1);
+    let kinds = pictures[0]["kind"].as_array().unwrap();
+    assert_eq!(kinds.iter().filter(|k| k.as_u64() == Some(0)).count(), 60);
+    assert!(kinds.iter().any(|k| k.as_u64() == Some(1)));
+    assert_eq!(pictures[0]["x_m"].as_array().unwrap().len(), kinds.len());
     // The displacement sensor runs at 10 kHz of simulated time throughout.
     let samples: usize = log
         .topic("/sensor/displacement")

@@ -61,6 +61,7 @@ fn record(log: &mut LogWriter, sample: &Sample) -> Result<()> {
         Sample::Stage(m) => log.log(m),
         Sample::Pressure(m) => log.log(m),
         Sample::Diagnostics(m) => log.log(m),
+        Sample::Particles(m) => log.log(m),
     }
 }
 

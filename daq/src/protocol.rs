@@ -133,6 +133,10 @@ pub struct Sampling {
     /// Force gauge. Default 100.
     #[serde(default = "default_slow_hz")]
     pub pressure_hz: f64,
+    /// Simulated rigs: record every particle on `/sim/particles` this often, s (for pictures
+    /// of the packing). Default: never.
+    #[serde(default)]
+    pub particles_interval_s: Option<f64>,
 }
 
 fn default_displacement_hz() -> f64 {
@@ -148,6 +152,7 @@ impl Default for Sampling {
             displacement_hz: default_displacement_hz(),
             stage_hz: default_slow_hz(),
             pressure_hz: default_slow_hz(),
+            particles_interval_s: None,
         }
     }
 }
@@ -347,7 +352,11 @@ fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
     }
     positive("sampling.displacement_hz", s.sampling.displacement_hz)?;
     positive("sampling.stage_hz", s.sampling.stage_hz)?;
-    positive("sampling.pressure_hz", s.sampling.pressure_hz)
+    positive("sampling.pressure_hz", s.sampling.pressure_hz)?;
+    match s.sampling.particles_interval_s {
+        Some(interval) => positive("sampling.particles_interval_s", interval),
+        None => Ok(()),
+    }
 }
 
 /// Pressure targets from `from` to `to` (exclusive of `from`, inclusive of `to`) in steps.

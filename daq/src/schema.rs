@@ -19,6 +19,8 @@ pub const PROTOCOL_PHASE: &str = "/protocol/phase";
 pub const RIG_STATE: &str = "/rig/state";
 /// Simulated rig diagnostics.
 pub const SIM_DIAGNOSTICS: &str = "/sim/diagnostics";
+/// Simulated rig: every particle, for pictures of the packing (on request).
+pub const SIM_PARTICLES: &str = "/sim/particles";
 
 /// `/shear/drive`: the shear boundary's commanded speed, on change.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -102,6 +104,22 @@ pub struct SimDiagnostics {
     pub packing_fraction: f64,
     /// Timestep, s.
     pub dt_s: f64,
+}
+
+/// `/sim/particles`: every particle at this time, grains first (particle k is `x_m[k]`,
+/// `y_m[k]`, `radius_m[k]`, `kind[k]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimParticles {
+    /// Device (simulated) time, s.
+    pub t_s: f64,
+    /// Centre x, m (in [0, L_x) for a periodic cell).
+    pub x_m: Vec<f64>,
+    /// Centre y, m (the bottom wall's row at 0).
+    pub y_m: Vec<f64>,
+    /// Radius, m.
+    pub radius_m: Vec<f64>,
+    /// 0: a grain; 1: a glued wall particle.
+    pub kind: Vec<u8>,
 }
 
 /// A message type that can be logged on its topic.
@@ -196,6 +214,16 @@ topic!(
     r#"{"type":"object","properties":{"t_s":{"type":"number"},"cycle":{"type":"integer"},"phase":{"type":"string"},"event":{"type":"string"},"target_pressure_n_per_m":{"type":"number"},"settled":{"type":"boolean"}},"required":["t_s","cycle","phase","event"]}"#,
     |m| m.t_s.is_finite() && m.target_pressure_n_per_m.is_finite()
 );
+topic!(
+    SimParticles,
+    SIM_PARTICLES,
+    "shearcell.SimParticles",
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"x_m":{"type":"array","items":{"type":"number"}},"y_m":{"type":"array","items":{"type":"number"}},"radius_m":{"type":"array","items":{"type":"number"}},"kind":{"type":"array","items":{"type":"integer","enum":[0,1]}}},"required":["t_s","x_m","y_m","radius_m","kind"]}"#,
+    |m| m.t_s.is_finite()
+        && [&m.x_m, &m.y_m, &m.radius_m]
+            .iter()
+            .all(|v| v.iter().all(|x| x.is_finite()))
+);
 
 #[cfg(test)]
 mod tests {
@@ -211,6 +239,7 @@ mod tests {
             ProtocolPhase::JSON_SCHEMA,
             ShearDrive::JSON_SCHEMA,
             RigState::JSON_SCHEMA,
+            SimParticles::JSON_SCHEMA,
         ] {
             let v: serde_json::Value = serde_json::from_str(schema).unwrap();
             assert!(v["properties"]["t_s"].is_object(), "{schema}");

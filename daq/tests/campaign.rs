@@ -99,6 +99,16 @@ fn a_branched_measurement_is_the_uninterrupted_protocols_shear_sample_for_sample
     assert_eq!(meta["n"], "2");
     assert_eq!(meta["friction_coefficient"], "0.5");
     assert_eq!(meta["trajectory"], t.id);
+    // The scene as this run executed it re-reads to the trajectory's scene: its seed, its μ.
+    let as_run =
+        shearcell_sim::Scene::from_toml(&branched.metadata("scene").unwrap()["text"], "meta")
+            .unwrap();
+    assert_eq!(as_run.spec.seed, t.seed);
+    assert_eq!(as_run.config.law.mu, 0.5);
+    assert_eq!(
+        as_run.state.particles.x,
+        c.scene(t).unwrap().state.particles.x
+    );
     let training = read_log(&out.training_log(t)).unwrap();
     assert_eq!(training.metadata("campaign").unwrap()["role"], "training");
     let entry = manifest.measurements.iter().find(|e| e.id == m.id).unwrap();

@@ -17,7 +17,7 @@ use shearcell_sim::{Scene, Snapshot, WallRole, World};
 use super::{DisplacementBatcher, Rig, Sample};
 use crate::error::{DaqError, Result};
 use crate::protocol::{Control, Criterion, Sampling};
-use crate::schema::{Pressure, StagePosition};
+use crate::schema::{Pressure, SimParticles, StagePosition};
 
 /// Diagnostics rate, Hz of simulated time.
 const DIAGNOSTICS_HZ: f64 = 10.0;
@@ -30,7 +30,7 @@ pub struct DemRig {
     /// The top wall's centre line at the start: the displacement sensor's zero, in d.
     sensor_zero: f64,
     target_n_per_m: f64,
-    next: [u64; 3],
+    next: [u64; 4],
     batcher: DisplacementBatcher,
     /// Stage step under force feedback, d (stage scenes).
     stage_step: f64,
@@ -95,8 +95,7 @@ impl DemRig {
         let sensor_zero = top.y;
         // Samples continue on the grid of the rig's clock from where the world is.
         let t_s = scene.spec.units.t_s(world.time());
-        let rates = [sampling.displacement_hz, sampling.stage_hz, DIAGNOSTICS_HZ];
-        let next = rates.map(|r| (t_s * r).ceil() as u64);
+        let next = DemRig::rates(&sampling).map(|r| (t_s * r).ceil() as u64);
         Ok(DemRig {
             world,
             scene,
@@ -161,13 +160,38 @@ impl DemRig {
             .map_err(|e| rig_error(e.to_string()))
     }
 
-    fn sample_times(&self, k: usize) -> f64 {
-        let rate = [
-            self.sampling.displacement_hz,
-            self.sampling.stage_hz,
+    /// The rates of the rig's streams, Hz: displacement, stage and gauge, diagnostics,
+    /// particles (0: not recorded).
+    fn rates(sampling: &Sampling) -> [f64; 4] {
+        [
+            sampling.displacement_hz,
+            sampling.stage_hz,
             DIAGNOSTICS_HZ,
-        ][k];
-        self.next[k] as f64 / rate
+            sampling.particles_interval_s.map_or(0.0, |s| 1.0 / s),
+        ]
+    }
+
+    fn sample_times(&self, k: usize) -> f64 {
+        let rate = DemRig::rates(&self.sampling)[k];
+        if rate > 0.0 {
+            self.next[k] as f64 / rate
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Every particle now, in SI.
+    fn particles(&self, t_s: f64) -> SimParticles {
+        let u = self.scene.spec.units;
+        let p = &self.world.state().particles;
+        let si = |v: &[f64]| v.iter().map(|&x| u.length_m(x)).collect::<Vec<f64>>();
+        SimParticles {
+            t_s,
+            x_m: si(&p.x),
+            y_m: si(&p.y),
+            radius_m: si(&p.radius),
+            kind: (0..p.len()).map(|i| u8::from(i >= p.n_grains)).collect(),
+        }
     }
 
     fn emit(
@@ -199,11 +223,12 @@ impl DemRig {
                     position_m: u.length_m(o.wall_gap.unwrap_or(0.0)),
                 }))?;
             }
-            _ => {
+            2 => {
                 let mut d = crate::sim_record::diagnostics(&self.scene, &self.world.observe());
                 d.t_s = t_s;
                 sink(&Sample::Diagnostics(d))?;
             }
+            _ => sink(&Sample::Particles(self.particles(t_s)))?,
         }
         self.next[k] += 1;
         Ok(())
@@ -287,7 +312,7 @@ impl Rig for DemRig {
         loop {
             // Every device whose next sample is due now takes it, on the simulated clock.
             let now = self.time_s();
-            for k in 0..3 {
+            for k in 0..4 {
                 while self.sample_times(k) <= now {
                     let t = self.sample_times(k);
                     self.emit(k, t, sink)?;

@@ -7,7 +7,7 @@ pub mod kinematic;
 
 use crate::error::Result;
 use crate::protocol::Criterion;
-use crate::schema::{DisplacementBatch, Pressure, SimDiagnostics, StagePosition};
+use crate::schema::{DisplacementBatch, Pressure, SimDiagnostics, SimParticles, StagePosition};
 
 /// Samples per displacement message (docs/log-format.md: chosen by measurement).
 pub const DISPLACEMENT_BATCH: usize = 100;
@@ -58,6 +58,8 @@ pub enum Sample {
     Pressure(Pressure),
     /// Simulated rigs: engine diagnostics.
     Diagnostics(SimDiagnostics),
+    /// Simulated rigs: every particle (on request).
+    Particles(SimParticles),
 }
 
 /// The cell, whatever drives it. All times are the rig's clock (real time on the cell, simulated
