@@ -9,6 +9,7 @@ use std::io::Write;
 
 use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
 use shearcell_daq::log::{export, read_log, LogOptions, LogWriter};
+use shearcell_daq::rig::analytic::AnalyticRig;
 use shearcell_daq::rig::dem::DemRig;
 use shearcell_daq::rig::kinematic::KinematicRig;
 use shearcell_daq::rig::Rig;
@@ -413,12 +414,6 @@ fn run_protocol(
     })?;
     let scene = Scene::from_toml(&scene_text, &scene_file.display().to_string())?;
     let fidelity = scene.spec.rig.fidelity;
-    if fidelity == Fidelity::Analytic {
-        anyhow::bail!(
-            "{}: rig.fidelity = analytic: the analytic simulated rig is not built yet (the recorded-runs issue); use kinematic or dem",
-            scene_file.display()
-        );
-    }
     let mut log = sim_record::create_run_log(
         out,
         &scene,
@@ -430,7 +425,8 @@ fn run_protocol(
     )?;
     let mut rig: Box<dyn Rig> = match fidelity {
         Fidelity::Kinematic => Box::new(KinematicRig::new(protocol.spec.sampling)),
-        _ => Box::new(DemRig::new(
+        Fidelity::Analytic => Box::new(AnalyticRig::new(scene, protocol.spec.sampling)),
+        Fidelity::Dem => Box::new(DemRig::new(
             scene,
             protocol.spec.sampling,
             protocol.spec.training.control,

@@ -244,7 +244,7 @@ fn run_on_the_kinematic_rig_records_the_protocol_and_its_phases() {
         .filter(|m| String::from_utf8_lossy(&m.data).contains("\"event\":\"start\""))
         .count();
     assert_eq!(starts, 21);
-    // Without a scene, or with a fidelity not built yet: a clear refusal.
+    // Without a scene: a clear refusal.
     let no_scene = bin()
         .args([
             "run",
@@ -258,13 +258,15 @@ fn run_on_the_kinematic_rig_records_the_protocol_and_its_phases() {
         .output()
         .unwrap();
     assert_eq!(no_scene.status.code(), Some(2));
-    let analytic = dir.join("analytic.toml");
-    let text = std::fs::read_to_string(scene("kinematic-rig.toml")).unwrap();
-    std::fs::write(&analytic, text.replace("\"kinematic\"", "\"analytic\"")).unwrap();
-    let refused = run_protocol(&analytic, &protocol, &dir.join("a.mcap"));
-    assert_eq!(refused.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&refused.stderr)
-        .contains("analytic simulated rig is not built yet"));
+    // The analytic rig runs the same protocol, its pack compacting as it trains.
+    let analytic = run_protocol(&scene("analytic-rig.toml"), &protocol, &dir.join("a.mcap"));
+    assert!(
+        analytic.status.success(),
+        "{}",
+        String::from_utf8_lossy(&analytic.stderr)
+    );
+    assert!(String::from_utf8_lossy(&analytic.stdout)
+        .contains("21 phases, 362 pressure steps (0 unsettled)"));
     let _ = std::fs::remove_dir_all(dir);
 }
 

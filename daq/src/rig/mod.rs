@@ -1,7 +1,9 @@
 //! The rig: the devices of the cell as the protocol executor sees them (compression boundary
 //! under a pressure target, clamps, shear drive) and the samples they produce. Backends: the
-//! simulated rig's fidelities ([`kinematic`], [`dem`]); the serial rig comes with its issue.
+//! simulated rig's fidelities ([`kinematic`], [`analytic`], [`dem`]); the serial rig comes with
+//! its issue.
 
+pub mod analytic;
 pub mod dem;
 pub mod kinematic;
 
