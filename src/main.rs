@@ -16,7 +16,7 @@ use shearcell_daq::rig::Rig;
 use shearcell_daq::sim_record::CsvSink;
 use shearcell_daq::{executor, protocol, sim_record, DaqError};
 use shearcell_sim::scene::spec::Fidelity;
-use shearcell_sim::{bench_scene, Scene, SimError, World};
+use shearcell_sim::{bench_scene, Scene, SimError};
 
 #[derive(Parser)]
 #[command(
@@ -183,16 +183,23 @@ impl std::error::Error for UsageError {}
 
 impl From<anyhow::Error> for Failure {
     fn from(error: anyhow::Error) -> Self {
-        let bad_input = matches!(
-            error.downcast_ref::<SimError>(),
-            Some(SimError::Io { .. } | SimError::Parse { .. } | SimError::Invalid { .. })
-        ) || match error.downcast_ref::<DaqError>() {
-            Some(
-                DaqError::NotALog { .. } | DaqError::NoSuchTopic { .. } | DaqError::Invalid { .. },
-            ) => true,
-            Some(DaqError::Io { source, .. }) => source.kind() == std::io::ErrorKind::NotFound,
-            _ => false,
+        let sim_bad_input = |e: &SimError| {
+            matches!(
+                e,
+                SimError::Io { .. } | SimError::Parse { .. } | SimError::Invalid { .. }
+            )
         };
+        let bad_input = error.downcast_ref::<SimError>().is_some_and(sim_bad_input)
+            || match error.downcast_ref::<DaqError>() {
+                Some(
+                    DaqError::NotALog { .. }
+                    | DaqError::NoSuchTopic { .. }
+                    | DaqError::Invalid { .. },
+                ) => true,
+                Some(DaqError::Engine { source, .. }) => sim_bad_input(source),
+                Some(DaqError::Io { source, .. }) => source.kind() == std::io::ErrorKind::NotFound,
+                _ => false,
+            };
         let code = if bad_input || error.downcast_ref::<UsageError>().is_some() {
             2
         } else {
@@ -317,7 +324,8 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
         source,
     })?;
     let scene = Scene::from_toml(&text, &path.display().to_string())?;
-    let mut world = World::new(&scene)?;
+    // The run goes through the simulated rig: the log gets the cell's devices at their rates.
+    let mut rig = DemRig::free(scene.clone(), protocol::Sampling::default())?;
     let mut csv_sink = csv.map(CsvSink::create).transpose()?;
     let mut log = match out {
         Some(file) => {
@@ -337,27 +345,36 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
         }
         None => None,
     };
+    let units = scene.spec.units;
     let duration = scene.spec.run.duration;
+    let interval = scene.spec.run.sample_interval;
     let bar = progress_bar(duration, quiet);
     let mut sink_error: Option<anyhow::Error> = None;
-    let mut last = None;
-    let result = world.run_sampled(duration, scene.spec.run.sample_interval, |obs| {
-        bar.set_position((obs.t / duration.max(f64::MIN_POSITIVE) * 1000.0) as u64);
+    let mut last = rig.observe();
+    let mut write_csv = |obs: &shearcell_sim::Observables| {
         if let Some(c) = csv_sink.as_mut() {
             if let Err(e) = c.write(obs) {
                 sink_error.get_or_insert(e.into());
             }
         }
-        if let Some((_, w)) = log.as_mut() {
-            // After each sample: a slow run does not hold its last sample in an open chunk.
-            if let Err(e) =
-                sim_record::log_observables(w, &scene, obs).and_then(|()| w.flush_if_due())
-            {
-                sink_error.get_or_insert(e.into());
-            }
+    };
+    write_csv(&last);
+    let result = (|| {
+        let mut samples = 0u64;
+        while last.t < duration - 0.5 * interval.min(duration) {
+            samples += 1;
+            // To the next sample time on the grid k × interval, so that nothing drifts.
+            let next = (samples as f64 * interval).min(duration);
+            rig.advance(units.t_s(next - last.t), &mut |s| match log.as_mut() {
+                Some((_, w)) => executor::record(w, s),
+                None => Ok(()),
+            })?;
+            last = rig.observe();
+            write_csv(&last);
+            bar.set_position((last.t / duration.max(f64::MIN_POSITIVE) * 1000.0) as u64);
         }
-        last = Some(*obs);
-    });
+        Ok::<(), DaqError>(())
+    })();
     bar.finish_and_clear();
     // Whatever happened, close both sinks: every sample taken so far stays readable. Then report
     // the run's own failure first, then the sinks'; the others are printed, not lost.
@@ -385,9 +402,7 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
         }
         return Err(first);
     }
-    if let Some(o) = last {
-        println!("{}", o.summary(&scene.spec.units));
-    }
+    println!("{}", last.summary(&units));
     Ok(())
 }
 

@@ -47,6 +47,14 @@ pub enum DaqError {
         /// What was wrong and what was expected.
         message: String,
     },
+    /// The simulated rig's engine failed (an unstable run, a bad snapshot, an invalid command).
+    #[error("{context}: {source}")]
+    Engine {
+        /// Which scene or file.
+        context: String,
+        /// What the engine said.
+        source: shearcell_sim::SimError,
+    },
     /// A topic was asked for that the log does not have.
     #[error("{path}: no topic {topic}; the log has {available}")]
     NoSuchTopic {
@@ -63,6 +71,14 @@ pub enum DaqError {
 pub type Result<T> = std::result::Result<T, DaqError>;
 
 impl DaqError {
+    /// Wrap an engine error with the scene or file it concerns.
+    pub fn engine(context: &str) -> impl FnOnce(shearcell_sim::SimError) -> DaqError + '_ {
+        move |source| DaqError::Engine {
+            context: context.to_string(),
+            source,
+        }
+    }
+
     /// An invalid-protocol error for the field at `field`.
     pub fn invalid(file: &str, field: impl Into<String>, message: impl Into<String>) -> Self {
         DaqError::Invalid {

@@ -55,7 +55,7 @@ fn phase_name(kind: PhaseKind) -> &'static str {
 }
 
 /// Record one sample of the rig on its topic.
-fn record(log: &mut LogWriter, sample: &Sample) -> Result<()> {
+pub fn record(log: &mut LogWriter, sample: &Sample) -> Result<()> {
     match sample {
         Sample::Displacement(m) => log.log(m),
         Sample::Stage(m) => log.log(m),

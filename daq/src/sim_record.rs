@@ -1,7 +1,5 @@
-//! Recording a simulation into the log: the engine's observables in SI on the same topics the
-//! physical cell uses, plus the run, sample and scene metadata. (The simulated rig of the
-//! recorded-runs issue will produce the full set of topics; this is what `shearcell sim --out`
-//! records until then.)
+//! Recording a simulation into the log: the run, sample, scene and protocol metadata of a
+//! simulated run, the engine's diagnostics in SI, and the CSV export of its observables.
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -11,27 +9,7 @@ use shearcell_sim::{Observables, Scene};
 
 use crate::error::{DaqError, Result};
 use crate::log::LogWriter;
-use crate::schema::{Pressure, SimDiagnostics, StagePosition};
-
-/// Log one sample of the observables: the wall gap on `/stage/position`, the pressure on the top
-/// wall on `/sensor/pressure`, and the diagnostics on `/sim/diagnostics`.
-pub fn log_observables(w: &mut LogWriter, scene: &Scene, obs: &Observables) -> Result<()> {
-    let u = &scene.spec.units;
-    let t_s = u.t_s(obs.t);
-    if let Some(gap) = obs.wall_gap {
-        w.log(&StagePosition {
-            t_s,
-            position_m: u.length_m(gap),
-        })?;
-    }
-    if let Some(p) = obs.top_pressure {
-        w.log(&Pressure {
-            t_s,
-            pressure_n_per_m: u.pressure_n_per_m(p),
-        })?;
-    }
-    w.log(&diagnostics(scene, obs))
-}
+use crate::schema::SimDiagnostics;
 
 /// The engine's observables as `/sim/diagnostics`, in SI.
 pub fn diagnostics(scene: &Scene, obs: &Observables) -> SimDiagnostics {

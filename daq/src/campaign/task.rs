@@ -77,10 +77,6 @@ fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> DaqError + '
     }
 }
 
-fn rig_err(e: shearcell_sim::SimError) -> DaqError {
-    DaqError::invalid("<rig>", "rig", e.to_string())
-}
-
 /// Write a summary as pretty JSON through its `.partial`.
 fn write_summary<T: Serialize>(path: &std::path::Path, summary: &T) -> Result<()> {
     let text = serde_json::to_vec_pretty(summary).map_err(|e| DaqError::Message {
@@ -186,7 +182,7 @@ pub fn train(c: &Campaign, t: &Trajectory, out: &Layout) -> Result<TrainingSumma
         let file = out.snapshot(t, cycles);
         rig.snapshot()
             .save(&layout::partial(&file))
-            .map_err(rig_err)?;
+            .map_err(DaqError::engine(&t.id))?;
         layout::commit(&file)
     };
     let end = Campaign::branch_phase(t.cycles);
@@ -262,7 +258,7 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
             ),
         ));
     }
-    let snapshot = Snapshot::load(&snapshot_file).map_err(rig_err)?;
+    let snapshot = Snapshot::load(&snapshot_file).map_err(DaqError::engine(&m.id))?;
     let path = out.run_log(m);
     let mut log = open_log(c, t, &protocol, &path, Some(m))?;
     let mut rig = DemRig::resume(

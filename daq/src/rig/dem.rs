@@ -5,8 +5,9 @@
 //!
 //! The top wall is the one moving boundary, compressing and shearing as in the paper's
 //! simulations. A piston takes the pressure target directly; a stage (the lab's compression
-//! boundary) moves in the protocol's steps under force feedback until the gauge reaches the
-//! target, then holds. Clamping holds the top wall rigid (the lab's two-boundary geometry, with the
+//! boundary) moves in the protocol's steps under force feedback, holding the gauge within a dead
+//! band of the target. The stage travels at the scene's speed (the protocol's stage speed is the
+//! cell's). Clamping holds the top wall rigid (the lab's two-boundary geometry, with the
 //! shear boundary on soft springs, is not modelled: a clamped DEM cell shears at constant volume).
 //! The displacement sensor reads the top wall's travel from where it was when the rig started
 //! (a campaign's measurement starts at its branch point).
@@ -22,6 +23,24 @@ use crate::schema::{Pressure, SimParticles, StagePosition};
 /// Diagnostics rate, Hz of simulated time.
 const DIAGNOSTICS_HZ: f64 = 10.0;
 
+/// Gauge readings kept for the force-stable criterion (10 s at 100 Hz).
+const GAUGE_HISTORY: usize = 1000;
+
+/// The stage's force-feedback dead band, as a fraction of the protocol's pressure step: it holds
+/// once the gauge is within ±5% of a step of the target.
+const STAGE_BAND: f64 = 0.05;
+
+/// The stage's force feedback, in the engine's units (all zero for a piston).
+#[derive(Debug, Clone, Copy, Default)]
+struct StageControl {
+    /// Step, d.
+    step: f64,
+    /// Dead band half-width, m g/d.
+    band: f64,
+    /// Shortest time between steps in contact, √(d/g).
+    period: f64,
+}
+
 /// The DEM rig.
 pub struct DemRig {
     world: World,
@@ -32,12 +51,21 @@ pub struct DemRig {
     target_n_per_m: f64,
     next: [u64; 4],
     batcher: DisplacementBatcher,
-    /// Stage step under force feedback, d (stage scenes).
+    /// Stage step under force feedback, d (stage scenes; 0 for a piston).
     stage_step: f64,
-    /// Where the stage is heading: −1 compressing, +1 releasing, 0 holding.
-    stage_direction: f64,
+    /// Half-width of the feedback's dead band around the target, m g/d.
+    stage_band: f64,
+    /// Shortest time between steps in contact (the protocol's stage speed), √(d/g).
+    stage_period: f64,
+    /// When the last step was taken.
+    last_step_t: f64,
+    /// Whether the feedback holds the gauge at the target (off until a target is set, and
+    /// while clamped).
+    feedback: bool,
     /// The top wall's motion before it was clamped.
     unclamped: Option<BodyMotion>,
+    /// The gauge's recent readings (t_s, N/m), for the force-stable criterion.
+    gauge_history: std::collections::VecDeque<(f64, f64)>,
 }
 
 fn rig_error(message: String) -> DaqError {
@@ -52,8 +80,15 @@ impl DemRig {
     /// Build the rig of a scene; its top wall must be a piston or a stage. `control` is the
     /// protocol's: a stage scene needs stage steps, a piston scene pressure steps.
     pub fn new(scene: Scene, sampling: Sampling, control: Control) -> Result<DemRig> {
-        let world = World::new(&scene).map_err(|e| rig_error(e.to_string()))?;
-        DemRig::over(scene, world, sampling, control)
+        let world = World::new(&scene).map_err(DaqError::engine(&scene.source))?;
+        DemRig::over(scene, world, sampling, Some(control))
+    }
+
+    /// A rig that only runs and samples (`shearcell sim`): no protocol drives it, so any scene
+    /// will do; without a top wall it has no gauge, stage or displacement sensor to read.
+    pub fn free(scene: Scene, sampling: Sampling) -> Result<DemRig> {
+        let world = World::new(&scene).map_err(DaqError::engine(&scene.source))?;
+        DemRig::over(scene, world, sampling, None)
     }
 
     /// A rig continuing from a snapshot of a world built from `scene` (a campaign's branch).
@@ -63,22 +98,41 @@ impl DemRig {
         sampling: Sampling,
         control: Control,
     ) -> Result<DemRig> {
-        let world = World::restore(snapshot).map_err(|e| rig_error(e.to_string()))?;
-        DemRig::over(scene, world, sampling, control)
+        let world = World::restore(snapshot).map_err(DaqError::engine(&scene.source))?;
+        DemRig::over(scene, world, sampling, Some(control))
     }
 
-    fn over(scene: Scene, world: World, sampling: Sampling, control: Control) -> Result<DemRig> {
-        let Some(top) = world.state().body(WallRole::Top) else {
+    fn over(
+        scene: Scene,
+        world: World,
+        sampling: Sampling,
+        control: Option<Control>,
+    ) -> Result<DemRig> {
+        let top = world.state().body(WallRole::Top);
+        let Some(control) = control else {
+            return DemRig::with(scene, world, sampling, StageControl::default());
+        };
+        let Some(top) = top else {
             return Err(rig_error(format!(
                 "{}: the DEM rig needs a top wall (a piston or a stage)",
                 scene.source
             )));
         };
-        let stage_step = match (top.motion, control) {
-            (BodyMotion::Piston { .. }, Control::PressureSteps { .. }) => 0.0,
-            (BodyMotion::Stage { .. }, Control::StageSteps { step_m, .. }) => {
-                step_m / scene.spec.units.length_m(1.0)
-            }
+        let u = scene.spec.units;
+        let stage = match (top.motion, control) {
+            (BodyMotion::Piston { .. }, Control::PressureSteps { .. }) => StageControl::default(),
+            (
+                BodyMotion::Stage { .. },
+                Control::StageSteps {
+                    step_m,
+                    speed_m_per_s,
+                    pressure_step_n_per_m,
+                },
+            ) => StageControl {
+                step: step_m / u.length_m(1.0),
+                band: STAGE_BAND * u.pressure_from_n_per_m(pressure_step_n_per_m),
+                period: step_m / speed_m_per_s / u.time_s(),
+            },
             (motion, _) => {
                 return Err(rig_error(format!(
                     "{}: the scene's top wall ({}) does not match the protocol's training.control \
@@ -92,7 +146,11 @@ impl DemRig {
                 )))
             }
         };
-        let sensor_zero = top.y;
+        DemRig::with(scene, world, sampling, stage)
+    }
+
+    fn with(scene: Scene, world: World, sampling: Sampling, stage: StageControl) -> Result<DemRig> {
+        let sensor_zero = world.state().body(WallRole::Top).map_or(0.0, |b| b.y);
         // Samples continue on the grid of the rig's clock from where the world is.
         let t_s = scene.spec.units.t_s(world.time());
         let next = DemRig::rates(&sampling).map(|r| (t_s * r).ceil() as u64);
@@ -104,9 +162,13 @@ impl DemRig {
             target_n_per_m: 0.0,
             next,
             batcher: DisplacementBatcher::new(sampling.displacement_hz),
-            stage_step,
-            stage_direction: 0.0,
+            stage_step: stage.step,
+            stage_band: stage.band,
+            stage_period: stage.period,
+            last_step_t: f64::NEG_INFINITY,
+            feedback: false,
             unclamped: None,
+            gauge_history: std::collections::VecDeque::new(),
         })
     }
 
@@ -128,8 +190,10 @@ impl DemRig {
             .map_or(0.0, |b| b.contact_fy / self.scene.config.width)
     }
 
-    /// Force feedback: when the stage has arrived, stop if the gauge has reached the target,
-    /// else take the next step.
+    /// Force feedback: whenever the stage is at rest, a step down if the gauge reads below the
+    /// target's dead band, a step up if above, else hold. In contact, steps are at least the
+    /// protocol's step time apart (step over stage speed: quasi-static steps, the pack answering
+    /// each before the next); out of contact (no load at all) the stage closes in freely.
     fn stage_feedback(&mut self) -> Result<()> {
         let Some(top) = self.world.state().body(WallRole::Top) else {
             return Ok(());
@@ -137,7 +201,7 @@ impl DemRig {
         let BodyMotion::Stage { target_y, .. } = top.motion else {
             return Ok(());
         };
-        if self.stage_direction == 0.0 || top.y != target_y {
+        if !self.feedback || top.y != target_y {
             return Ok(());
         }
         let target = self
@@ -145,19 +209,34 @@ impl DemRig {
             .spec
             .units
             .pressure_from_n_per_m(self.target_n_per_m);
-        let p = self.gauge();
-        let reached = if self.stage_direction < 0.0 {
-            p >= target
-        } else {
-            p <= target
-        };
-        if reached {
-            self.stage_direction = 0.0;
+        let gauge = self.gauge();
+        let now = self.world.time();
+        if gauge > 0.0 && now < self.last_step_t + self.stage_period {
             return Ok(());
         }
+        let off = gauge - target;
+        let step = if off < -self.stage_band {
+            -self.stage_step
+        } else if off > self.stage_band {
+            self.stage_step
+        } else {
+            return Ok(());
+        };
+        self.last_step_t = now;
         self.world
-            .set_stage_target(target_y + self.stage_direction * self.stage_step)
-            .map_err(|e| rig_error(e.to_string()))
+            .set_stage_target(target_y + step)
+            .map_err(DaqError::engine(&self.scene.source))
+    }
+
+    /// Whether the stage is at rest at its target (a piston always counts as at rest).
+    fn stage_at_rest(&self) -> bool {
+        match self.world.state().body(WallRole::Top) {
+            Some(top) => match top.motion {
+                BodyMotion::Stage { target_y, .. } => top.y == target_y,
+                _ => true,
+            },
+            None => true,
+        }
     }
 
     /// The rates of the rig's streams, Hz: displacement, stage and gauge, diagnostics,
@@ -201,27 +280,34 @@ impl DemRig {
         sink: &mut dyn FnMut(&Sample) -> Result<()>,
     ) -> Result<()> {
         let u = self.scene.spec.units;
-        let top_y = self
-            .world
-            .state()
-            .body(WallRole::Top)
-            .map_or(self.sensor_zero, |b| b.y);
+        let top_y = self.world.state().body(WallRole::Top).map(|b| b.y);
         match k {
             0 => {
-                if let Some(batch) = self.batcher.push(t_s, u.length_m(top_y - self.sensor_zero)) {
+                let batch =
+                    top_y.and_then(|y| self.batcher.push(t_s, u.length_m(y - self.sensor_zero)));
+                if let Some(batch) = batch {
                     sink(&Sample::Displacement(batch))?;
                 }
             }
             1 => {
                 let o = self.world.observe();
-                sink(&Sample::Pressure(Pressure {
-                    t_s,
-                    pressure_n_per_m: u.pressure_n_per_m(o.top_pressure.unwrap_or(0.0)),
-                }))?;
-                sink(&Sample::Stage(StagePosition {
-                    t_s,
-                    position_m: u.length_m(o.wall_gap.unwrap_or(0.0)),
-                }))?;
+                if let Some(p) = o.top_pressure {
+                    let pressure_n_per_m = u.pressure_n_per_m(p);
+                    self.gauge_history.push_back((t_s, pressure_n_per_m));
+                    while self.gauge_history.len() > GAUGE_HISTORY {
+                        self.gauge_history.pop_front();
+                    }
+                    sink(&Sample::Pressure(Pressure {
+                        t_s,
+                        pressure_n_per_m,
+                    }))?;
+                }
+                if let Some(gap) = o.wall_gap {
+                    sink(&Sample::Stage(StagePosition {
+                        t_s,
+                        position_m: u.length_m(gap),
+                    }))?;
+                }
             }
             2 => {
                 let mut d = crate::sim_record::diagnostics(&self.scene, &self.world.observe());
@@ -260,19 +346,12 @@ impl Rig for DemRig {
             .units
             .pressure_from_n_per_m(pressure_n_per_m);
         if self.stage_step > 0.0 {
-            let gauge = self.gauge();
-            self.stage_direction = if gauge < p {
-                -1.0
-            } else if gauge > p {
-                1.0
-            } else {
-                0.0
-            };
+            self.feedback = true;
             return Ok(());
         }
         self.world
             .set_piston_pressure(p)
-            .map_err(|e| rig_error(format!("{}: {e}", self.scene.source)))
+            .map_err(DaqError::engine(&self.scene.source))
     }
 
     fn set_clamp(&mut self, clamped: bool) -> Result<()> {
@@ -288,9 +367,9 @@ impl Rig for DemRig {
         let before = self
             .world
             .set_wall_motion(WallRole::Top, motion)
-            .map_err(|e| rig_error(e.to_string()))?;
+            .map_err(DaqError::engine(&self.scene.source))?;
         if clamped {
-            self.stage_direction = 0.0;
+            self.feedback = false;
             self.unclamped = Some(before);
         }
         Ok(())
@@ -300,7 +379,7 @@ impl Rig for DemRig {
         let v = speed_m_per_s / self.scene.spec.units.velocity_m_per_s(1.0);
         self.world
             .set_shear_velocity(WallRole::Top, v)
-            .map_err(|e| rig_error(e.to_string()))
+            .map_err(DaqError::engine(&self.scene.source))
     }
 
     fn advance(
@@ -326,7 +405,7 @@ impl Rig for DemRig {
             }
             self.world
                 .step()
-                .map_err(|e| rig_error(format!("{}: {e}", self.scene.source)))?;
+                .map_err(DaqError::engine(&self.scene.source))?;
         }
     }
 
@@ -335,8 +414,8 @@ impl Rig for DemRig {
     }
 
     fn at_equilibrium(&self, criterion: &Criterion) -> bool {
-        if self.stage_direction != 0.0 {
-            // The stage is still stepping towards its target.
+        if !self.stage_at_rest() {
+            // The stage is still taking a step.
             return false;
         }
         let u = self.scene.spec.units;
@@ -347,10 +426,23 @@ impl Rig for DemRig {
                 u.energy_j(ke) / n < per_grain_j
             }
             Criterion::ForceStable {
-                tolerance_n_per_m, ..
+                tolerance_n_per_m,
+                window_s,
             } => {
-                let p = u.pressure_n_per_m(self.world.observe().top_pressure.unwrap_or(0.0));
-                (p - self.target_n_per_m).abs() < tolerance_n_per_m
+                // Every gauge reading of the last window_s within the tolerance of the target.
+                let now = self.time_s();
+                let mut recent = self
+                    .gauge_history
+                    .iter()
+                    .rev()
+                    .take_while(|(t, _)| *t >= now - window_s);
+                let covered = self
+                    .gauge_history
+                    .iter()
+                    .rev()
+                    .nth(recent.clone().count())
+                    .is_some_and(|(t, _)| *t < now - window_s);
+                covered && recent.all(|(_, p)| (p - self.target_n_per_m).abs() < tolerance_n_per_m)
             }
         }
     }

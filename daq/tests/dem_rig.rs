@@ -1,0 +1,146 @@
+//! The DEM rig's stage and clamps: the lab's protocol (stage steps under force feedback, clamped
+//! before the shear) on a small DEM pack holds every target by the protocol's own criterion, and
+//! a clamped boundary does not move; a scene whose top wall does not fit the protocol's control
+//! is refused with a clear message.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+
+use shearcell_daq::executor::execute;
+use shearcell_daq::log::{read_log, Log, LogOptions, LogWriter};
+use shearcell_daq::protocol::{self, Protocol};
+use shearcell_daq::rig::dem::DemRig;
+use shearcell_daq::schema::{
+    Pressure, ProtocolPhase, RigState, StagePosition, PRESSURE, PROTOCOL_PHASE, RIG_STATE,
+    STAGE_POSITION,
+};
+use shearcell_daq::DaqError;
+use shearcell_sim::Scene;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data")
+        .join(name)
+}
+
+fn decode<T: serde::de::DeserializeOwned>(log: &Log, topic: &str) -> Vec<T> {
+    log.topic(topic)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect()
+}
+
+fn run(scene: &str, protocol: &Protocol, dir: &Path) -> Log {
+    let scene = Scene::load(&data(scene)).unwrap();
+    let path = dir.join("run.mcap");
+    let mut log = LogWriter::create(&path, LogOptions::default()).unwrap();
+    let mut rig = DemRig::new(
+        scene,
+        protocol.spec.sampling,
+        protocol.spec.training.control,
+    )
+    .unwrap();
+    let run = execute(protocol, &mut rig, &mut log).unwrap();
+    log.finish().unwrap();
+    assert_eq!(run.unsettled_steps, 0);
+    read_log(&path).unwrap()
+}
+
+/// The gap over the shear phase.
+fn gaps_during_shear(log: &Log) -> Vec<f64> {
+    let events: Vec<ProtocolPhase> = decode(log, PROTOCOL_PHASE);
+    let at = |event: &str| {
+        events
+            .iter()
+            .find(|e| e.phase == "shear" && e.event == event)
+            .unwrap()
+            .t_s
+    };
+    let (start, end) = (at("start"), at("end"));
+    decode::<StagePosition>(log, STAGE_POSITION)
+        .into_iter()
+        .filter(|s| (start..=end).contains(&s.t_s))
+        .map(|s| s.position_m)
+        .collect()
+}
+
+#[test]
+fn the_stage_holds_each_target_by_force_feedback_and_the_clamp_holds_the_gap() {
+    let protocol = protocol::load(&data("stage-protocol.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let log = run("dem-stage-small.toml", &protocol, dir.path());
+    // What the force-stable criterion promised, read back from the log: every gauge reading of
+    // the window before each step's end within the tolerance of its target.
+    let gauge: Vec<Pressure> = decode(&log, PRESSURE);
+    let steps: Vec<ProtocolPhase> = decode::<ProtocolPhase>(&log, PROTOCOL_PHASE)
+        .into_iter()
+        .filter(|e| e.event == "step")
+        .collect();
+    assert_eq!(steps.len(), 5);
+    for e in &steps {
+        assert!(e.settled, "{e:?}");
+        let window: Vec<f64> = gauge
+            .iter()
+            .filter(|p| p.t_s <= e.t_s && p.t_s >= e.t_s - 0.1)
+            .map(|p| p.pressure_n_per_m)
+            .collect();
+        assert!(window.len() >= 10, "{e:?}");
+        for p in window {
+            assert!(
+                (p - e.target_pressure_n_per_m).abs() < 0.8,
+                "step to {}: gauge {p}",
+                e.target_pressure_n_per_m
+            );
+        }
+    }
+    // Clamped before the shear: logged, and the boundary does not move at all.
+    let state: Vec<RigState> = decode(&log, RIG_STATE);
+    assert!(state.last().unwrap().compression_clamped);
+    let gaps = gaps_during_shear(&log);
+    assert!(gaps.len() > 20);
+    assert!(gaps.iter().all(|g| *g == gaps[0]), "{gaps:?}");
+}
+
+#[test]
+fn a_clamped_piston_holds_the_gap_through_the_shear() {
+    let text = std::fs::read_to_string(data("short-protocol.toml")).unwrap();
+    let unclamped = protocol::parse(&text, "short-protocol.toml").unwrap();
+    let clamped = protocol::parse(
+        &text.replace(
+            "averaging_window_s = [0.1, 0.32]",
+            "averaging_window_s = [0.1, 0.32]\nclamp_compression_boundary = true",
+        ),
+        "clamped.toml",
+    )
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let free = gaps_during_shear(&run("dem-rig-small.toml", &unclamped, dir.path()));
+    let held = gaps_during_shear(&run("dem-rig-small.toml", &clamped, dir.path()));
+    // Free, the piston rides on the sheared pack; clamped, it does not move.
+    assert!(free.iter().any(|g| *g != free[0]));
+    assert!(held.iter().all(|g| *g == held[0]), "{held:?}");
+}
+
+#[test]
+fn a_top_wall_that_does_not_fit_the_protocols_control_is_refused() {
+    let stage = protocol::load(&data("stage-protocol.toml")).unwrap();
+    let piston = protocol::load(&data("short-protocol.toml")).unwrap();
+    for (scene, protocol, wall) in [
+        ("dem-rig-small.toml", &stage, "a piston"),
+        ("dem-stage-small.toml", &piston, "a stage"),
+    ] {
+        let scene = Scene::load(&data(scene)).unwrap();
+        match DemRig::new(
+            scene,
+            protocol.spec.sampling,
+            protocol.spec.training.control,
+        ) {
+            Err(DaqError::Invalid { message, .. }) => {
+                assert!(message.contains(wall), "{message}");
+                assert!(message.contains("training.control"), "{message}");
+            }
+            Err(e) => panic!("expected a refusal, got {e}"),
+            Ok(_) => panic!("expected a refusal"),
+        }
+    }
+}
