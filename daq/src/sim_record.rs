@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use shearcell_sim::scene::spec::Fidelity;
 use shearcell_sim::{Observables, Scene};
 
 use crate::error::{DaqError, Result};
@@ -90,7 +91,14 @@ pub fn write_run_metadata(
         (s("id"), s(run_id)),
         (s("start_unix_nanos"), start_unix_nanos.to_string()),
         (s("software_version"), s(env!("CARGO_PKG_VERSION"))),
-        (s("rig_backend"), s("simulated/dem")),
+        (
+            s("rig_backend"),
+            s(match scene.spec.rig.fidelity {
+                Fidelity::Kinematic => "simulated/kinematic",
+                Fidelity::Analytic => "simulated/analytic",
+                Fidelity::Dem => "simulated/dem",
+            }),
+        ),
         (s("operator"), std::env::var("USER").unwrap_or_default()),
         (s("notes"), scene.spec.name.clone()),
     ]);
