@@ -97,6 +97,22 @@ enum Command {
         #[arg(long)]
         jobs: Option<usize>,
     },
+    /// Analyse recorded runs (lab or simulation): Φ_n, X_n, C, ⟨δ⟩, S(f), D_n, A and the fits.
+    Analyze {
+        /// Logs, or folders searched for logs (a campaign's output).
+        #[arg(required = true, value_name = "RUN.mcap")]
+        runs: Vec<PathBuf>,
+        /// Where results.json and the CSV tables go.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Print results.json on standard output instead of the tables.
+        #[arg(long)]
+        json: bool,
+        /// The averaging window of ⟨δ⟩ and S(f), s after shear start (default: each run's
+        /// protocol's), e.g. 6.4,22.4.
+        #[arg(long, value_name = "T0,T1", value_parser = parse_window)]
+        window: Option<[f64; 2]>,
+    },
     /// Write a valid, indexed log from a truncated one.
     Recover {
         /// The broken log.
@@ -245,6 +261,12 @@ fn run(command: Command) -> Result<(), Failure> {
             quiet,
         } => run_campaign(&file, &out, jobs, slurm, &sbatch_option, task, quiet).map(|_| ()),
         Command::Demo { out, jobs } => demo(&out, jobs),
+        Command::Analyze {
+            runs,
+            out,
+            json,
+            window,
+        } => analyze(&runs, &out, json, window),
         Command::Recover { broken, fixed } => recover(&broken, &fixed),
         Command::Export {
             file,
@@ -360,20 +382,22 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
     };
     write_csv(&last);
     let result = (|| {
+        let mut record = |s: &shearcell_daq::rig::Sample| match log.as_mut() {
+            Some((_, w)) => executor::record(w, s),
+            None => Ok(()),
+        };
         let mut samples = 0u64;
         while last.t < duration - 0.5 * interval.min(duration) {
             samples += 1;
             // To the next sample time on the grid k × interval, so that nothing drifts.
             let next = (samples as f64 * interval).min(duration);
-            rig.advance(units.t_s(next - last.t), &mut |s| match log.as_mut() {
-                Some((_, w)) => executor::record(w, s),
-                None => Ok(()),
-            })?;
+            rig.advance(units.t_s(next - last.t), &mut record)?;
             last = rig.observe();
             write_csv(&last);
             bar.set_position((last.t / duration.max(f64::MIN_POSITIVE) * 1000.0) as u64);
         }
-        Ok::<(), DaqError>(())
+        // The last partial batch of the displacement sensor.
+        rig.flush(&mut record)
     })();
     bar.finish_and_clear();
     // Whatever happened, close both sinks: every sample taken so far stays readable. Then report
@@ -567,13 +591,94 @@ fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
     }
     let campaign_file = inputs.join("campaign.toml");
     eprintln!(
-        "demo: the campaign {} (rerun to resume; the analysis issue will add the full report)",
+        "demo: the campaign {} (rerun to resume)",
         campaign_file.display()
     );
     let Some(manifest) = run_campaign(&campaign_file, out, jobs, false, &[], None, false)? else {
         return Ok(());
     };
-    print!("{}", campaign::summary::render(&manifest));
+    let runs = [out.join("training"), out.join("runs")];
+    eprintln!(
+        "{}: analysing {} runs",
+        out.display(),
+        manifest.trajectories.len() + manifest.measurements.len()
+    );
+    analyze(&runs, &out.join("analysis"), false, None)
+}
+
+fn parse_window(text: &str) -> Result<[f64; 2], String> {
+    let bad = || format!("expected T0,T1 in seconds with 0 ≤ T0 < T1, got {text:?}");
+    let (a, b) = text.split_once(',').ok_or_else(bad)?;
+    let (a, b): (f64, f64) = (
+        a.trim().parse().map_err(|_| bad())?,
+        b.trim().parse().map_err(|_| bad())?,
+    );
+    if a.is_finite() && b.is_finite() && 0.0 <= a && a < b {
+        Ok([a, b])
+    } else {
+        Err(bad())
+    }
+}
+
+/// Load every run under `paths` and analyse them.
+fn analyze_runs(
+    paths: &[PathBuf],
+    window: Option<[f64; 2]>,
+) -> anyhow::Result<shearcell_analysis::Analysis> {
+    let logs = shearcell_replay::runs::find_logs(paths)?;
+    if logs.is_empty() {
+        return Err(UsageError(format!("no .mcap log under {paths:?}")).into());
+    }
+    let mut runs = Vec::with_capacity(logs.len());
+    for log in &logs {
+        let loaded = shearcell_replay::runs::load_run(log, window).map_err(|e| match e {
+            shearcell_replay::runs::LoadError::Log(e) => anyhow::Error::from(e),
+            shearcell_replay::runs::LoadError::Analysis(e) => UsageError(e.to_string()).into(),
+        })?;
+        if let Some(why) = &loaded.truncated {
+            eprintln!(
+                "warning: {}: {why}; analysed as far as it goes",
+                log.display()
+            );
+        }
+        runs.push(loaded.run);
+    }
+    let analysis = shearcell_analysis::analyze(&runs);
+    if analysis.training.is_empty() && analysis.shear.is_empty() {
+        return Err(UsageError(format!(
+            "{} runs, but neither training cycles nor a shear to analyse",
+            runs.len()
+        ))
+        .into());
+    }
+    Ok(analysis)
+}
+
+fn analyze(
+    paths: &[PathBuf],
+    out: &Path,
+    json: bool,
+    window: Option<[f64; 2]>,
+) -> anyhow::Result<()> {
+    let analysis = analyze_runs(paths, window)?;
+    let files =
+        shearcell_analysis::report::write_files(&analysis, out).map_err(|source| DaqError::Io {
+            path: out.display().to_string(),
+            source,
+        })?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&analysis)?);
+    } else {
+        print!("{}", shearcell_analysis::report::table(&analysis));
+    }
+    eprintln!(
+        "wrote {}",
+        files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     Ok(())
 }
 

@@ -1,2 +1,18 @@
-//! shearcell-analysis: pure math over recorded runs (cycles, Φ_n, X_n, C, ⟨δ⟩, spectra, D_n, A,
-//! power-law fits). Not yet built: see the analysis issue.
+//! shearcell-analysis: pure math over recorded runs, lab or simulation alike (the paper's
+//! Sections II and III.B–C): Φ_n, X_n and C; ⟨δ⟩ and the spectrum of δ; D_n; A and the scaling
+//! of A[D_{n+1} − D_n]; power-law fits with uncertainties; the report.
+//!
+//! Feed each run's log records to a [`run::RunBuilder`] (it keeps bounded memory), call
+//! [`pipeline::analyze`] on the runs, and write the result with [`report`].
+
+pub mod error;
+pub mod fit;
+pub mod pipeline;
+pub mod report;
+pub mod run;
+pub mod spectrum;
+pub mod stats;
+
+pub use error::{AnalysisError, Result};
+pub use pipeline::{analyze, Analysis};
+pub use run::{RecordedRun, RunBuilder};

@@ -159,6 +159,7 @@ pub fn execute_phases(
                 }
             }
         }
+        rig.flush(&mut |s| record(log, s))?;
         event(log, rig, phase, "end", 0.0, false)?;
         run.phases += 1;
     }

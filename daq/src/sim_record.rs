@@ -6,7 +6,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use shearcell_sim::scene::spec::Fidelity;
-use shearcell_sim::{Observables, Scene};
+use shearcell_sim::{Observables, Scene, WallRole};
 
 use crate::error::{DaqError, Result};
 use crate::log::LogWriter;
@@ -24,6 +24,26 @@ pub fn diagnostics(scene: &Scene, obs: &Observables) -> SimDiagnostics {
         packing_fraction: obs.packing_fraction,
         dt_s: u.t_s(scene.config.dt()),
     }
+}
+
+/// The width between the side walls' inner faces (the cell's width when periodic), d: as the
+/// engine's Φ counts it.
+fn free_width(scene: &Scene) -> f64 {
+    let body = |role| scene.state.body(role);
+    match (body(WallRole::Left), body(WallRole::Right)) {
+        (Some(l), Some(r)) => (r.x - r.mean_radius) - (l.x + l.mean_radius),
+        _ => scene.config.width,
+    }
+}
+
+/// The gap L_y (between the walls' centre lines) less the free height of the grains, d: the
+/// mean radii of the top and bottom rows, as the engine's Φ counts it.
+fn gap_offset(scene: &Scene) -> f64 {
+    [WallRole::Top, WallRole::Bottom]
+        .iter()
+        .filter_map(|&role| scene.state.body(role))
+        .map(|b| b.mean_radius)
+        .sum()
 }
 
 /// Now, in ns since the Unix epoch (0 if the clock is before it).
@@ -119,6 +139,18 @@ pub fn write_run_metadata(
                 .join(" "),
         ),
         (s("friction_coefficient"), scene.config.law.mu.to_string()),
+        // What Φ = grain_area_m2 / (free_width_m × (L_y − gap_offset_m)) needs (docs/log-format.md).
+        (
+            s("grain_area_m2"),
+            (u.length_m(1.0).powi(2)
+                * p.radius[..p.n_grains]
+                    .iter()
+                    .map(|r| std::f64::consts::PI * r * r)
+                    .sum::<f64>())
+            .to_string(),
+        ),
+        (s("free_width_m"), u.length_m(free_width(scene)).to_string()),
+        (s("gap_offset_m"), u.length_m(gap_offset(scene)).to_string()),
         (
             s("cell_width_m"),
             u.length_m(scene.config.width).to_string(),

@@ -77,20 +77,31 @@ fn a_protocol_on_the_kinematic_rig_logs_exactly_its_phases_and_cycles() {
         .topic(DISPLACEMENT)
         .map(|m| serde_json::from_slice(&m.data).unwrap())
         .collect();
+    // Full batches, but for the last of each phase (flushed at the phase's end: nothing waits).
+    let short = batches
+        .iter()
+        .filter(|b| b.displacement_m.len() < DISPLACEMENT_BATCH)
+        .count();
     assert!(batches
         .iter()
-        .all(|b| b.displacement_m.len() == DISPLACEMENT_BATCH));
+        .all(|b| b.displacement_m.len() <= DISPLACEMENT_BATCH));
+    assert!(
+        short <= run.phases,
+        "{short} short batches in {} phases",
+        run.phases
+    );
     for w in batches.windows(2) {
-        let expected = w[0].t_s + DISPLACEMENT_BATCH as f64 / 10_000.0;
+        let expected = w[0].t_s + w[0].displacement_m.len() as f64 / 10_000.0;
         assert!(
             (w[1].t_s - expected).abs() < 1e-9,
             "gap between batches at {}",
             w[0].t_s
         );
     }
-    let covered = batches.len() as f64 * DISPLACEMENT_BATCH as f64 / 10_000.0;
+    let samples: usize = batches.iter().map(|b| b.displacement_m.len()).sum();
+    let covered = samples as f64 / 10_000.0;
     assert!(
-        (covered - run.end_t_s).abs() < 0.011,
+        (covered - run.end_t_s).abs() <= 2e-4,
         "displacement covers {covered} s of {} s",
         run.end_t_s
     );

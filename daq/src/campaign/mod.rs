@@ -12,7 +12,6 @@ pub mod layout;
 pub mod schedule;
 pub mod slurm;
 pub mod spec;
-pub mod summary;
 pub mod task;
 
 use std::path::{Path, PathBuf};

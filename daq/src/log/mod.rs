@@ -6,7 +6,7 @@ pub mod export;
 pub mod reader;
 pub mod writer;
 
-pub use reader::{read_log, ChannelInfo, Log, LogMessage};
+pub use reader::{read_log, stream_log, ChannelInfo, Log, LogMessage, Visitor};
 pub use writer::{LogOptions, LogWriter};
 
 /// Rewrite everything readable of `broken` into `fixed`, a valid, indexed, finished log.

@@ -9,7 +9,8 @@
 //!   [`PHI_LOOSE`] and grows only while P rises: with c the loading done so far in units of the
 //!   scene's P_max (one full compression adds 1), dΦ_p = dc / (C (1 + c)), C = [`C_TRAINING`].
 //!   Compression and decompression therefore trace open loops that close as n grows, and
-//!   Φ_{n+1} − Φ_n = ln((n+2)/(n+1))/C ≈ 1/(C (n + 3/2)) at P_max: the paper's X_n law.
+//!   Φ_{n+1} − Φ_n = ln((n+2)/(n+1))/C ≈ 1/(C (n + 3/2)) at P_max: the paper's 1/n law at large
+//!   n (over the first ten cycles its log-log slope is nearer 0.7).
 //! - Under shear at V = γ̇ L_y(0) the pack dilates to the steady state Φ* = Φ_loose(P) / (1 + D_γ̇),
 //!   D_γ̇ = [`D_SHEAR`] √(V / 0.1) × 1.5 / (1 + μ) (more dilation at higher rate, less with more
 //!   friction; non-analytic as γ̇ → 0, as the paper observes), with a transient over a strain of
@@ -261,6 +262,13 @@ impl Rig for AnalyticRig {
 
     fn packing_fraction(&self) -> Option<f64> {
         Some(self.phi())
+    }
+
+    fn flush(&mut self, sink: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()> {
+        match self.batcher.take() {
+            Some(batch) => sink(&Sample::Displacement(batch)),
+            None => Ok(()),
+        }
     }
 
     fn at_equilibrium(&self, criterion: &Criterion) -> bool {

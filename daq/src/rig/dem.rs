@@ -413,6 +413,13 @@ impl Rig for DemRig {
         Some(self.world.observe().packing_fraction)
     }
 
+    fn flush(&mut self, sink: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()> {
+        match self.batcher.take() {
+            Some(batch) => sink(&Sample::Displacement(batch)),
+            None => Ok(()),
+        }
+    }
+
     fn at_equilibrium(&self, criterion: &Criterion) -> bool {
         if !self.stage_at_rest() {
             // The stage is still taking a step.

@@ -131,6 +131,13 @@ impl Rig for KinematicRig {
         Ok(())
     }
 
+    fn flush(&mut self, sink: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()> {
+        match self.batcher.take() {
+            Some(batch) => sink(&Sample::Displacement(batch)),
+            None => Ok(()),
+        }
+    }
+
     fn at_equilibrium(&self, criterion: &Criterion) -> bool {
         let off = (self.pressure_n_per_m - self.target_n_per_m).abs();
         match *criterion {

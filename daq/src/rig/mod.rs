@@ -32,13 +32,10 @@ impl DisplacementBatcher {
         }
     }
 
-    /// Add the sample taken at `t_s`; returns the batch it completes, if it does.
-    pub fn push(&mut self, t_s: f64, displacement_m: f64) -> Option<DisplacementBatch> {
-        if self.samples.is_empty() {
-            self.t0_s = t_s;
-        }
-        self.samples.push(displacement_m);
-        (self.samples.len() == DISPLACEMENT_BATCH).then(|| DisplacementBatch {
+    /// The samples held back, as a (short) batch: at the end of a phase nothing may wait for
+    /// the batch to fill.
+    pub fn take(&mut self) -> Option<DisplacementBatch> {
+        (!self.samples.is_empty()).then(|| DisplacementBatch {
             t_s: self.t0_s,
             sample_rate_hz: self.rate_hz,
             displacement_m: std::mem::replace(
@@ -46,6 +43,19 @@ impl DisplacementBatcher {
                 Vec::with_capacity(DISPLACEMENT_BATCH),
             ),
         })
+    }
+
+    /// Add the sample taken at `t_s`; returns the batch it completes, if it does.
+    pub fn push(&mut self, t_s: f64, displacement_m: f64) -> Option<DisplacementBatch> {
+        if self.samples.is_empty() {
+            self.t0_s = t_s;
+        }
+        self.samples.push(displacement_m);
+        if self.samples.len() == DISPLACEMENT_BATCH {
+            self.take()
+        } else {
+            None
+        }
     }
 }
 
@@ -84,6 +94,9 @@ pub trait Rig {
         duration_s: f64,
         sink: &mut dyn FnMut(&Sample) -> Result<()>,
     ) -> Result<()>;
+    /// Hand over every sample held back (a partial displacement batch); the executor calls it
+    /// at the end of each phase, so a run's last samples are never left behind.
+    fn flush(&mut self, sink: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()>;
     /// Whether the cell is at rest by `criterion` now.
     fn at_equilibrium(&self, criterion: &Criterion) -> bool;
     /// The packing fraction now, where the rig knows it (simulated rigs; the cell's comes from

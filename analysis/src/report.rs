@@ -1,0 +1,210 @@
+//! The analysis as text tables for the terminal and as files: results.json (every number with its
+//! uncertainty and the runs it came from) and CSV tables, one per figure's data.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::fit::PowerLaw;
+use crate::pipeline::Analysis;
+use crate::stats::Estimate;
+
+fn pm(e: &Estimate, scale: f64, digits: usize) -> String {
+    format!("{:.digits$} ± {:.digits$}", e.mean * scale, e.se * scale)
+}
+
+fn law(f: &Option<PowerLaw>) -> String {
+    match f {
+        Some(f) if f.b_fixed => format!("({:.4e} ± {:.1e}) / n", f.a, f.a_se),
+        Some(f) => format!(
+            "({:.4} ± {:.4}) n^−({:.3} ± {:.3})  [{} points, χ²/dof {:.2}]",
+            f.a, f.a_se, f.b, f.b_se, f.points, f.reduced_chi2
+        ),
+        None => "-".to_string(),
+    }
+}
+
+fn mu(m: Option<f64>) -> String {
+    m.map_or_else(|| "-".to_string(), |m| format!("{m}"))
+}
+
+/// The summary tables.
+pub fn table(a: &Analysis) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "{} runs analysed (mean ± standard error over realizations)",
+        a.runs.len()
+    );
+    for t in &a.training {
+        let _ = writeln!(
+            o,
+            "\ntraining, μ = {} ({} realizations)",
+            mu(t.friction),
+            t.realizations.len()
+        );
+        let _ = writeln!(o, "{:>4} {:>22} {:>26}", "n", "Φ_n(P_max)", "X_n");
+        for p in &t.phi_at_max {
+            let x = t.x.iter().find(|x| x.n == p.n);
+            let _ = writeln!(
+                o,
+                "{:>4} {:>22} {:>26}",
+                p.n,
+                pm(&p.value, 1.0, 5),
+                x.map_or_else(|| "-".to_string(), |x| pm(&x.value, 1.0, 6))
+            );
+        }
+        let _ = writeln!(o, "  X_n fit, b free: {}", law(&t.x_fit));
+        let _ = writeln!(o, "  X_n fit, b = 1:  {}", law(&t.x_inverse_fit));
+        if let Some(c) = t.c {
+            let _ = writeln!(o, "  C = {}", pm(&c, 1.0, 1));
+        }
+        if let Some(p) = t.phi_inf_at_max {
+            let _ = writeln!(
+                o,
+                "  Φ_∞(P_max) ≥ {} (largest n; not extrapolated)",
+                pm(&p, 1.0, 5)
+            );
+        }
+    }
+    if !a.shear.is_empty() {
+        let _ = writeln!(o, "\nshear");
+        let _ = writeln!(
+            o,
+            "{:>6} {:>9} {:>9} {:>3} {:>4} {:>20} {:>20} {:>20} {:>20} {:>20} {:>10}",
+            "μ",
+            "γ̇ [1/s]",
+            "P_w [N/m]",
+            "n",
+            "runs",
+            "L_y(0) [mm]",
+            "⟨δ⟩ [µm]",
+            "Φ_n(P_w)",
+            "Φ*_n",
+            "D_n [1e-3]",
+            "f* [Hz]"
+        );
+        for g in &a.shear {
+            let _ = writeln!(
+                o,
+                "{:>6} {:>9} {:>9} {:>3} {:>4} {:>20} {:>20} {:>20} {:>20} {:>20} {:>10}",
+                mu(g.friction),
+                g.shear_rate_per_s,
+                g.working_pressure_n_per_m,
+                g.n,
+                g.runs.len(),
+                pm(&g.gap0_m, 1e3, 3),
+                pm(&g.mean_dilation_m, 1e6, 1),
+                pm(&g.phi_before, 1.0, 5),
+                pm(&g.phi_sheared, 1.0, 5),
+                pm(&g.dilatancy, 1e3, 3),
+                g.peak
+                    .map_or_else(|| "-".to_string(), |p| format!("{:.3}", p.frequency_hz))
+            );
+        }
+    }
+    for s in &a.scaling {
+        let _ = writeln!(
+            o,
+            "\nA[D_(n+1) − D_n], μ = {}, γ̇ = {} 1/s, P_w = {} N/m: A = {}",
+            mu(s.friction),
+            s.shear_rate_per_s,
+            s.working_pressure_n_per_m,
+            pm(&s.a, 1.0, 2)
+        );
+        for p in &s.points {
+            let _ = writeln!(o, "{:>4} {:>12.5} ± {:.5}", p.n, p.y, p.sigma);
+        }
+        let _ = writeln!(o, "  fit: {}", law(&s.fit));
+    }
+    if a.collapse.is_some() {
+        let _ = writeln!(o, "\nall groups together: {}", law(&a.collapse));
+    }
+    let _ = writeln!(o, "(paper: X_n ≈ 1/(C n); A[D_(n+1) − D_n] ≈ 1.18 n^−1.03 in simulation, 1.3 n^−1.08 in the experiment)");
+    if !a.notes.is_empty() {
+        let _ = writeln!(o, "\nnot computed:");
+        for n in &a.notes {
+            let _ = writeln!(o, "  - {n}");
+        }
+    }
+    o
+}
+
+/// Write results.json and the CSV tables into `dir`; returns the files written.
+pub fn write_files(a: &Analysis, dir: &Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir)?;
+    let mut files = Vec::new();
+    let mut write = |name: &str, text: String| -> std::io::Result<()> {
+        let path = dir.join(name);
+        std::fs::write(&path, text)?;
+        files.push(path);
+        Ok(())
+    };
+    write(
+        "results.json",
+        serde_json::to_string_pretty(a).map_err(std::io::Error::other)?,
+    )?;
+    let mut x = String::from("friction,n,phi_at_max,phi_at_max_se,x_n,x_n_se,realizations\n");
+    for t in &a.training {
+        for p in &t.phi_at_max {
+            let xn = t.x.iter().find(|x| x.n == p.n);
+            let _ = writeln!(
+                x,
+                "{},{},{},{},{},{},{}",
+                mu(t.friction),
+                p.n,
+                p.value.mean,
+                p.value.se,
+                xn.map_or(String::new(), |x| x.value.mean.to_string()),
+                xn.map_or(String::new(), |x| x.value.se.to_string()),
+                p.value.count
+            );
+        }
+    }
+    write("training.csv", x)?;
+    let mut s = String::from(
+        "friction,shear_rate_per_s,working_pressure_n_per_m,n,runs,gap0_m,gap0_m_se,mean_dilation_m,mean_dilation_m_se,phi_before,phi_before_se,phi_sheared,phi_sheared_se,dilatancy,dilatancy_se,peak_hz\n",
+    );
+    for g in &a.shear {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            mu(g.friction),
+            g.shear_rate_per_s,
+            g.working_pressure_n_per_m,
+            g.n,
+            g.runs.len(),
+            g.gap0_m.mean,
+            g.gap0_m.se,
+            g.mean_dilation_m.mean,
+            g.mean_dilation_m.se,
+            g.phi_before.mean,
+            g.phi_before.se,
+            g.phi_sheared.mean,
+            g.phi_sheared.se,
+            g.dilatancy.mean,
+            g.dilatancy.se,
+            g.peak.map_or(String::new(), |p| p.frequency_hz.to_string())
+        );
+    }
+    write("shear.csv", s)?;
+    let mut c =
+        String::from("friction,shear_rate_per_s,working_pressure_n_per_m,a,a_se,n,a_dd,a_dd_se\n");
+    for g in &a.scaling {
+        for p in &g.points {
+            let _ = writeln!(
+                c,
+                "{},{},{},{},{},{},{},{}",
+                mu(g.friction),
+                g.shear_rate_per_s,
+                g.working_pressure_n_per_m,
+                g.a.mean,
+                g.a.se,
+                p.n,
+                p.y,
+                p.sigma
+            );
+        }
+    }
+    write("scaling.csv", c)?;
+    Ok(files)
+}
