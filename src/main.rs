@@ -624,7 +624,10 @@ fn parse_window(text: &str) -> Result<[f64; 2], String> {
 fn analyze_runs(
     paths: &[PathBuf],
     window: Option<[f64; 2]>,
-) -> anyhow::Result<shearcell_analysis::Analysis> {
+) -> anyhow::Result<(
+    shearcell_analysis::Analysis,
+    Vec<shearcell_analysis::RecordedRun>,
+)> {
     let logs = shearcell_replay::runs::find_logs(paths)?;
     if logs.is_empty() {
         return Err(UsageError(format!("no .mcap log under {paths:?}")).into());
@@ -651,7 +654,7 @@ fn analyze_runs(
         ))
         .into());
     }
-    Ok(analysis)
+    Ok((analysis, runs))
 }
 
 fn analyze(
@@ -660,17 +663,26 @@ fn analyze(
     json: bool,
     window: Option<[f64; 2]>,
 ) -> anyhow::Result<()> {
-    let analysis = analyze_runs(paths, window)?;
-    let files =
+    let (analysis, runs) = analyze_runs(paths, window)?;
+    let mut files =
         shearcell_analysis::report::write_files(&analysis, out).map_err(|source| DaqError::Io {
             path: out.display().to_string(),
             source,
         })?;
+    let plots = shearcell_analysis::plot::write_plots(&analysis, &runs, out);
     if json {
         println!("{}", serde_json::to_string_pretty(&analysis)?);
     } else {
         print!("{}", shearcell_analysis::report::table(&analysis));
     }
+    // The numbers are written even when the plots cannot be (no font): report that last.
+    let plot_error = match plots {
+        Ok(p) => {
+            files.extend(p);
+            None
+        }
+        Err(e) => Some(e),
+    };
     eprintln!(
         "wrote {}",
         files
@@ -679,7 +691,10 @@ fn analyze(
             .collect::<Vec<_>>()
             .join(", ")
     );
-    Ok(())
+    match plot_error {
+        Some(e) => anyhow::bail!("{}: plots: {e}", out.display()),
+        None => Ok(()),
+    }
 }
 
 fn recover(broken: &Path, fixed: &Path) -> anyhow::Result<()> {

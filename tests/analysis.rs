@@ -56,6 +56,17 @@ fn a_campaign_folder_is_analysed_into_json_and_csv() {
     for f in ["results.json", "training.csv", "shear.csv", "scaling.csv"] {
         assert!(report.join(f).is_file(), "{f}");
     }
+    // The figures this data allows (one training cycle: no X_n, no scaling), each as SVG and PNG.
+    for figure in ["loops", "delta", "spectrum", "dilation_vs_rate", "packing"] {
+        for ext in ["svg", "png"] {
+            let f = report.join(format!("{figure}.{ext}"));
+            let bytes = std::fs::read(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            assert!(bytes.len() > 1000, "{}", f.display());
+        }
+        let svg = std::fs::read_to_string(report.join(format!("{figure}.svg"))).unwrap();
+        assert!(svg.contains("<text"), "{figure}.svg has no text");
+    }
+    assert!(!report.join("x_n.svg").exists());
     let csv = std::fs::read_to_string(report.join("shear.csv")).unwrap();
     assert_eq!(csv.lines().count(), 5, "{csv}");
     let _ = std::fs::remove_dir_all(dir);

@@ -8,6 +8,7 @@
 pub mod error;
 pub mod fit;
 pub mod pipeline;
+pub mod plot;
 pub mod report;
 pub mod run;
 pub mod spectrum;

@@ -26,6 +26,36 @@ pub struct ProtocolInfo {
     pub shear_rate_per_s: f64,
     /// The averaging window, s after shear start.
     pub averaging_window_s: [f64; 2],
+    /// The shear's duration, s.
+    pub shear_duration_s: f64,
+}
+
+/// δ(t) over the whole shear, reduced to the extremes of [`TRACE_BUCKETS`] equal time buckets
+/// (min/max decimation keeps every excursion visible in a plot, in bounded memory).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Trace {
+    /// Bucket width, s.
+    pub bucket_s: f64,
+    /// Per bucket from shear start: (min, max) of δ, m; empty buckets are None.
+    pub buckets: Vec<Option<(f64, f64)>>,
+}
+
+/// Buckets of a [`Trace`].
+pub const TRACE_BUCKETS: usize = 2000;
+
+/// The packing at one instant (`/sim/particles`), for a picture.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Particles {
+    /// Time, s.
+    pub t_s: f64,
+    /// Centres x, m.
+    pub x_m: Vec<f64>,
+    /// Centres y, m.
+    pub y_m: Vec<f64>,
+    /// Radii, m.
+    pub radius_m: Vec<f64>,
+    /// 0 grain, 1 wall particle.
+    pub kind: Vec<u8>,
 }
 
 /// A pressure step at equilibrium: a point of a P–Φ loop.
@@ -57,6 +87,9 @@ pub struct ShearRecord {
     /// δ(t) − its value at shear start, every sample of the window, m.
     #[serde(skip)]
     pub dilation_window_m: Vec<f64>,
+    /// δ(t) over the whole shear, decimated.
+    #[serde(skip)]
+    pub trace: Trace,
 }
 
 /// A run, reduced to what the analysis uses.
@@ -79,6 +112,9 @@ pub struct RecordedRun {
     pub loop_points: Vec<LoopPoint>,
     /// The shear, if the run sheared.
     pub shear: Option<ShearRecord>,
+    /// The last picture of the packing, if the run recorded any.
+    #[serde(skip)]
+    pub particles: Option<Particles>,
 }
 
 impl RecordedRun {
@@ -104,6 +140,7 @@ struct TrainingText {
 #[derive(Deserialize)]
 struct ShearText {
     working_pressure_n_per_m: f64,
+    duration_s: f64,
     rate_per_s: f64,
     averaging_window_s: [f64; 2],
 }
@@ -147,7 +184,9 @@ pub struct RunBuilder {
     window_gap: (f64, usize),
     displacement_zero: Option<f64>,
     dilation: Vec<f64>,
+    trace: Vec<Option<(f64, f64)>>,
     rate_hz: f64,
+    particles: Option<Particles>,
 }
 
 impl RunBuilder {
@@ -181,10 +220,16 @@ impl RunBuilder {
                 working_pressure_n_per_m: p.shear.working_pressure_n_per_m,
                 shear_rate_per_s: p.shear.rate_per_s,
                 averaging_window_s: self.window_override.unwrap_or(p.shear.averaging_window_s),
+                shear_duration_s: p.shear.duration_s,
             });
         }
         self.metadata.insert(name.to_string(), entries.clone());
         Ok(())
+    }
+
+    fn bucket_s(&self) -> Option<f64> {
+        let d = self.protocol?.shear_duration_s;
+        (d > 0.0).then(|| d / TRACE_BUCKETS as f64)
     }
 
     fn window(&self) -> Option<(f64, f64)> {
@@ -231,6 +276,9 @@ impl RunBuilder {
                     self.gap0_m = self.last_gap_m;
                 }
             }
+            "/sim/particles" => {
+                self.particles = Some(serde_json::from_slice(data).map_err(decode_err)?);
+            }
             "/sensor/displacement" => {
                 let Some(start) = self.shear_start_s else {
                     return Ok(());
@@ -246,8 +294,18 @@ impl RunBuilder {
                         continue;
                     }
                     let zero = *self.displacement_zero.get_or_insert(*v);
+                    let delta = v - zero;
                     if (from..=to).contains(&t) {
-                        self.dilation.push(v - zero);
+                        self.dilation.push(delta);
+                    }
+                    let bucket = self.bucket_s().map(|w| ((t - start) / w) as usize);
+                    if let Some(k) = bucket.filter(|&k| k < TRACE_BUCKETS) {
+                        if self.trace.len() <= k {
+                            self.trace.resize(k + 1, None);
+                        }
+                        let b = self.trace[k].get_or_insert((delta, delta));
+                        b.0 = b.0.min(delta);
+                        b.1 = b.1.max(delta);
                     }
                 }
             }
@@ -316,6 +374,7 @@ impl RunBuilder {
                     .ok_or_else(|| self.err("no pressure step before the shear: no Φ_n(P_w)"))?;
                 let mean_dilation_m =
                     self.dilation.iter().sum::<f64>() / self.dilation.len() as f64;
+                let bucket_s = self.bucket_s().unwrap_or(0.0);
                 Some(ShearRecord {
                     gap0_m,
                     phi_before,
@@ -323,6 +382,10 @@ impl RunBuilder {
                     mean_dilation_m,
                     sample_rate_hz: self.rate_hz,
                     dilation_window_m: self.dilation,
+                    trace: Trace {
+                        bucket_s,
+                        buckets: self.trace,
+                    },
                 })
             }
             _ => None,
@@ -338,6 +401,7 @@ impl RunBuilder {
             phi_at_max: phi_at_max.into_iter().collect(),
             loop_points,
             shear,
+            particles: self.particles,
             source: self.source,
         })
     }
