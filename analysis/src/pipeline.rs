@@ -273,31 +273,14 @@ fn shear(runs: &[RecordedRun], notes: &mut Vec<String>) -> Vec<ShearGroup> {
             first.protocol.working_pressure_n_per_m,
             first.n()
         );
-        // One grid for the group: every run's window cut to the shortest (their sample counts
-        // differ by the placement of the window's edges on the sampling grid).
-        let longest = records
-            .iter()
-            .map(|s| s.dilation_window_m.len())
-            .max()
-            .unwrap_or(0);
-        let common = records
-            .iter()
-            .map(|s| s.dilation_window_m.len())
-            .min()
-            .unwrap_or(0);
-        if 100 * common < 99 * longest {
+        let spectra: Vec<Spectrum> = records.iter().filter_map(|s| s.spectrum.clone()).collect();
+        if spectra.len() < records.len() {
             notes.push(format!(
-                "{label}: a run's averaging window holds {common} samples against {longest}: the spectrum uses the first {common} of each"
+                "{label}: {} of {} runs have an incomplete averaging window: left out of the spectrum",
+                records.len() - spectra.len(),
+                records.len()
             ));
         }
-        let spectra: Vec<Spectrum> = records
-            .iter()
-            .filter_map(|s| {
-                spectrum::amplitude_spectrum(&s.dilation_window_m[..common], s.sample_rate_hz)
-                    .map_err(|e| notes.push(format!("{label}: {e}")))
-                    .ok()
-            })
-            .collect();
         let spectrum = spectrum::average(&spectra)
             .map_err(|e| notes.push(format!("{label}: {e}")))
             .ok();

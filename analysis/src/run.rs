@@ -84,9 +84,9 @@ pub struct ShearRecord {
     pub mean_dilation_m: f64,
     /// The displacement sensor's rate, Hz.
     pub sample_rate_hz: f64,
-    /// δ(t) − its value at shear start, every sample of the window, m.
+    /// The amplitude spectrum of δ − ⟨δ⟩ on the window (None if the window is incomplete).
     #[serde(skip)]
-    pub dilation_window_m: Vec<f64>,
+    pub spectrum: Option<crate::spectrum::Spectrum>,
     /// δ(t) over the whole shear, decimated.
     #[serde(skip)]
     pub trace: Trace,
@@ -183,7 +183,9 @@ pub struct RunBuilder {
     /// Gap sum and count inside the window.
     window_gap: (f64, usize),
     displacement_zero: Option<f64>,
-    dilation: Vec<f64>,
+    /// Sum and count of δ inside the window.
+    dilation: (f64, usize),
+    welch: Option<crate::spectrum::Welch>,
     trace: Vec<Option<(f64, f64)>>,
     rate_hz: f64,
     particles: Option<Particles>,
@@ -288,6 +290,13 @@ impl RunBuilder {
                 let Some((from, to)) = self.window() else {
                     return Ok(());
                 };
+                if self.welch.is_none() {
+                    // One segment for a window up to MAX_SEGMENT samples, so that every run of a
+                    // measurement shares the grid: the samples the window holds, rounded down.
+                    let samples = ((to - from) * b.sample_rate_hz).floor() as usize;
+                    let segment = samples.clamp(8, crate::spectrum::MAX_SEGMENT);
+                    self.welch = Some(crate::spectrum::Welch::new(segment, b.sample_rate_hz));
+                }
                 for (k, v) in b.displacement_m.iter().enumerate() {
                     let t = b.t_s + k as f64 / b.sample_rate_hz;
                     if t < start {
@@ -296,7 +305,14 @@ impl RunBuilder {
                     let zero = *self.displacement_zero.get_or_insert(*v);
                     let delta = v - zero;
                     if (from..=to).contains(&t) {
-                        self.dilation.push(delta);
+                        self.dilation.0 += delta;
+                        self.dilation.1 += 1;
+                        if let Some(w) = self.welch.as_mut() {
+                            w.push(delta).map_err(|e| AnalysisError::Run {
+                                run: self.source.clone(),
+                                what: e.to_string(),
+                            })?;
+                        }
                     }
                     let bucket = self.bucket_s().map(|w| ((t - start) / w) as usize);
                     if let Some(k) = bucket.filter(|&k| k < TRACE_BUCKETS) {
@@ -364,7 +380,7 @@ impl RunBuilder {
         let shear = match (self.shear_start_s, self.gap0_m) {
             (Some(_), Some(gap0_m)) => {
                 let (sum, count) = self.window_gap;
-                if count == 0 || self.dilation.is_empty() {
+                if count == 0 || self.dilation.1 == 0 {
                     return Err(self.err(format!(
                         "no sample in the averaging window {:?} s after shear start (a run cut short?)",
                         protocol.averaging_window_s
@@ -372,8 +388,7 @@ impl RunBuilder {
                 }
                 let phi_before = phi_before
                     .ok_or_else(|| self.err("no pressure step before the shear: no Φ_n(P_w)"))?;
-                let mean_dilation_m =
-                    self.dilation.iter().sum::<f64>() / self.dilation.len() as f64;
+                let mean_dilation_m = self.dilation.0 / self.dilation.1 as f64;
                 let bucket_s = self.bucket_s().unwrap_or(0.0);
                 Some(ShearRecord {
                     gap0_m,
@@ -381,7 +396,7 @@ impl RunBuilder {
                     phi_sheared: phi(sum / count as f64)?,
                     mean_dilation_m,
                     sample_rate_hz: self.rate_hz,
-                    dilation_window_m: self.dilation,
+                    spectrum: self.welch.as_ref().and_then(|w| w.finish()),
                     trace: Trace {
                         bucket_s,
                         buckets: self.trace,

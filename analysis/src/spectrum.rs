@@ -74,6 +74,65 @@ pub fn amplitude_spectrum(samples: &[f64], rate_hz: f64) -> Result<Spectrum> {
     })
 }
 
+/// The longest segment of a [`Welch`] estimate: 2^18 samples (26 s at 10 kHz, bins of 0.04 Hz).
+pub const MAX_SEGMENT: usize = 1 << 18;
+
+/// A spectrum estimated in bounded memory as samples stream in (Welch's method): Hann-windowed
+/// segments of a fixed length, half overlapping, each less its own mean; their powers averaged,
+/// the amplitude reported. A window no longer than [`MAX_SEGMENT`] is one segment: exactly
+/// [`amplitude_spectrum`] of the window.
+#[derive(Debug, Clone)]
+pub struct Welch {
+    segment: usize,
+    rate_hz: f64,
+    buffer: Vec<f64>,
+    power: Vec<f64>,
+    segments: usize,
+}
+
+impl Welch {
+    /// An estimate over segments of `segment` samples at `rate_hz`.
+    pub fn new(segment: usize, rate_hz: f64) -> Welch {
+        Welch {
+            segment: segment.max(8),
+            rate_hz,
+            buffer: Vec::with_capacity(segment.max(8)),
+            power: Vec::new(),
+            segments: 0,
+        }
+    }
+
+    /// Add a sample.
+    pub fn push(&mut self, v: f64) -> Result<()> {
+        self.buffer.push(v);
+        if self.buffer.len() == self.segment {
+            let s = amplitude_spectrum(&self.buffer, self.rate_hz)?;
+            if self.power.is_empty() {
+                self.power = vec![0.0; s.amplitude.len()];
+            }
+            for (p, a) in self.power.iter_mut().zip(&s.amplitude) {
+                *p += a * a;
+            }
+            self.segments += 1;
+            // Half overlap.
+            self.buffer.drain(..self.segment / 2);
+        }
+        Ok(())
+    }
+
+    /// The estimate, if at least one segment was complete.
+    pub fn finish(&self) -> Option<Spectrum> {
+        (self.segments > 0).then(|| Spectrum {
+            resolution_hz: self.rate_hz / self.segment as f64,
+            amplitude: self
+                .power
+                .iter()
+                .map(|p| (p / self.segments as f64).sqrt())
+                .collect(),
+        })
+    }
+}
+
 /// The mean of spectra on the same grid (realizations of one measurement).
 pub fn average(spectra: &[Spectrum]) -> Result<Spectrum> {
     let Some(first) = spectra.first() else {

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use shearcell_analysis::fit::{fixed_exponent, power_law, Point};
-use shearcell_analysis::spectrum::{amplitude_spectrum, dominant_frequency};
+use shearcell_analysis::spectrum::{amplitude_spectrum, dominant_frequency, Welch, MAX_SEGMENT};
 use shearcell_analysis::{analyze, AnalysisError, RecordedRun, RunBuilder};
 
 /// A standard normal deviate (Box–Muller).
@@ -96,6 +96,31 @@ fn a_sinusoid_in_noise_has_its_frequency_found_to_a_tenth_of_a_bin() {
         // The peak's height is the amplitude, less the Hann window's scalloping (≤ 15%).
         assert!((0.8..1.05).contains(&peak.amplitude), "{}", peak.amplitude);
     }
+    // Streaming (Welch): a long record in bounded memory finds the same tone, and a window of
+    // one segment is exactly the whole-window spectrum.
+    let rate = 10_000.0;
+    let mut w = Welch::new(MAX_SEGMENT, rate);
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for k in 0..3 * MAX_SEGMENT {
+        let t = k as f64 / rate;
+        w.push((std::f64::consts::TAU * f0 * t).sin() + 0.5 * normal(&mut rng))
+            .unwrap();
+    }
+    let s = w.finish().unwrap();
+    let peak = dominant_frequency(&s).unwrap();
+    assert!(
+        (peak.frequency_hz - f0).abs() < 0.1 * s.resolution_hz,
+        "{peak:?}"
+    );
+    let x: Vec<f64> = (0..1000).map(|k| (f64::from(k) * 0.37).sin()).collect();
+    let mut one = Welch::new(1000, 100.0);
+    for v in &x {
+        one.push(*v).unwrap();
+    }
+    assert_eq!(
+        one.finish().unwrap(),
+        amplitude_spectrum(&x, 100.0).unwrap()
+    );
     // A constant has no fluctuation: an error, not a NaN.
     let flat = amplitude_spectrum(&[1.0; 64], rate).unwrap();
     assert!(matches!(
