@@ -3,7 +3,9 @@
 //! nothing is logged, nothing is dropped for its sign. Uncertainties are the standard errors of
 //! the parameters from the covariance (JᵀWJ)⁻¹, scaled by the reduced χ² when it exceeds 1
 //! (the scatter says the error bars were too small; scipy's `absolute_sigma=False` convention
-//! otherwise). Points are weighted by 1/σ²; with any σ missing or zero all weigh the same.
+//! otherwise). Points are weighted by 1/σ². With any σ missing or zero (a single realization) the
+//! errors are taken as relative, σ ∝ the model's value (weights recomputed from the current fit
+//! at each step), so that a power law spanning decades is not fitted to its largest points only.
 
 use serde::Serialize;
 
@@ -46,12 +48,18 @@ impl PowerLaw {
     }
 }
 
-/// Weights 1/σ², or all 1 when any σ is missing.
-fn weights(points: &[Point]) -> Vec<f64> {
-    if points.iter().all(|p| p.sigma.is_finite() && p.sigma > 0.0) {
+/// Whether every point has a usable σ.
+fn have_sigmas(points: &[Point]) -> bool {
+    points.iter().all(|p| p.sigma.is_finite() && p.sigma > 0.0)
+}
+
+/// Weights: 1/σ², or, without σ, 1/(n^(−b))² (relative errors of a law with exponent b; the
+/// amplitude cancels out of the fit).
+fn weights(points: &[Point], b: f64) -> Vec<f64> {
+    if have_sigmas(points) {
         points.iter().map(|p| 1.0 / (p.sigma * p.sigma)).collect()
     } else {
-        vec![1.0; points.len()]
+        points.iter().map(|p| p.n.powf(2.0 * b)).collect()
     }
 }
 
@@ -78,7 +86,7 @@ fn check(points: &[Point], needed: usize, what: &str) -> Result<()> {
 /// Fit y = a n^(−b) with b fixed (b = 1: the paper's 1/(C n)); a is linear, so this is exact.
 pub fn fixed_exponent(points: &[Point], b: f64, what: &str) -> Result<PowerLaw> {
     check(points, 1, what)?;
-    let w = weights(points);
+    let w = weights(points, b);
     let (mut sxx, mut sxy) = (0.0, 0.0);
     for (p, w) in points.iter().zip(&w) {
         let x = p.n.powf(-b);
@@ -93,7 +101,7 @@ pub fn fixed_exponent(points: &[Point], b: f64, what: &str) -> Result<PowerLaw> 
         .sum();
     let dof = points.len().saturating_sub(1);
     let reduced_chi2 = if dof > 0 { chi2 / dof as f64 } else { 0.0 };
-    let scale = scale(reduced_chi2, &w);
+    let scale = scale(reduced_chi2, have_sigmas(points));
     Ok(PowerLaw {
         a,
         a_se: (scale / sxx).sqrt(),
@@ -105,13 +113,13 @@ pub fn fixed_exponent(points: &[Point], b: f64, what: &str) -> Result<PowerLaw> 
     })
 }
 
-/// The covariance scale: χ²_red when it exceeds 1 or when the weights are unit (no σ given).
-fn scale(reduced_chi2: f64, w: &[f64]) -> f64 {
-    let unit = w.iter().all(|&w| w == 1.0);
-    if unit {
-        reduced_chi2
-    } else {
+/// The covariance scale: χ²_red when no σ was given (the scatter is the only error measure),
+/// else χ²_red when it exceeds 1.
+fn scale(reduced_chi2: f64, sigmas: bool) -> f64 {
+    if sigmas {
         reduced_chi2.max(1.0)
+    } else {
+        reduced_chi2
     }
 }
 
@@ -119,19 +127,26 @@ fn scale(reduced_chi2: f64, w: &[f64]) -> f64 {
 /// positive points (or a = mean(y n), b = 1 when fewer than two are positive).
 pub fn power_law(points: &[Point], what: &str) -> Result<PowerLaw> {
     check(points, 3, what)?;
-    let w = weights(points);
     let (mut a, mut b) = initial_guess(points);
-    let chi2 = |a: f64, b: f64| -> f64 {
+    let sigmas = have_sigmas(points);
+    // Without σ the weights follow the fit (relative errors); re-weighting converges in a few
+    // rounds since the exponent moves little once the amplitude is right.
+    let mut w = weights(points, b);
+    let chi2 = |w: &[f64], a: f64, b: f64| -> f64 {
         points
             .iter()
-            .zip(&w)
+            .zip(w)
             .map(|(p, w)| w * (p.y - a * p.n.powf(-b)).powi(2))
             .sum()
     };
     let mut lambda = 1e-3;
-    let mut current = chi2(a, b);
+    let mut current = chi2(&w, a, b);
     let mut converged = false;
     for _ in 0..500 {
+        if !sigmas {
+            w = weights(points, b);
+            current = chi2(&w, a, b);
+        }
         // Normal equations of the linearised model: J = [n^−b, −a n^−b ln n].
         let (mut h, mut g) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
         for (p, w) in points.iter().zip(&w) {
@@ -155,7 +170,7 @@ pub fn power_law(points: &[Point], what: &str) -> Result<PowerLaw> {
         }
         let da = (damped[1][1] * g[0] - damped[0][1] * g[1]) / det;
         let db = (damped[0][0] * g[1] - damped[1][0] * g[0]) / det;
-        let trial = chi2(a + da, b + db);
+        let trial = chi2(&w, a + da, b + db);
         if trial.is_finite() && trial <= current {
             let small = da.abs() <= 1e-12 * a.abs().max(1e-300) && db.abs() <= 1e-12;
             a += da;
@@ -203,7 +218,7 @@ pub fn power_law(points: &[Point], what: &str) -> Result<PowerLaw> {
     }
     let dof = points.len() - 2;
     let reduced_chi2 = current / dof as f64;
-    let s = scale(reduced_chi2, &w);
+    let s = scale(reduced_chi2, sigmas);
     Ok(PowerLaw {
         a,
         a_se: (s * h[1][1] / det).sqrt(),
