@@ -9,6 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -119,6 +120,66 @@ pub fn write_plots(a: &Analysis, runs: &[RecordedRun], dir: &Path) -> Result<Vec
     Ok(files)
 }
 
+/// A chart with both axes logarithmic.
+type LogLogChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>;
+
+/// A log-log chart of a series against n, its title counting the values a log axis cannot show
+/// (they are fitted all the same).
+fn log_log_chart<'a, DB: DrawingBackend + 'a>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    hidden: usize,
+    n_max: f64,
+    (lo, hi): (f64, f64),
+) -> Result<LogLogChart<'a, DB>, String> {
+    let title = if hidden > 0 {
+        format!("{title} ({hidden} values ≤ 0 not shown; fitted all the same)")
+    } else {
+        title.to_string()
+    };
+    ChartBuilder::on(root)
+        .caption(title, ("sans-serif", CAPTION))
+        .margin(20)
+        .x_label_area_size(60)
+        .y_label_area_size(100)
+        .build_cartesian_2d((0.8..n_max * 1.25).log_scale(), (lo..hi).log_scale())
+        .map_err(err)
+}
+
+/// The chart's series legend, in the upper right.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> PlotResult {
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", LABEL))
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)
+}
+
+/// The chart's grid and axis labels.
+fn axes<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    x_desc: impl Into<String>,
+    y_desc: impl Into<String>,
+) -> PlotResult
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", LABEL))
+        .draw()
+        .map_err(err)
+}
+
 const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -143,7 +204,14 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
-    let pad = ((hi - lo) * 0.05).max(1e-12 * hi.abs().max(1e-300));
+    // A single value (one shear rate) gets an axis of ±10% around it.
+    let pad = if hi - lo > 1e-9 * hi.abs() {
+        (hi - lo) * 0.05
+    } else if hi != 0.0 {
+        0.1 * hi.abs()
+    } else {
+        1.0
+    };
     (lo - pad, hi + pad)
 }
 
@@ -199,16 +267,11 @@ fn loops<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &RecordedRun) -
         .y_label_area_size(80)
         .build_cartesian_2d(phi_lo..x_hi, 0.0..p_hi.max(1e-9))
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc(format!(
-            "Φ + (n − 1) × {:.4} (one loop per cycle n)",
-            span * 1.15
-        ))
-        .y_desc("P [N/m]")
-        .label_style(("sans-serif", LABEL))
-        .draw()
-        .map_err(err)?;
+    axes(
+        &mut chart,
+        format!("Φ + (n − 1) × {:.4} (one loop per cycle n)", span * 1.15),
+        "P [N/m]",
+    )?;
     for &c in &cycles {
         for (compressing, col) in [(true, RED), (false, GREEN)] {
             let pts: Vec<(f64, f64)> = run
@@ -263,30 +326,14 @@ fn x_n<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> PlotR
             .iter()
             .flat_map(|t| t.x.iter().map(|p| p.value.mean)),
     );
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!(
-                "X_n = Φ_(n+1)(P_max) − Φ_n(P_max){}",
-                if hidden > 0 {
-                    format!(" ({hidden} values ≤ 0 not shown)")
-                } else {
-                    String::new()
-                }
-            ),
-            ("sans-serif", CAPTION),
-        )
-        .margin(20)
-        .x_label_area_size(60)
-        .y_label_area_size(100)
-        .build_cartesian_2d((0.8..n_max * 1.25).log_scale(), (lo..hi).log_scale())
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("n")
-        .y_desc("X_n")
-        .label_style(("sans-serif", LABEL))
-        .draw()
-        .map_err(err)?;
+    let mut chart = log_log_chart(
+        root,
+        "X_n = Φ_(n+1)(P_max) − Φ_n(P_max)",
+        hidden,
+        n_max,
+        (lo, hi),
+    )?;
+    axes(&mut chart, "n", "X_n")?;
     for (k, t) in a.training.iter().enumerate() {
         let col = color(k);
         let shown: Vec<(f64, f64, f64)> =
@@ -324,14 +371,7 @@ fn x_n<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> PlotR
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], dashed));
         }
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", LABEL))
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart)?;
     Ok(())
 }
 
@@ -367,13 +407,7 @@ fn delta<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &RecordedRun) -
         .y_label_area_size(100)
         .build_cartesian_2d(0.0..t_max, lo..hi)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("t since shear start [s]")
-        .y_desc("δ [µm]")
-        .label_style(("sans-serif", LABEL))
-        .draw()
-        .map_err(err)?;
+    axes(&mut chart, "t since shear start [s]", "δ [µm]")?;
     chart
         .draw_series(
             pts.iter().map(|&(t, lo, hi)| {
@@ -391,14 +425,7 @@ fn delta<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &RecordedRun) -
         .map_err(err)?
         .label(format!("⟨δ⟩ = {mean:.1} µm over [{w0}, {w1}] s"))
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(3)));
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", LABEL))
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart)?;
     Ok(())
 }
 
@@ -463,13 +490,7 @@ fn spectrum<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> 
         .y_label_area_size(100)
         .build_cartesian_2d(x_lo.max(0.0)..x_hi, 0.0..y_hi)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("f [Hz]")
-        .y_desc("|S(f)| [µm]")
-        .label_style(("sans-serif", LABEL))
-        .draw()
-        .map_err(err)?;
+    axes(&mut chart, "f [Hz]", "|S(f)| [µm]")?;
     for (k, (label, pts)) in lines.into_iter().enumerate() {
         let col = color(k);
         chart
@@ -478,14 +499,7 @@ fn spectrum<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> 
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", LABEL))
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart)?;
     Ok(())
 }
 
@@ -539,13 +553,7 @@ fn dilation_vs_rate<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analy
         .y_label_area_size(100)
         .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("γ̇ [1/s]")
-        .y_desc("⟨δ⟩ [µm]")
-        .label_style(("sans-serif", LABEL))
-        .draw()
-        .map_err(err)?;
+    axes(&mut chart, "γ̇ [1/s]", "⟨δ⟩ [µm]")?;
     for (k, (mu, n, pts)) in series.into_iter().enumerate() {
         let col = color(k);
         chart
@@ -564,14 +572,7 @@ fn dilation_vs_rate<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analy
             )
             .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", LABEL))
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart)?;
     Ok(())
 }
 
@@ -594,30 +595,8 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
             .flat_map(|s| s.points.iter().map(|p| p.y))
             .chain([1.18, 1.18 * n_max.powf(-1.03)]),
     );
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!(
-                "A[D_(n+1) − D_n]{}",
-                if hidden > 0 {
-                    format!(" ({hidden} values ≤ 0 not shown; fitted all the same)")
-                } else {
-                    String::new()
-                }
-            ),
-            ("sans-serif", CAPTION),
-        )
-        .margin(20)
-        .x_label_area_size(60)
-        .y_label_area_size(100)
-        .build_cartesian_2d((0.8..n_max * 1.25).log_scale(), (lo..hi).log_scale())
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("n")
-        .y_desc("A[D_(n+1) − D_n]")
-        .label_style(("sans-serif", LABEL))
-        .draw()
-        .map_err(err)?;
+    let mut chart = log_log_chart(root, "A[D_(n+1) − D_n]", hidden, n_max, (lo, hi))?;
+    axes(&mut chart, "n", "A[D_(n+1) − D_n]")?;
     for (k, s) in a.scaling.iter().enumerate() {
         let col = color(k);
         let shown: Vec<&crate::fit::Point> = s.points.iter().filter(|p| p.y > 0.0).collect();
@@ -674,14 +653,7 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
         .map_err(err)?
         .label("paper (simulation): 1.18 n^−1.03")
         .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey));
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", LABEL))
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart)?;
     Ok(())
 }
 
