@@ -290,10 +290,12 @@ impl RunBuilder {
                 let Some((from, to)) = self.window() else {
                     return Ok(());
                 };
-                if self.welch.is_none() {
+                if let (None, Some(p)) = (&self.welch, self.protocol) {
                     // One segment for a window up to MAX_SEGMENT samples, so that every run of a
-                    // measurement shares the grid: the samples the window holds, rounded down.
-                    let samples = ((to - from) * b.sample_rate_hz).floor() as usize;
+                    // measurement shares the grid: the fewest samples the window can hold, from
+                    // its width alone (not from its edges, whose rounding depends on the start).
+                    let [w0, w1] = p.averaging_window_s;
+                    let samples = ((w1 - w0) * b.sample_rate_hz - 1e-6).floor() as usize;
                     let segment = samples.clamp(8, crate::spectrum::MAX_SEGMENT);
                     self.welch = Some(crate::spectrum::Welch::new(segment, b.sample_rate_hz));
                 }

@@ -271,6 +271,8 @@ fn constructed_runs_give_c_d_n_and_the_unit_scaling_law_exactly() {
         // Measurements n = 1..6: Φ_n(P_w) grows as Φ_n(P_max) does; Φ* is the same for all.
         for n in 1..=6 {
             let mut m = Recorder::new(&format!("m-{r}-{n}"), n - 1, &trajectory);
+            // Shear starts at uneven times: the spectra must share a grid all the same.
+            m.t = 0.1234567 * f64::from(r) + 0.0101 * f64::from(n);
             let before = phi_n(0.80, c, n) + offset;
             m.step("compress_to_working", 0, 5.0, before);
             m.shear(before, phi_star);
