@@ -113,6 +113,14 @@ enum Command {
         #[arg(long, value_name = "T0,T1", value_parser = parse_window)]
         window: Option<[f64; 2]>,
     },
+    /// Play a recorded log (or one still being written) through the terminal dashboard.
+    Replay {
+        /// The log.
+        file: PathBuf,
+        /// Playback speed, × the recording's clock.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+    },
     /// Write a valid, indexed log from a truncated one.
     Recover {
         /// The broken log.
@@ -267,6 +275,7 @@ fn run(command: Command) -> Result<(), Failure> {
             json,
             window,
         } => analyze(&runs, &out, json, window),
+        Command::Replay { file, speed } => replay(&file, speed),
         Command::Recover { broken, fixed } => recover(&broken, &fixed),
         Command::Export {
             file,
@@ -695,6 +704,15 @@ fn analyze(
         Some(e) => anyhow::bail!("{}: plots: {e}", out.display()),
         None => Ok(()),
     }
+}
+
+fn replay(file: &Path, speed: f64) -> anyhow::Result<()> {
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(UsageError(format!("--speed: expected a number > 0, got {speed}")).into());
+    }
+    // Read (and refuse a bad log) before the terminal is taken over.
+    shearcell_daq::log::read_log(file)?;
+    shearcell_replay::app::replay(file, speed).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 fn recover(broken: &Path, fixed: &Path) -> anyhow::Result<()> {

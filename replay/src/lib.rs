@@ -1,4 +1,11 @@
-//! shearcell-replay: playback of logs on a clock and the ratatui dashboard (the replay issue),
-//! and recorded runs as the analysis reads them ([`runs`]).
+//! shearcell-replay: playback of recorded runs on a clock ([`timeline`], [`clock`], [`player`]),
+//! the terminal dashboard over them ([`state`], [`dashboard`], [`app`]), and recorded runs as the
+//! analysis reads them ([`runs`]).
 
+pub mod app;
+pub mod clock;
+pub mod dashboard;
+pub mod player;
 pub mod runs;
+pub mod state;
+pub mod timeline;
