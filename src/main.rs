@@ -55,7 +55,7 @@ enum Command {
         /// Which rig: the simulated one (in process) or the cell over serial ports.
         #[arg(long, value_enum)]
         rig: RigKind,
-        /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic or dem).
+        /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic, analytic or dem).
         #[arg(long, value_name = "SCENE.toml")]
         scene: Option<PathBuf>,
         /// The protocol.
@@ -64,6 +64,9 @@ enum Command {
         /// The log to write.
         #[arg(long, value_name = "RUN.mcap")]
         out: PathBuf,
+        /// Show the live dashboard while the run records (q closes it, e is the e-stop).
+        #[arg(long)]
+        dashboard: bool,
     },
     /// Run a simulation campaign: realizations × n × γ̇ × μ × P_w on the DEM rig.
     Campaign {
@@ -258,7 +261,8 @@ fn run(command: Command) -> Result<(), Failure> {
             scene,
             protocol,
             out,
-        } => run_protocol(rig, scene.as_deref(), &protocol, &out),
+            dashboard,
+        } => run_protocol(rig, scene.as_deref(), &protocol, &out, dashboard),
         Command::Campaign {
             file,
             out,
@@ -444,6 +448,7 @@ fn run_protocol(
     scene: Option<&Path>,
     protocol_file: &Path,
     out: &Path,
+    dashboard: bool,
 ) -> anyhow::Result<()> {
     let protocol_text = std::fs::read_to_string(protocol_file).map_err(|source| DaqError::Io {
         path: protocol_file.display().to_string(),
@@ -471,6 +476,17 @@ fn run_protocol(
             text: &protocol_text,
         },
     )?;
+    let geometry = sim_record::phi_geometry(&scene);
+    let live_meta = shearcell_replay::live::LiveMeta {
+        source: out.display().to_string(),
+        cycles: Some(protocol.spec.training.cycles),
+        shear_duration_s: Some(protocol.spec.shear.duration_s),
+        phi: Some(shearcell_replay::timeline::PhiScale {
+            area_m2: geometry.grain_area_m2,
+            width_m: geometry.free_width_m,
+            offset_m: geometry.gap_offset_m,
+        }),
+    };
     let mut rig: Box<dyn Rig> = match fidelity {
         Fidelity::Kinematic => Box::new(KinematicRig::new(protocol.spec.sampling)),
         Fidelity::Analytic => Box::new(AnalyticRig::new(scene, protocol.spec.sampling)),
@@ -480,9 +496,18 @@ fn run_protocol(
             protocol.spec.training.control,
         )?),
     };
+    let live = dashboard.then(|| {
+        let (tap, live) = shearcell_replay::live::Live::start(live_meta);
+        log.set_tap(tap);
+        live
+    });
     let result = executor::execute(&protocol, rig.as_mut(), &mut log);
     // The log is finished whatever happened: every sample recorded so far stays readable.
     let summary = log.finish();
+    // The dashboard says the run is over and waits for q.
+    if let Some(live) = live {
+        live.wait().map_err(|e| anyhow::anyhow!("dashboard: {e}"))?;
+    }
     let run = result?;
     let summary = summary?;
     println!(

@@ -83,16 +83,91 @@ fn replay_in_tmux_shows_the_dashboard_and_answers_its_keys() {
     assert!(pane.contains("paused"), "{pane}");
     tmux(&["send-keys", "-t", &session, "q"]);
     // The program ends, so does the session.
-    let deadline = Instant::now() + Duration::from_secs(10);
+    wait_gone(&session);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Run `command` in a new tmux session; true if tmux is here.
+fn start(session: &str, command: &str) -> bool {
+    let have_tmux = Command::new("tmux")
+        .arg("-V")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have_tmux {
+        assert!(
+            std::env::var("CI").is_err(),
+            "tmux is required in CI (.ci/run installs it)"
+        );
+        eprintln!("skipping: no tmux");
+        return false;
+    }
+    let started = Command::new("tmux")
+        .args([
+            "new-session",
+            "-d",
+            "-s",
+            session,
+            "-x",
+            "120",
+            "-y",
+            "40",
+            command,
+        ])
+        .status()
+        .unwrap();
+    assert!(started.success());
+    true
+}
+
+/// Wait for the session to end (its program quit).
+fn wait_gone(session: &str) {
+    let deadline = Instant::now() + Duration::from_secs(20);
     while Command::new("tmux")
-        .args(["has-session", "-t", &session])
+        .args(["has-session", "-t", session])
         .stderr(std::process::Stdio::null())
         .status()
         .is_ok_and(|s| s.success())
     {
-        assert!(Instant::now() < deadline, "replay did not quit on q");
+        assert!(Instant::now() < deadline, "the program did not quit");
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+#[test]
+fn the_live_dashboard_follows_a_run_and_its_e_stop_stops_it_with_the_log_whole() {
+    let dir = scratch("live");
+    let log = dir.join("live.mcap");
+    let status = dir.join("status");
+    // The paper's protocol on the small DEM pack: long enough to be stopped midway.
+    let session = format!("shearcell-live-{}", std::process::id());
+    let command = format!(
+        "{} run --rig sim --scene {} --protocol {} --out {} --dashboard; echo $? > {}",
+        env!("CARGO_BIN_EXE_shearcell"),
+        workspace("tests/data/dem-rig-small.toml").display(),
+        workspace("protocols/paper-sim.toml").display(),
+        log.display(),
+        status.display()
+    );
+    if !start(&session, &command) {
+        return;
+    }
+    let pane = wait_for(&session, "E-STOP");
+    assert!(pane.contains("live"), "{pane}");
+    tmux(&["send-keys", "-t", &session, "e"]);
+    let pane = wait_for(&session, "run finished");
+    assert!(pane.contains("run finished"), "{pane}");
+    tmux(&["send-keys", "-t", &session, "q"]);
+    wait_gone(&session);
+    // Stopped (exit 1), and the log is whole and readable.
+    assert_eq!(std::fs::read_to_string(&status).unwrap().trim(), "1");
+    let export = shearcell(&[
+        "export",
+        log.to_str().unwrap(),
+        "--topic",
+        "/protocol/phase",
+    ]);
+    assert!(export.status.success(), "{}", text(&export.stderr));
+    assert!(text(&export.stderr).is_empty(), "{}", text(&export.stderr));
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -55,6 +55,12 @@ pub enum DaqError {
         /// What the engine said.
         source: shearcell_sim::SimError,
     },
+    /// The run was stopped on purpose (an e-stop); the log holds everything up to it.
+    #[error("stopped: {reason}")]
+    Stopped {
+        /// Who stopped it and why.
+        reason: String,
+    },
     /// A topic was asked for that the log does not have.
     #[error("{path}: no topic {topic}; the log has {available}")]
     NoSuchTopic {

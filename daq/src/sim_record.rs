@@ -26,6 +26,33 @@ pub fn diagnostics(scene: &Scene, obs: &Observables) -> SimDiagnostics {
     }
 }
 
+/// What Φ = grain_area_m2 / (free_width_m × (L_y − gap_offset_m)) needs, in SI: the `sample`
+/// metadata fields, also handed to the live dashboard.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhiGeometry {
+    /// Area of the grains, m².
+    pub grain_area_m2: f64,
+    /// Width between the side walls (the cell's when periodic), m.
+    pub free_width_m: f64,
+    /// The gap less the grains' free height, m.
+    pub gap_offset_m: f64,
+}
+
+/// The Φ geometry of a scene, as its engine counts Φ.
+pub fn phi_geometry(scene: &Scene) -> PhiGeometry {
+    let u = &scene.spec.units;
+    let p = &scene.state.particles;
+    PhiGeometry {
+        grain_area_m2: u.length_m(1.0).powi(2)
+            * p.radius[..p.n_grains]
+                .iter()
+                .map(|r| std::f64::consts::PI * r * r)
+                .sum::<f64>(),
+        free_width_m: u.length_m(free_width(scene)),
+        gap_offset_m: u.length_m(gap_offset(scene)),
+    }
+}
+
 /// The width between the side walls' inner faces (the cell's width when periodic), d: as the
 /// engine's Φ counts it.
 fn free_width(scene: &Scene) -> f64 {
@@ -123,6 +150,7 @@ pub fn write_run_metadata(
         (s("notes"), scene.spec.name.clone()),
     ]);
     w.write_metadata("run", &run)?;
+    let phi = phi_geometry(scene);
     let p = &scene.state.particles;
     let mut diameters: Vec<f64> = p.radius[..p.n_grains].iter().map(|r| 2.0 * r).collect();
     diameters.sort_by(f64::total_cmp);
@@ -140,17 +168,9 @@ pub fn write_run_metadata(
         ),
         (s("friction_coefficient"), scene.config.law.mu.to_string()),
         // What Φ = grain_area_m2 / (free_width_m × (L_y − gap_offset_m)) needs (docs/log-format.md).
-        (
-            s("grain_area_m2"),
-            (u.length_m(1.0).powi(2)
-                * p.radius[..p.n_grains]
-                    .iter()
-                    .map(|r| std::f64::consts::PI * r * r)
-                    .sum::<f64>())
-            .to_string(),
-        ),
-        (s("free_width_m"), u.length_m(free_width(scene)).to_string()),
-        (s("gap_offset_m"), u.length_m(gap_offset(scene)).to_string()),
+        (s("grain_area_m2"), phi.grain_area_m2.to_string()),
+        (s("free_width_m"), phi.free_width_m.to_string()),
+        (s("gap_offset_m"), phi.gap_offset_m.to_string()),
         (
             s("cell_width_m"),
             u.length_m(scene.config.width).to_string(),

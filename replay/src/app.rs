@@ -36,7 +36,16 @@ pub enum Action {
     Phase(bool),
     /// To the next (true) or previous training cycle.
     Cycle(bool),
+    /// Paused: one step of [`STEP_S`] forward.
+    Step,
+    /// A digit of a cycle number to jump to.
+    Digit(u32),
+    /// Jump to the cycle typed.
+    GoToCycle,
 }
+
+/// What one step moves while paused, s.
+pub const STEP_S: f64 = 0.1;
 
 /// The action of a key, if it has one.
 pub fn action(key: KeyCode) -> Option<Action> {
@@ -51,14 +60,36 @@ pub fn action(key: KeyCode) -> Option<Action> {
         KeyCode::Char('p') => Action::Phase(false),
         KeyCode::Char('c') => Action::Cycle(true),
         KeyCode::Char('C') => Action::Cycle(false),
+        KeyCode::Char('s') => Action::Step,
+        KeyCode::Char(c @ '0'..='9') => Action::Digit(c.to_digit(10)?),
+        KeyCode::Enter => Action::GoToCycle,
         _ => return None,
     })
 }
 
-/// Apply an action; returns false to quit.
-pub fn perform(a: Action, player: &mut Player, clock: &mut Clock, source: &dyn TimeSource) -> bool {
+/// Apply an action (`typed`: the cycle number typed so far); returns false to quit.
+pub fn perform(
+    a: Action,
+    player: &mut Player,
+    clock: &mut Clock,
+    source: &dyn TimeSource,
+    typed: &mut Option<u32>,
+) -> bool {
     let now = clock.position(source);
     match a {
+        Action::Step => {
+            clock.set_paused(source, true);
+            clock.seek(source, (now + STEP_S).min(player.timeline.end_s));
+        }
+        Action::Digit(d) => {
+            *typed = Some(typed.unwrap_or(0).saturating_mul(10).saturating_add(d));
+            return true;
+        }
+        Action::GoToCycle => {
+            if let Some(t) = typed.and_then(|n| player.cycle_start(n)) {
+                clock.seek(source, t);
+            }
+        }
         Action::Quit => return false,
         Action::TogglePause => clock.set_paused(source, !clock.paused()),
         Action::Seek(d) => clock.seek(source, (now + d).clamp(0.0, player.timeline.end_s)),
@@ -80,6 +111,7 @@ pub fn perform(a: Action, player: &mut Player, clock: &mut Clock, source: &dyn T
             }
         }
     }
+    *typed = None;
     true
 }
 
@@ -103,6 +135,7 @@ fn run(
     let mut player = Player::new(timeline);
     let colour = std::env::var_os("NO_COLOR").is_none();
     let mut last_reload = source.now();
+    let mut typed = None;
     loop {
         // Follow a log that is still growing.
         if player.timeline.truncated.is_some()
@@ -129,13 +162,14 @@ fn run(
             shear_duration_s: player.timeline.shear_duration_s,
             colour,
             live: false,
+            dropped_for_view: 0,
         };
         terminal.draw(|f| draw(f, &player.state, &view))?;
         if event::poll(Duration::from_millis(50))? {
             if let Event::Key(k) = event::read()? {
                 if k.kind == KeyEventKind::Press {
                     if let Some(a) = action(k.code) {
-                        if !perform(a, &mut player, &mut clock, &source) {
+                        if !perform(a, &mut player, &mut clock, &source, &mut typed) {
                             return Ok(());
                         }
                     }

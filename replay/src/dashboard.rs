@@ -34,11 +34,16 @@ pub struct View<'a> {
     pub colour: bool,
     /// Live (a run in progress) rather than a recording.
     pub live: bool,
+    /// Live: messages the view dropped while it lagged (the recording has them all).
+    pub dropped_for_view: u64,
 }
 
 /// The keys, as shown on screen.
 pub const KEYS: &str =
-    "q quit · space pause · ←/→ ∓10 s · +/− speed · n/p next/prev phase · c/C next/prev cycle";
+    "q quit · space pause · s step · ←/→ ∓10 s · +/− speed · n/p phase · c/C cycle · 7⏎ cycle 7";
+/// The keys of the live dashboard.
+pub const LIVE_KEYS: &str =
+    "q close the dashboard (the recording goes on) · e E-STOP: stop the run";
 
 fn colour(view: &View, c: Color) -> Style {
     if view.colour {
@@ -89,8 +94,9 @@ fn chart<'a>(
 pub fn draw(frame: &mut Frame, state: &State, view: &View) {
     let area = frame.area();
     let status = status_line(state, view);
+    let keys = if view.live { LIVE_KEYS } else { KEYS };
     if area.width < 40 || area.height < 12 {
-        frame.render_widget(Paragraph::new(vec![status, Line::raw(KEYS)]), area);
+        frame.render_widget(Paragraph::new(vec![status, Line::raw(keys)]), area);
         return;
     }
     let rows = Layout::default()
@@ -119,7 +125,7 @@ pub fn draw(frame: &mut Frame, state: &State, view: &View) {
     loops(frame, middle[1], state, view);
     progress(frame, bottom[0], state, view);
     packing(frame, bottom[1], state, view);
-    frame.render_widget(Paragraph::new(KEYS), rows[4]);
+    frame.render_widget(Paragraph::new(keys), rows[4]);
 }
 
 fn status_line<'a>(state: &State, view: &View) -> Line<'a> {
@@ -309,6 +315,12 @@ fn progress(frame: &mut Frame, area: Rect, state: &State, view: &View) {
             None => "D so far: - (no shear yet)".to_string(),
         }),
     ];
+    if view.live {
+        lines.push(Line::raw(format!(
+            "view: {} messages dropped while drawing lagged (the recording has every one)",
+            view.dropped_for_view
+        )));
+    }
     if let Some(d) = &state.diagnostics {
         lines.push(Line::raw(format!(
             "engine: Φ {:.4}, {} contacts, Z {:.2}, KE {:.2e} J, overlap {:.2e} m",

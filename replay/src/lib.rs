@@ -5,6 +5,7 @@
 pub mod app;
 pub mod clock;
 pub mod dashboard;
+pub mod live;
 pub mod player;
 pub mod runs;
 pub mod state;

@@ -79,34 +79,42 @@ fn decode<T: serde::de::DeserializeOwned>(
     })
 }
 
+/// One logged message as a record with its time; None for topics playback does not use.
+pub fn decode_record(
+    source: &str,
+    topic: &str,
+    d: &[u8],
+) -> Result<Option<(f64, Record)>, DaqError> {
+    let r = match topic {
+        DISPLACEMENT => Record::Displacement(decode(source, DISPLACEMENT, d)?),
+        STAGE_POSITION => Record::Gap(decode(source, STAGE_POSITION, d)?),
+        PRESSURE => Record::Pressure(decode(source, PRESSURE, d)?),
+        PROTOCOL_PHASE => Record::Phase(decode(source, PROTOCOL_PHASE, d)?),
+        RIG_STATE => Record::Rig(decode(source, RIG_STATE, d)?),
+        SHEAR_DRIVE => Record::Drive(decode(source, SHEAR_DRIVE, d)?),
+        SIM_PARTICLES => Record::Particles(decode(source, SIM_PARTICLES, d)?),
+        SIM_DIAGNOSTICS => Record::Diagnostics(decode(source, SIM_DIAGNOSTICS, d)?),
+        _ => return Ok(None),
+    };
+    let t = match &r {
+        Record::Displacement(b) => b.t_s,
+        Record::Gap(g) => g.t_s,
+        Record::Pressure(p) => p.t_s,
+        Record::Phase(e) => e.t_s,
+        Record::Rig(s) => s.t_s,
+        Record::Drive(s) => s.t_s,
+        Record::Particles(p) => p.t_s,
+        Record::Diagnostics(d) => d.t_s,
+    };
+    Ok(Some((t, r)))
+}
+
 impl Timeline {
     /// The records of `log` (read from `source`), in time order.
     pub fn from_log(log: &Log, source: &str) -> Result<Timeline, DaqError> {
         let mut records = Vec::with_capacity(log.messages.len());
         for m in &log.messages {
-            let d = &m.data[..];
-            let r = match m.topic.as_str() {
-                DISPLACEMENT => Record::Displacement(decode(source, DISPLACEMENT, d)?),
-                STAGE_POSITION => Record::Gap(decode(source, STAGE_POSITION, d)?),
-                PRESSURE => Record::Pressure(decode(source, PRESSURE, d)?),
-                PROTOCOL_PHASE => Record::Phase(decode(source, PROTOCOL_PHASE, d)?),
-                RIG_STATE => Record::Rig(decode(source, RIG_STATE, d)?),
-                SHEAR_DRIVE => Record::Drive(decode(source, SHEAR_DRIVE, d)?),
-                SIM_PARTICLES => Record::Particles(decode(source, SIM_PARTICLES, d)?),
-                SIM_DIAGNOSTICS => Record::Diagnostics(decode(source, SIM_DIAGNOSTICS, d)?),
-                _ => continue,
-            };
-            let t = match &r {
-                Record::Displacement(b) => b.t_s,
-                Record::Gap(g) => g.t_s,
-                Record::Pressure(p) => p.t_s,
-                Record::Phase(e) => e.t_s,
-                Record::Rig(s) => s.t_s,
-                Record::Drive(s) => s.t_s,
-                Record::Particles(p) => p.t_s,
-                Record::Diagnostics(d) => d.t_s,
-            };
-            records.push((t, r));
+            records.extend(decode_record(source, &m.topic, &m.data)?);
         }
         // Stable: records of one instant keep the order they were written in.
         records.sort_by(|a, b| a.0.total_cmp(&b.0));

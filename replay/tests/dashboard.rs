@@ -124,12 +124,35 @@ fn seeking_back_gives_the_state_a_fresh_pass_gives() {
     let mut p = Player::new(t.clone());
     let src = Manual::default();
     let mut clock = Clock::new(&src, 0.0, 1.0);
-    assert!(perform(Action::Phase(true), &mut p, &mut clock, &src));
+    let mut typed = None;
+    assert!(perform(
+        Action::Phase(true),
+        &mut p,
+        &mut clock,
+        &src,
+        &mut typed
+    ));
     assert_eq!(clock.position(&src), starts[1].0);
     p.seek(clock.position(&src));
-    assert!(perform(Action::Phase(true), &mut p, &mut clock, &src));
+    assert!(perform(
+        Action::Phase(true),
+        &mut p,
+        &mut clock,
+        &src,
+        &mut typed
+    ));
     assert_eq!(clock.position(&src), starts[2].0);
-    assert!(!perform(Action::Quit, &mut p, &mut clock, &src));
+    // Typed "1", Enter: to cycle 1's compression.
+    perform(Action::Digit(1), &mut p, &mut clock, &src, &mut typed);
+    perform(Action::GoToCycle, &mut p, &mut clock, &src, &mut typed);
+    assert_eq!(clock.position(&src), starts[1].0);
+    assert_eq!(typed, None);
+    // A step pauses and moves 0.1 s.
+    perform(Action::Step, &mut p, &mut clock, &src, &mut typed);
+    assert!(clock.paused());
+    src.advance(5.0);
+    assert!((clock.position(&src) - (starts[1].0 + 0.1)).abs() < 1e-12);
+    assert!(!perform(Action::Quit, &mut p, &mut clock, &src, &mut typed));
 }
 
 fn render(t: &Timeline, at: f64, (w, h): (u16, u16), colour: bool) -> Terminal<TestBackend> {
@@ -145,6 +168,7 @@ fn render(t: &Timeline, at: f64, (w, h): (u16, u16), colour: bool) -> Terminal<T
         shear_duration_s: t.shear_duration_s,
         colour,
         live: false,
+        dropped_for_view: 0,
     };
     let mut term = Terminal::new(TestBackend::new(w, h)).unwrap();
     term.draw(|f| draw(f, &p.state, &view)).unwrap();
@@ -192,4 +216,46 @@ fn tiny_and_colourless_terminals_draw_without_a_panic() {
     }
     let tiny = format!("{}", render(&t, t.end_s, (30, 6), false).backend());
     assert!(tiny.contains("shearcell"), "{tiny}");
+}
+
+#[test]
+fn a_lagging_live_view_drops_its_messages_never_the_recordings() {
+    use shearcell_daq::log::LogOptions;
+    use shearcell_daq::schema::StagePosition;
+    use shearcell_replay::live::{feed, Shared};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("live.mcap");
+    let mut log = LogWriter::create(&path, LogOptions::default()).unwrap();
+    let shared = Shared::default();
+    // A view of 8 messages that nobody reads: the slowest dashboard there is.
+    let (tap, rx) = feed(8, &shared);
+    log.set_tap(tap);
+    for k in 0..1000 {
+        log.log(&StagePosition {
+            t_s: f64::from(k) * 0.01,
+            position_m: 0.1,
+        })
+        .unwrap();
+    }
+    // The e-stop stops the run at its next message, which is still recorded.
+    shared
+        .estop
+        .store(true, std::sync::atomic::Ordering::Relaxed);
+    let stopped = log.log(&StagePosition {
+        t_s: 10.0,
+        position_m: 0.1,
+    });
+    assert!(
+        matches!(stopped, Err(shearcell_daq::DaqError::Stopped { .. })),
+        "{stopped:?}"
+    );
+    log.finish().unwrap();
+    let back = read_log(&path).unwrap();
+    assert!(back.truncated.is_none());
+    assert_eq!(back.messages.len(), 1001);
+    assert_eq!(rx.try_iter().count(), 8);
+    assert_eq!(
+        shared.dropped.load(std::sync::atomic::Ordering::Relaxed),
+        992
+    );
 }

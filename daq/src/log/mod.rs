@@ -7,7 +7,7 @@ pub mod reader;
 pub mod writer;
 
 pub use reader::{read_log, stream_log, ChannelInfo, Log, LogMessage, Visitor};
-pub use writer::{LogOptions, LogWriter};
+pub use writer::{LogOptions, LogWriter, Tap};
 
 /// Rewrite everything readable of `broken` into `fixed`, a valid, indexed, finished log.
 /// Returns what was read (to report how much was saved and whether it was truncated). The new

@@ -40,7 +40,13 @@ pub struct LogWriter {
     options: LogOptions,
     last_flush: Instant,
     sequence: u32,
+    tap: Option<Tap>,
 }
+
+/// The recorder's live stream: called with each message's topic and JSON after it is written
+/// (the dashboard's feed). Its error stops the recording there (an e-stop from the dashboard);
+/// everything written so far stays in the file.
+pub type Tap = Box<dyn FnMut(&str, &[u8]) -> std::result::Result<(), String> + Send>;
 
 /// What a finished log holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,6 +81,7 @@ impl LogWriter {
             options,
             last_flush: Instant::now(),
             sequence: 0,
+            tap: None,
         })
     }
 
@@ -135,7 +142,16 @@ impl LogWriter {
             schema: T::JSON_SCHEMA.as_bytes().to_vec(),
             message_encoding: "json".to_string(),
         };
-        self.write_raw(&channel, log_time, &data)
+        self.write_raw(&channel, log_time, &data)?;
+        match self.tap.as_mut() {
+            Some(tap) => tap(T::TOPIC, &data).map_err(|reason| DaqError::Stopped { reason }),
+            None => Ok(()),
+        }
+    }
+
+    /// Send every message from now on to `tap` too (see [`Tap`]).
+    pub fn set_tap(&mut self, tap: Tap) {
+        self.tap = Some(tap);
     }
 
     /// Write an already encoded message on `channel` (used by recovery).
