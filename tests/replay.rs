@@ -30,18 +30,6 @@ fn wait_for(session: &str, what: &str) -> String {
 
 #[test]
 fn replay_in_tmux_shows_the_dashboard_and_answers_its_keys() {
-    let have_tmux = Command::new("tmux")
-        .arg("-V")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !have_tmux {
-        assert!(
-            std::env::var("CI").is_err(),
-            "tmux is required in CI (.ci/run installs it)"
-        );
-        eprintln!("skipping: no tmux");
-        return;
-    }
     let dir = scratch("replay");
     let log = dir.join("dem.mcap");
     let run = run_protocol(
@@ -56,21 +44,9 @@ fn replay_in_tmux_shows_the_dashboard_and_answers_its_keys() {
         env!("CARGO_BIN_EXE_shearcell"),
         log.display()
     );
-    let started = Command::new("tmux")
-        .args([
-            "new-session",
-            "-d",
-            "-s",
-            &session,
-            "-x",
-            "120",
-            "-y",
-            "40",
-            &command,
-        ])
-        .status()
-        .unwrap();
-    assert!(started.success());
+    if !start(&session, &command) {
+        return;
+    }
     let pane = wait_for(&session, "protocol and rig");
     assert!(pane.contains("shearcell"), "{pane}");
     assert!(pane.contains("q quit"), "{pane}");

@@ -341,14 +341,7 @@ fn packing(frame: &mut Frame, area: Rect, state: &State, view: &View) {
     };
     let x = bounds(p.x_m.iter().copied());
     let y = bounds(p.y_m.iter().copied());
-    let grains: Vec<f64> = p
-        .radius_m
-        .iter()
-        .zip(&p.kind)
-        .filter(|(_, k)| **k == 0)
-        .map(|(r, _)| *r)
-        .collect();
-    let split = 0.5 * (bounds(grains.iter().copied())[0] + bounds(grains.iter().copied())[1]);
+    let split = shearcell_analysis::plot::size_split(&p.radius_m, &p.kind);
     let canvas = Canvas::default()
         .block(block)
         .x_bounds(x)

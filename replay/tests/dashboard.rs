@@ -15,6 +15,7 @@ use shearcell_daq::log::{read_log, LogWriter};
 use shearcell_daq::protocol;
 use shearcell_daq::rig::dem::DemRig;
 use shearcell_daq::rig::kinematic::KinematicRig;
+use shearcell_daq::rig::Rig;
 use shearcell_daq::sim_record::{create_run_log, ProtocolSource};
 use shearcell_replay::app::{perform, Action};
 use shearcell_replay::clock::{Clock, TimeSource};
@@ -62,48 +63,40 @@ fn the_clock_runs_at_its_speed_pauses_and_seeks() {
     assert_eq!(c.position(&src), 3.0);
 }
 
-/// The kinematic rig running the repository's short protocol, recorded (deterministic).
-fn kinematic_recording(dir: &Path) -> Timeline {
-    let p = protocol::load(&root().join("tests/data/short-protocol.toml")).unwrap();
-    let scene = Scene::load(&root().join("scenes/kinematic-rig.toml")).unwrap();
-    let path = dir.join("kinematic.mcap");
-    let text = std::fs::read_to_string(root().join("tests/data/short-protocol.toml")).unwrap();
-    let mut log = create_run_log(
-        &path,
-        &scene,
-        "",
-        &ProtocolSource {
-            source: "short-protocol.toml",
-            text: &text,
-        },
-    )
-    .unwrap();
-    let mut rig = KinematicRig::new(p.spec.sampling);
-    execute(&p, &mut rig, &mut log).unwrap();
+/// The repository's short protocol run on `rig` over `scene`, recorded and read back.
+fn recording(
+    dir: &Path,
+    scene: &str,
+    rig: impl FnOnce(Scene, &protocol::Protocol) -> Box<dyn Rig>,
+) -> Timeline {
+    let file = root().join("tests/data/short-protocol.toml");
+    let p = protocol::load(&file).unwrap();
+    let scene = Scene::load(&root().join(scene)).unwrap();
+    let path = dir.join("run.mcap");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let source = ProtocolSource {
+        source: "short-protocol.toml",
+        text: &text,
+    };
+    let mut log = create_run_log(&path, &scene, "", &source).unwrap();
+    let mut rig = rig(scene, &p);
+    execute(&p, rig.as_mut(), &mut log).unwrap();
     log.finish().unwrap();
-    Timeline::from_log(&read_log(&path).unwrap(), "kinematic.mcap").unwrap()
+    Timeline::from_log(&read_log(&path).unwrap(), "run.mcap").unwrap()
 }
 
-/// The small DEM pack under the short protocol (with /sim/particles), recorded.
+/// The kinematic rig (deterministic, no physics).
+fn kinematic_recording(dir: &Path) -> Timeline {
+    recording(dir, "scenes/kinematic-rig.toml", |_, p| {
+        Box::new(KinematicRig::new(p.spec.sampling))
+    })
+}
+
+/// The small DEM pack, with /sim/particles.
 fn dem_recording(dir: &Path) -> Timeline {
-    let p = protocol::load(&root().join("tests/data/short-protocol.toml")).unwrap();
-    let scene = Scene::load(&root().join("tests/data/dem-rig-small.toml")).unwrap();
-    let path = dir.join("dem.mcap");
-    let text = std::fs::read_to_string(root().join("tests/data/short-protocol.toml")).unwrap();
-    let mut log: LogWriter = create_run_log(
-        &path,
-        &scene,
-        "",
-        &ProtocolSource {
-            source: "short-protocol.toml",
-            text: &text,
-        },
-    )
-    .unwrap();
-    let mut rig = DemRig::new(scene, p.spec.sampling, p.spec.training.control).unwrap();
-    execute(&p, &mut rig, &mut log).unwrap();
-    log.finish().unwrap();
-    Timeline::from_log(&read_log(&path).unwrap(), "dem.mcap").unwrap()
+    recording(dir, "tests/data/dem-rig-small.toml", |scene, p| {
+        Box::new(DemRig::new(scene, p.spec.sampling, p.spec.training.control).unwrap())
+    })
 }
 
 #[test]
