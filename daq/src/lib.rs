@@ -10,6 +10,7 @@ pub mod log;
 pub mod protocol;
 pub mod rig;
 pub mod schema;
+pub mod serial;
 pub mod sim_record;
 
 pub use error::{DaqError, Result};
