@@ -111,6 +111,7 @@ pub fn execute_phases(
                 log.log(&RigState {
                     t_s: rig.time_s(),
                     compression_clamped: true,
+                    ..RigState::default()
                 })?;
             }
             PhaseKind::Shear => {

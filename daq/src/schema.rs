@@ -31,13 +31,27 @@ pub struct ShearDrive {
     pub speed_m_per_s: f64,
 }
 
-/// `/rig/state`: clamps (interlocks, faults and counters come with the serial rig), on change.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// `/rig/state`: clamps, the interlock that tripped (if any) and the link's fault counters, on
+/// change. The counters are cumulative since the run started (the simulated rig in process has
+/// no link: they stay 0).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RigState {
     /// Device time, s.
     pub t_s: f64,
     /// Whether the compression boundary is clamped.
     pub compression_clamped: bool,
+    /// The interlock that stopped motion ("" while none has).
+    #[serde(default)]
+    pub interlock: String,
+    /// Frames that failed their CRC.
+    #[serde(default)]
+    pub crc_errors: u64,
+    /// Frames missing by their sequence numbers.
+    #[serde(default)]
+    pub sequence_gaps: u64,
+    /// Times the decoder lost and found the frame boundaries again.
+    #[serde(default)]
+    pub resyncs: u64,
 }
 
 /// `/protocol/phase`: a phase starts, or one of its pressure steps ends.
@@ -204,7 +218,7 @@ topic!(
     RigState,
     RIG_STATE,
     "shearcell.RigState",
-    r#"{"type":"object","properties":{"t_s":{"type":"number"},"compression_clamped":{"type":"boolean"}},"required":["t_s","compression_clamped"]}"#,
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"compression_clamped":{"type":"boolean"},"interlock":{"type":"string"},"crc_errors":{"type":"integer"},"sequence_gaps":{"type":"integer"},"resyncs":{"type":"integer"}},"required":["t_s","compression_clamped"]}"#,
     |m| m.t_s.is_finite()
 );
 topic!(

@@ -310,6 +310,17 @@ fn progress(frame: &mut Frame, area: Rect, state: &State, view: &View) {
             if state.clamped { "ON" } else { "off" },
             state.drive_m_per_s * 1e3
         )),
+        Line::raw(format!(
+            "interlock {} · link: {} CRC errors, {} frames missing, {} resyncs",
+            if state.rig.interlock.is_empty() {
+                "none"
+            } else {
+                &state.rig.interlock
+            },
+            state.rig.crc_errors,
+            state.rig.sequence_gaps,
+            state.rig.resyncs
+        )),
         Line::raw(match state.dilatancy() {
             Some(d) => format!("D so far = {:.3e}", d),
             None => "D so far: - (no shear yet)".to_string(),

@@ -42,6 +42,8 @@ pub struct State {
     pub unsettled: usize,
     /// Whether the compression boundary is clamped.
     pub clamped: bool,
+    /// The rig's last state report (interlock, link counters).
+    pub rig: shearcell_daq::schema::RigState,
     /// Shear drive speed, m/s.
     pub drive_m_per_s: f64,
     /// Φ when shear started, and the running mean of Φ since.
@@ -146,7 +148,10 @@ impl State {
                 }
                 _ => {}
             },
-            Record::Rig(s) => self.clamped = s.compression_clamped,
+            Record::Rig(s) => {
+                self.clamped = s.compression_clamped;
+                self.rig = s.clone();
+            }
             Record::Drive(s) => self.drive_m_per_s = s.speed_m_per_s,
             Record::Particles(p) => self.particles = Some(p.clone()),
             Record::Diagnostics(d) => self.diagnostics = Some(*d),
