@@ -1,7 +1,9 @@
-//! shearcell-daq: device model, rig protocol, rig backends, protocol executor, safety interlocks,
-//! recorder and log format. Built so far: the log format ([`schema`] for the topics and their
-//! messages, [`log`] to write, read, recover and export MCAP files). The rest comes with the
-//! recorded-runs and serial-rig issues.
+//! shearcell-daq: the device model and everything between a protocol and a log: the log format
+//! ([`schema`], [`log`]: write, read, stream, recover, export MCAP), protocol files and their
+//! executor ([`protocol`], [`executor`]), the rigs ([`rig`]: the simulated rig's kinematic,
+//! analytic and DEM fidelities), simulation campaigns ([`campaign`]), recording simulated runs
+//! ([`sim_record`]), and the serial rig's frames ([`serial`]; its backend and interlocks come with
+//! the serial-rig issue).
 
 pub mod campaign;
 pub mod error;
