@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 use std::io::Write;
 
 use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
-use shearcell_daq::log::{export, read_log, LogOptions, LogWriter};
+use shearcell_daq::log::{export, read_log};
 use shearcell_daq::rig::analytic::AnalyticRig;
 use shearcell_daq::rig::dem::DemRig;
 use shearcell_daq::rig::kinematic::KinematicRig;
@@ -363,21 +363,7 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
     let mut rig = DemRig::free(scene.clone(), protocol::Sampling::default())?;
     let mut csv_sink = csv.map(CsvSink::create).transpose()?;
     let mut log = match out {
-        Some(file) => {
-            let start_unix_nanos = sim_record::unix_nanos_now();
-            let options = LogOptions {
-                start_unix_nanos,
-                ..LogOptions::default()
-            };
-            let mut w = LogWriter::create(file, options)?;
-            let run_id = file
-                .file_stem()
-                .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
-            sim_record::write_run_metadata(&mut w, &scene, &text, &run_id, start_unix_nanos)?;
-            // On disk now: a run killed in its first second still leaves a log naming itself.
-            w.flush()?;
-            Some((file, w))
-        }
+        Some(file) => Some((file, sim_record::create_run_log(file, &scene, &text, None)?)),
         None => None,
     };
     let units = scene.spec.units;
@@ -471,21 +457,16 @@ fn run_protocol(
         out,
         &scene,
         &scene_text,
-        &sim_record::ProtocolSource {
+        Some(&sim_record::ProtocolSource {
             source: &protocol_file.display().to_string(),
             text: &protocol_text,
-        },
+        }),
     )?;
-    let geometry = sim_record::phi_geometry(&scene);
     let live_meta = shearcell_replay::live::LiveMeta {
         source: out.display().to_string(),
         cycles: Some(protocol.spec.training.cycles),
         shear_duration_s: Some(protocol.spec.shear.duration_s),
-        phi: Some(shearcell_replay::timeline::PhiScale {
-            area_m2: geometry.grain_area_m2,
-            width_m: geometry.free_width_m,
-            offset_m: geometry.gap_offset_m,
-        }),
+        phi: Some(sim_record::phi_geometry(&scene)),
     };
     let mut rig: Box<dyn Rig> = match fidelity {
         Fidelity::Kinematic => Box::new(KinematicRig::new(protocol.spec.sampling)),

@@ -120,7 +120,12 @@ pub struct Analysis {
 
 /// Order-preserving key of an optional μ.
 fn mu_key(mu: Option<f64>) -> String {
-    mu.map_or_else(|| "-".to_string(), |m| format!("{m:020.12}"))
+    mu.map_or_else(|| "-".to_string(), value_key)
+}
+
+/// Order-preserving key of a non-negative parameter (γ̇, P_w, μ).
+fn value_key(v: f64) -> String {
+    format!("{v:030.15}")
 }
 
 fn mu_text(mu: Option<f64>) -> String {
@@ -231,8 +236,8 @@ fn shear(runs: &[RecordedRun], notes: &mut Vec<String>) -> Vec<ShearGroup> {
         groups
             .entry((
                 mu_key(r.friction),
-                format!("{:030.15}", p.shear_rate_per_s),
-                format!("{:030.15}", p.working_pressure_n_per_m),
+                value_key(p.shear_rate_per_s),
+                value_key(p.working_pressure_n_per_m),
                 r.n(),
             ))
             .or_default()
@@ -317,8 +322,8 @@ fn scaling(
         groups
             .entry((
                 mu_key(g.friction),
-                format!("{:030.15}", g.shear_rate_per_s),
-                format!("{:030.15}", g.working_pressure_n_per_m),
+                value_key(g.shear_rate_per_s),
+                value_key(g.working_pressure_n_per_m),
             ))
             .or_default()
             .push(g);

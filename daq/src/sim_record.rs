@@ -38,6 +38,15 @@ pub struct PhiGeometry {
     pub gap_offset_m: f64,
 }
 
+impl PhiGeometry {
+    /// Φ at the gap `gap_m`, where it makes sense (a free height and a width above 0).
+    pub fn phi(&self, gap_m: f64) -> Option<f64> {
+        let free = gap_m - self.gap_offset_m;
+        (free > 0.0 && self.free_width_m > 0.0)
+            .then(|| self.grain_area_m2 / (self.free_width_m * free))
+    }
+}
+
 /// The Φ geometry of a scene, as its engine counts Φ.
 pub fn phi_geometry(scene: &Scene) -> PhiGeometry {
     let u = &scene.spec.units;
@@ -88,14 +97,14 @@ pub struct ProtocolSource<'a> {
     pub text: &'a str,
 }
 
-/// Create the log of a protocol run on the simulated rig at `path`, with its `run`, `sample`,
-/// `scene` and `protocol` metadata, flushed: a run killed in its first second still leaves a log
-/// naming itself. The run's id is the file's stem.
+/// Create the log of a run on the simulated rig at `path`, with its `run`, `sample`, `scene` and
+/// (for a protocol run) `protocol` metadata, flushed: a run killed in its first second still
+/// leaves a log naming itself. The run's id is the file's stem (`x.mcap.partial` is the run `x`).
 pub fn create_run_log(
     path: &Path,
     scene: &Scene,
     scene_text: &str,
-    protocol: &ProtocolSource<'_>,
+    protocol: Option<&ProtocolSource<'_>>,
 ) -> Result<LogWriter> {
     let start_unix_nanos = unix_nanos_now();
     let mut log = LogWriter::create(
@@ -105,22 +114,22 @@ pub fn create_run_log(
             ..crate::log::LogOptions::default()
         },
     )?;
-    // `x.mcap.partial` is the run `x`.
-    let stem = path
+    let name = path
         .file_name()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let run_id = Path::new(name.trim_end_matches(".partial"))
+        .file_stem()
         .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
-    let run_id = stem
-        .trim_end_matches(".partial")
-        .trim_end_matches(".mcap")
-        .to_string();
     write_run_metadata(&mut log, scene, scene_text, &run_id, start_unix_nanos)?;
-    log.write_metadata(
-        "protocol",
-        &BTreeMap::from([
-            ("source".to_string(), protocol.source.to_string()),
-            ("text".to_string(), protocol.text.to_string()),
-        ]),
-    )?;
+    if let Some(protocol) = protocol {
+        log.write_metadata(
+            "protocol",
+            &BTreeMap::from([
+                ("source".to_string(), protocol.source.to_string()),
+                ("text".to_string(), protocol.text.to_string()),
+            ]),
+        )?;
+    }
     log.flush()?;
     Ok(log)
 }

@@ -57,10 +57,10 @@ fn a_branched_measurement_is_the_uninterrupted_protocols_shear_sample_for_sample
         &whole,
         &scene,
         "",
-        &ProtocolSource {
+        Some(&ProtocolSource {
             source: "test",
             text: "",
-        },
+        }),
     )
     .unwrap();
     let mut rig = DemRig::new(

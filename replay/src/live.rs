@@ -14,7 +14,9 @@ use shearcell_daq::log::Tap;
 
 use crate::dashboard::{draw, View};
 use crate::state::State;
-use crate::timeline::{decode_record, PhiScale};
+use shearcell_daq::sim_record::PhiGeometry;
+
+use crate::timeline::decode_record;
 
 /// Messages the view may hold before it drops.
 pub const VIEW_CAPACITY: usize = 4096;
@@ -29,7 +31,7 @@ pub struct LiveMeta {
     /// Shear duration, s.
     pub shear_duration_s: Option<f64>,
     /// Φ from the gap.
-    pub phi: Option<PhiScale>,
+    pub phi: Option<PhiGeometry>,
 }
 
 /// The recorder's side of the view: counters shared with the dashboard.

@@ -7,7 +7,9 @@ use std::collections::VecDeque;
 
 use shearcell_daq::schema::{SimDiagnostics, SimParticles};
 
-use crate::timeline::{PhiScale, Record};
+use shearcell_daq::sim_record::PhiGeometry;
+
+use crate::timeline::Record;
 
 /// How much history the charts keep, s.
 pub const WINDOW_S: f64 = 30.0;
@@ -78,7 +80,7 @@ impl State {
     }
 
     /// Apply one record.
-    pub fn apply(&mut self, t: f64, record: &Record, phi: Option<&PhiScale>) {
+    pub fn apply(&mut self, t: f64, record: &Record, phi: Option<&PhiGeometry>) {
         self.t_s = t;
         match record {
             Record::Displacement(b) => {

@@ -6,6 +6,7 @@ use shearcell_daq::schema::{
     StagePosition, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE, RIG_STATE, SHEAR_DRIVE, SIM_DIAGNOSTICS,
     SIM_PARTICLES, STAGE_POSITION,
 };
+use shearcell_daq::sim_record::PhiGeometry;
 use shearcell_daq::DaqError;
 
 /// One record of the run.
@@ -29,25 +30,6 @@ pub enum Record {
     Diagnostics(SimDiagnostics),
 }
 
-/// Φ from the gap: Φ = area / (width × (gap − offset)), from the sample metadata.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PhiScale {
-    /// Grain area, m².
-    pub area_m2: f64,
-    /// Free width, m.
-    pub width_m: f64,
-    /// Gap offset, m.
-    pub offset_m: f64,
-}
-
-impl PhiScale {
-    /// Φ at `gap_m`, if it makes sense.
-    pub fn phi(&self, gap_m: f64) -> Option<f64> {
-        let free = gap_m - self.offset_m;
-        (free > 0.0 && self.width_m > 0.0).then(|| self.area_m2 / (self.width_m * free))
-    }
-}
-
 /// A run ready to play.
 #[derive(Debug, Clone, Default)]
 pub struct Timeline {
@@ -62,7 +44,7 @@ pub struct Timeline {
     /// Shear duration of its protocol, s.
     pub shear_duration_s: Option<f64>,
     /// Φ from the gap, when the sample metadata allow it.
-    pub phi: Option<PhiScale>,
+    pub phi: Option<PhiGeometry>,
     /// Why the log ends early, if it does (a truncated file, or one still being written).
     pub truncated: Option<String>,
 }
@@ -140,10 +122,10 @@ impl Timeline {
             sample("free_width_m"),
             sample("gap_offset_m"),
         ) {
-            (Some(area_m2), Some(width_m), Some(offset_m)) => Some(PhiScale {
-                area_m2,
-                width_m,
-                offset_m,
+            (Some(grain_area_m2), Some(free_width_m), Some(gap_offset_m)) => Some(PhiGeometry {
+                grain_area_m2,
+                free_width_m,
+                gap_offset_m,
             }),
             _ => None,
         };

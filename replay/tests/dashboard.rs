@@ -78,7 +78,7 @@ fn recording(
         source: "short-protocol.toml",
         text: &text,
     };
-    let mut log = create_run_log(&path, &scene, "", &source).unwrap();
+    let mut log = create_run_log(&path, &scene, "", Some(&source)).unwrap();
     let mut rig = rig(scene, &p);
     execute(&p, rig.as_mut(), &mut log).unwrap();
     log.finish().unwrap();

@@ -147,10 +147,10 @@ fn open_log(
         &layout::partial(path),
         &scene,
         &scene_text,
-        &ProtocolSource {
+        Some(&ProtocolSource {
             source: &c.protocol_file.display().to_string(),
             text: &protocol_text,
-        },
+        }),
     )?;
     let role = if m.is_some() {
         "measurement"

@@ -414,10 +414,7 @@ impl Rig for DemRig {
     }
 
     fn flush(&mut self, sink: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()> {
-        match self.batcher.take() {
-            Some(batch) => sink(&Sample::Displacement(batch)),
-            None => Ok(()),
-        }
+        self.batcher.flush(sink)
     }
 
     fn at_equilibrium(&self, criterion: &Criterion) -> bool {

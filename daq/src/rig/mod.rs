@@ -45,6 +45,14 @@ impl DisplacementBatcher {
         })
     }
 
+    /// Hand the samples held back to `sink`, as a displacement sample (a rig's [`Rig::flush`]).
+    pub fn flush(&mut self, sink: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()> {
+        match self.take() {
+            Some(batch) => sink(&Sample::Displacement(batch)),
+            None => Ok(()),
+        }
+    }
+
     /// Add the sample taken at `t_s`; returns the batch it completes, if it does.
     pub fn push(&mut self, t_s: f64, displacement_m: f64) -> Option<DisplacementBatch> {
         if self.samples.is_empty() {
