@@ -9,13 +9,12 @@ use std::io::Write;
 
 use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
 use shearcell_daq::log::{export, read_log};
-use shearcell_daq::rig::analytic::AnalyticRig;
 use shearcell_daq::rig::dem::DemRig;
-use shearcell_daq::rig::kinematic::KinematicRig;
 use shearcell_daq::rig::Rig;
+use shearcell_daq::serial::config::RigConfig;
+use shearcell_daq::serial::station::SerialRig;
 use shearcell_daq::sim_record::CsvSink;
 use shearcell_daq::{executor, protocol, sim_record, DaqError};
-use shearcell_sim::scene::spec::Fidelity;
 use shearcell_sim::{bench_scene, Scene, SimError};
 
 #[derive(Parser)]
@@ -58,6 +57,13 @@ enum Command {
         /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic, analytic or dem).
         #[arg(long, value_name = "SCENE.toml")]
         scene: Option<PathBuf>,
+        /// The serial rig's ports, interlocks and sample (docs/rig-protocol.md).
+        #[arg(long, value_name = "rig.toml")]
+        config: Option<PathBuf>,
+        /// The serial rig on one port (a multiplexing controller, or `shearcell simrig`'s
+        /// link), with rig.toml's defaults or overriding its ports.
+        #[arg(long, value_name = "PATH")]
+        port: Option<String>,
         /// The protocol.
         #[arg(long, value_name = "P.toml")]
         protocol: PathBuf,
@@ -67,6 +73,26 @@ enum Command {
         /// Show the live dashboard while the run records (q closes it, e is the e-stop).
         #[arg(long)]
         dashboard: bool,
+    },
+    /// Serve the simulated rig on a pseudo-terminal, speaking the rig protocol, until stopped:
+    /// `shearcell run --rig serial --port PATH ...` drives it.
+    Simrig {
+        /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic, analytic or dem).
+        #[arg(long, value_name = "SCENE.toml")]
+        scene: PathBuf,
+        /// Where the pseudo-terminal appears (a symlink to it).
+        #[arg(long, value_name = "PATH")]
+        link: PathBuf,
+        /// Faults on a schedule of the rig's clock, e.g.
+        /// garbage@0.5:64,corrupt@1:2,drop@1.5:3,freeze@2:0.8,hangup@3:0.2,range@4,overpressure@5,silent
+        #[arg(long, value_name = "SCHEDULE")]
+        faults: Option<String>,
+        /// Rig time per wall time: 1 real time, 10 ten times faster, 0 as fast as it goes.
+        #[arg(long, default_value_t = 1.0)]
+        pace: f64,
+        /// Stop when the rig's clock reaches this, s (default: when stopped, ctrl-c).
+        #[arg(long, value_name = "SECONDS")]
+        until: Option<f64>,
     },
     /// Run a simulation campaign: realizations × n × γ̇ × μ × P_w on the DEM rig.
     Campaign {
@@ -259,10 +285,29 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Run {
             rig,
             scene,
+            config,
+            port,
             protocol,
             out,
             dashboard,
-        } => run_protocol(rig, scene.as_deref(), &protocol, &out, dashboard),
+        } => run_protocol(
+            &RigChoice {
+                kind: rig,
+                scene: scene.as_deref(),
+                config: config.as_deref(),
+                port: port.as_deref(),
+            },
+            &protocol,
+            &out,
+            dashboard,
+        ),
+        Command::Simrig {
+            scene,
+            link,
+            faults,
+            pace,
+            until,
+        } => simrig(&scene, &link, faults.as_deref().unwrap_or(""), pace, until),
         Command::Campaign {
             file,
             out,
@@ -429,65 +474,115 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
     Ok(())
 }
 
+/// Which rig `run` drives, as the command line says.
+struct RigChoice<'a> {
+    kind: RigKind,
+    scene: Option<&'a Path>,
+    config: Option<&'a Path>,
+    port: Option<&'a str>,
+}
+
+fn read_text(path: &Path) -> Result<String, DaqError> {
+    std::fs::read_to_string(path).map_err(|source| DaqError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
 fn run_protocol(
-    rig: RigKind,
-    scene: Option<&Path>,
+    choice: &RigChoice<'_>,
     protocol_file: &Path,
     out: &Path,
     dashboard: bool,
 ) -> anyhow::Result<()> {
-    let protocol_text = std::fs::read_to_string(protocol_file).map_err(|source| DaqError::Io {
-        path: protocol_file.display().to_string(),
-        source,
-    })?;
-    let protocol = protocol::parse(&protocol_text, &protocol_file.display().to_string())?;
-    let RigKind::Sim = rig else {
-        anyhow::bail!("the serial rig is not built yet (the serial-rig issue); use --rig sim");
+    let protocol_text = read_text(protocol_file)?;
+    let protocol_name = protocol_file.display().to_string();
+    let protocol = protocol::parse(&protocol_text, &protocol_name)?;
+    let source = sim_record::ProtocolSource {
+        source: &protocol_name,
+        text: &protocol_text,
     };
-    let Some(scene_file) = scene else {
-        return Err(UsageError("--rig sim needs --scene SCENE.toml".to_string()).into());
-    };
-    let scene_text = std::fs::read_to_string(scene_file).map_err(|source| SimError::Io {
-        file: scene_file.to_path_buf(),
-        source,
-    })?;
-    let scene = Scene::from_toml(&scene_text, &scene_file.display().to_string())?;
-    let fidelity = scene.spec.rig.fidelity;
-    let mut log = sim_record::create_run_log(
-        out,
-        &scene,
-        &scene_text,
-        Some(&sim_record::ProtocolSource {
-            source: &protocol_file.display().to_string(),
-            text: &protocol_text,
-        }),
-    )?;
-    let live_meta = shearcell_replay::live::LiveMeta {
+    let mut live_meta = shearcell_replay::live::LiveMeta {
         source: out.display().to_string(),
         cycles: Some(protocol.spec.training.cycles),
         shear_duration_s: Some(protocol.spec.shear.duration_s),
-        phi: Some(sim_record::phi_geometry(&scene)),
+        phi: None,
     };
-    let mut rig: Box<dyn Rig> = match fidelity {
-        Fidelity::Kinematic => Box::new(KinematicRig::new(protocol.spec.sampling)),
-        Fidelity::Analytic => Box::new(AnalyticRig::new(scene, protocol.spec.sampling)),
-        Fidelity::Dem => Box::new(DemRig::new(
-            scene,
-            protocol.spec.sampling,
-            protocol.spec.training.control,
-        )?),
+    let (mut rig, mut log): (Box<dyn Rig>, _) = match choice.kind {
+        RigKind::Sim => {
+            let Some(scene_file) = choice.scene else {
+                return Err(UsageError("--rig sim needs --scene SCENE.toml".to_string()).into());
+            };
+            if choice.config.is_some() || choice.port.is_some() {
+                return Err(
+                    UsageError("--config and --port are for --rig serial".to_string()).into(),
+                );
+            }
+            let scene_text =
+                std::fs::read_to_string(scene_file).map_err(|source| SimError::Io {
+                    file: scene_file.to_path_buf(),
+                    source,
+                })?;
+            let scene = Scene::from_toml(&scene_text, &scene_file.display().to_string())?;
+            let log = sim_record::create_run_log(out, &scene, &scene_text, Some(&source))?;
+            live_meta.phi = Some(sim_record::phi_geometry(&scene));
+            let rig = shearcell_daq::rig::for_scene(
+                scene,
+                protocol.spec.sampling,
+                Some(protocol.spec.training.control),
+            )?;
+            (rig, log)
+        }
+        RigKind::Serial => {
+            if choice.scene.is_some() {
+                return Err(UsageError(
+                    "--scene is for --rig sim; the serial rig's scene is served by `shearcell simrig`"
+                        .to_string(),
+                )
+                .into());
+            }
+            let (mut config, config_text) = match choice.config {
+                Some(path) => (RigConfig::load(path)?, read_text(path)?),
+                None => match choice.port {
+                    Some(port) => (RigConfig::on_port(port), String::new()),
+                    None => {
+                        return Err(UsageError(
+                            "--rig serial needs --config rig.toml or --port PATH".to_string(),
+                        )
+                        .into())
+                    }
+                },
+            };
+            if let Some(port) = choice.port {
+                config.link.port = Some(port.to_string());
+                config.link.ports.clear();
+            }
+            live_meta.phi = config.sample.map(|s| s.phi_geometry());
+            let rig = SerialRig::connect(config.clone(), &protocol, &protocol_name)?;
+            let log = shearcell_daq::serial::station::create_cell_log(
+                out,
+                &config,
+                &config_text,
+                &source,
+            )?;
+            (Box::new(rig), log)
+        }
     };
     let live = dashboard.then(|| {
         let (tap, live) = shearcell_replay::live::Live::start(live_meta);
         log.set_tap(tap);
         live
     });
-    let result = executor::execute(&protocol, rig.as_mut(), &mut log);
+    // Whatever ends the run stops the cell, and the log says why.
+    let result = executor::execute_safely(&protocol, rig.as_mut(), &mut log);
     // The log is finished whatever happened: every sample recorded so far stays readable.
     let summary = log.finish();
     // The dashboard says the run is over and waits for q.
     if let Some(live) = live {
         live.wait().map_err(|e| anyhow::anyhow!("dashboard: {e}"))?;
+    }
+    if let Some(line) = rig.link_summary() {
+        eprintln!("{line}");
     }
     let run = result?;
     let summary = summary?;
@@ -501,6 +596,55 @@ fn run_protocol(
         run.end_t_s,
         summary.messages
     );
+    Ok(())
+}
+
+fn simrig(
+    scene_file: &Path,
+    link: &Path,
+    faults: &str,
+    pace: f64,
+    until_s: Option<f64>,
+) -> anyhow::Result<()> {
+    use shearcell_daq::serial::simrig;
+    let faults = simrig::parse_faults(faults).map_err(|e| UsageError(format!("--faults: {e}")))?;
+    if !(pace.is_finite() && pace >= 0.0) {
+        return Err(UsageError(format!("--pace {pace}: expected a number ≥ 0")).into());
+    }
+    let scene = Scene::load(scene_file)?;
+    let rig = shearcell_daq::rig::for_scene(scene, protocol::Sampling::default(), None)?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    // Ctrl-C (or SIGTERM from a test) ends serving; the link is removed on the way out.
+    let _ = ctrlc_flag(flag);
+    eprintln!(
+        "simrig: serving {} on {} (pace {pace}); try: shearcell run --rig serial --port {} --protocol P.toml --out RUN.mcap",
+        scene_file.display(),
+        link.display(),
+        link.display()
+    );
+    let summary = simrig::serve(
+        rig,
+        link,
+        simrig::ServeOptions {
+            pace,
+            faults,
+            stop,
+            until_s,
+        },
+    )?;
+    eprintln!(
+        "simrig: {} handshakes, {} commands, {} frames, {:.3} s of rig time",
+        summary.handshakes, summary.commands, summary.frames, summary.end_t_s
+    );
+    Ok(())
+}
+
+/// Set `flag` on SIGINT or SIGTERM.
+fn ctrlc_flag(flag: std::sync::Arc<std::sync::atomic::AtomicBool>) -> std::io::Result<()> {
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, flag.clone())?;
+    }
     Ok(())
 }
 

@@ -61,6 +61,20 @@ pub enum DaqError {
         /// Who stopped it and why.
         reason: String,
     },
+    /// An interlock tripped (over-pressure, a travel limit, the watchdog, a lost device): every
+    /// motion was stopped and the log holds everything up to it.
+    #[error("interlock: {cause}")]
+    Interlock {
+        /// What tripped, with the reading and the limit.
+        cause: String,
+    },
+    /// The cell could not be reached: a port that does not open, a handshake refused or not
+    /// answered. Nothing moved.
+    #[error("{message}")]
+    Link {
+        /// Which port and what happened.
+        message: String,
+    },
     /// A topic was asked for that the log does not have.
     #[error("{path}: no topic {topic}; the log has {available}")]
     NoSuchTopic {

@@ -62,6 +62,7 @@ pub fn record(log: &mut LogWriter, sample: &Sample) -> Result<()> {
         Sample::Pressure(m) => log.log(m),
         Sample::Diagnostics(m) => log.log(m),
         Sample::Particles(m) => log.log(m),
+        Sample::State(m) => log.log(m),
     }
 }
 
@@ -93,6 +94,27 @@ pub fn execute(protocol: &Protocol, rig: &mut dyn Rig, log: &mut LogWriter) -> R
     Ok(run)
 }
 
+/// Run `protocol` as a whole run on `rig`: on any error (an interlock, an e-stop, a failed
+/// device) every motion is stopped and `/rig/state` records the cause before the error is
+/// returned; the caller then finishes the log.
+pub fn execute_safely(
+    protocol: &Protocol,
+    rig: &mut dyn Rig,
+    log: &mut LogWriter,
+) -> Result<Execution> {
+    let result = execute(protocol, rig, log);
+    if let Err(e) = &result {
+        let cause = e.to_string();
+        // Best effort: the error being reported matters more than a failure to report it.
+        let _ = rig.stop_all(&cause);
+        let _ = log.log(&RigState {
+            interlock: cause,
+            ..rig.rig_state()
+        });
+    }
+    result
+}
+
 /// Run some of a protocol's phases (campaigns run the training and each measurement apart,
 /// branching from snapshots in between), adding to `run`.
 pub fn execute_phases(
@@ -109,9 +131,8 @@ pub fn execute_phases(
             PhaseKind::Clamp => {
                 rig.set_clamp(true)?;
                 log.log(&RigState {
-                    t_s: rig.time_s(),
                     compression_clamped: true,
-                    ..RigState::default()
+                    ..rig.rig_state()
                 })?;
             }
             PhaseKind::Shear => {

@@ -52,6 +52,15 @@ pub struct RigState {
     /// Times the decoder lost and found the frame boundaries again.
     #[serde(default)]
     pub resyncs: u64,
+    /// Times a lost port was opened again.
+    #[serde(default)]
+    pub reconnects: u64,
+    /// Readings outside their device's range (recorded as measured, never clipped).
+    #[serde(default)]
+    pub out_of_range: u64,
+    /// The latest thing the link reported (a port lost or back, an out-of-range reading).
+    #[serde(default)]
+    pub note: String,
 }
 
 /// `/protocol/phase`: a phase starts, or one of its pressure steps ends.
@@ -218,7 +227,7 @@ topic!(
     RigState,
     RIG_STATE,
     "shearcell.RigState",
-    r#"{"type":"object","properties":{"t_s":{"type":"number"},"compression_clamped":{"type":"boolean"},"interlock":{"type":"string"},"crc_errors":{"type":"integer"},"sequence_gaps":{"type":"integer"},"resyncs":{"type":"integer"}},"required":["t_s","compression_clamped"]}"#,
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"compression_clamped":{"type":"boolean"},"interlock":{"type":"string"},"crc_errors":{"type":"integer"},"sequence_gaps":{"type":"integer"},"resyncs":{"type":"integer"},"reconnects":{"type":"integer"},"out_of_range":{"type":"integer"},"note":{"type":"string"}},"required":["t_s","compression_clamped"]}"#,
     |m| m.t_s.is_finite()
 );
 topic!(

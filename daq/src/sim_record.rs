@@ -106,6 +106,18 @@ pub fn create_run_log(
     scene_text: &str,
     protocol: Option<&ProtocolSource<'_>>,
 ) -> Result<LogWriter> {
+    create_log_with(path, protocol, |log, run_id, start_unix_nanos| {
+        write_run_metadata(log, scene, scene_text, run_id, start_unix_nanos)
+    })
+}
+
+/// Create a run's log at `path`: `metadata` writes the records that say what ran (given the
+/// run's id and start), then the protocol's record follows, and the file is flushed.
+pub fn create_log_with(
+    path: &Path,
+    protocol: Option<&ProtocolSource<'_>>,
+    metadata: impl FnOnce(&mut LogWriter, &str, u64) -> Result<()>,
+) -> Result<LogWriter> {
     let start_unix_nanos = unix_nanos_now();
     let mut log = LogWriter::create(
         path,
@@ -120,7 +132,7 @@ pub fn create_run_log(
     let run_id = Path::new(name.trim_end_matches(".partial"))
         .file_stem()
         .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
-    write_run_metadata(&mut log, scene, scene_text, &run_id, start_unix_nanos)?;
+    metadata(&mut log, &run_id, start_unix_nanos)?;
     if let Some(protocol) = protocol {
         log.write_metadata(
             "protocol",

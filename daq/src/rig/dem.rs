@@ -15,20 +15,13 @@
 use shearcell_sim::state::BodyMotion;
 use shearcell_sim::{Scene, Snapshot, WallRole, World};
 
-use super::{DisplacementBatcher, Rig, Sample};
+use super::{DisplacementBatcher, GaugeHistory, Rig, Sample, STAGE_BAND};
 use crate::error::{DaqError, Result};
 use crate::protocol::{Control, Criterion, Sampling};
 use crate::schema::{Pressure, SimParticles, StagePosition};
 
 /// Diagnostics rate, Hz of simulated time.
 const DIAGNOSTICS_HZ: f64 = 10.0;
-
-/// Gauge readings kept for the force-stable criterion (10 s at 100 Hz).
-const GAUGE_HISTORY: usize = 1000;
-
-/// The stage's force-feedback dead band, as a fraction of the protocol's pressure step: it holds
-/// once the gauge is within ±5% of a step of the target.
-const STAGE_BAND: f64 = 0.05;
 
 /// The stage's force feedback, in the engine's units (all zero for a piston).
 #[derive(Debug, Clone, Copy, Default)]
@@ -64,8 +57,8 @@ pub struct DemRig {
     feedback: bool,
     /// The top wall's motion before it was clamped.
     unclamped: Option<BodyMotion>,
-    /// The gauge's recent readings (t_s, N/m), for the force-stable criterion.
-    gauge_history: std::collections::VecDeque<(f64, f64)>,
+    /// The gauge's recent readings, for the force-stable criterion.
+    gauge_history: GaugeHistory,
 }
 
 fn rig_error(message: String) -> DaqError {
@@ -168,7 +161,7 @@ impl DemRig {
             last_step_t: f64::NEG_INFINITY,
             feedback: false,
             unclamped: None,
-            gauge_history: std::collections::VecDeque::new(),
+            gauge_history: GaugeHistory::default(),
         })
     }
 
@@ -293,10 +286,7 @@ impl DemRig {
                 let o = self.world.observe();
                 if let Some(p) = o.top_pressure {
                     let pressure_n_per_m = u.pressure_n_per_m(p);
-                    self.gauge_history.push_back((t_s, pressure_n_per_m));
-                    while self.gauge_history.len() > GAUGE_HISTORY {
-                        self.gauge_history.pop_front();
-                    }
+                    self.gauge_history.push(t_s, pressure_n_per_m);
                     sink(&Sample::Pressure(Pressure {
                         t_s,
                         pressure_n_per_m,
@@ -413,6 +403,28 @@ impl Rig for DemRig {
         Some(self.world.observe().packing_fraction)
     }
 
+    fn configure_stage(
+        &mut self,
+        step_m: f64,
+        band_n_per_m: f64,
+        speed_m_per_s: f64,
+    ) -> Result<()> {
+        if self.stage_step == 0.0 {
+            // A piston takes the pressure target directly.
+            return Ok(());
+        }
+        if !(step_m > 0.0 && speed_m_per_s > 0.0 && band_n_per_m >= 0.0) {
+            return Err(rig_error(format!(
+                "stage feedback: step {step_m} m, band {band_n_per_m} N/m, speed {speed_m_per_s} m/s: expected a step and a speed above 0"
+            )));
+        }
+        let u = self.scene.spec.units;
+        self.stage_step = step_m / u.length_m(1.0);
+        self.stage_band = u.pressure_from_n_per_m(band_n_per_m);
+        self.stage_period = step_m / speed_m_per_s / u.time_s();
+        Ok(())
+    }
+
     fn flush(&mut self, sink: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()> {
         self.batcher.flush(sink)
     }
@@ -432,22 +444,12 @@ impl Rig for DemRig {
             Criterion::ForceStable {
                 tolerance_n_per_m,
                 window_s,
-            } => {
-                // Every gauge reading of the last window_s within the tolerance of the target.
-                let now = self.time_s();
-                let mut recent = self
-                    .gauge_history
-                    .iter()
-                    .rev()
-                    .take_while(|(t, _)| *t >= now - window_s);
-                let covered = self
-                    .gauge_history
-                    .iter()
-                    .rev()
-                    .nth(recent.clone().count())
-                    .is_some_and(|(t, _)| *t < now - window_s);
-                covered && recent.all(|(_, p)| (p - self.target_n_per_m).abs() < tolerance_n_per_m)
-            }
+            } => self.gauge_history.stable(
+                self.time_s(),
+                self.target_n_per_m,
+                tolerance_n_per_m,
+                window_s,
+            ),
         }
     }
 }

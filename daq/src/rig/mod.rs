@@ -1,7 +1,7 @@
 //! The rig: the devices of the cell as the protocol executor sees them (compression boundary
 //! under a pressure target, clamps, shear drive) and the samples they produce. Backends: the
-//! simulated rig's fidelities ([`kinematic`], [`analytic`], [`dem`]); the serial rig comes with
-//! its issue.
+//! simulated rig's fidelities ([`kinematic`], [`analytic`], [`dem`]) in process, and the cell
+//! (or the simulated rig behind a pseudo-terminal) over serial ports ([`crate::serial`]).
 
 pub mod analytic;
 pub mod dem;
@@ -9,7 +9,54 @@ pub mod kinematic;
 
 use crate::error::Result;
 use crate::protocol::Criterion;
-use crate::schema::{DisplacementBatch, Pressure, SimDiagnostics, SimParticles, StagePosition};
+use crate::schema::{
+    DisplacementBatch, Pressure, RigState, SimDiagnostics, SimParticles, StagePosition,
+};
+
+/// The stage's force-feedback dead band, as a fraction of the protocol's pressure step: it holds
+/// once the gauge is within ±5% of a step of the target.
+pub const STAGE_BAND: f64 = 0.05;
+
+/// Gauge readings kept for the force-stable criterion (10 s at 100 Hz).
+const GAUGE_HISTORY: usize = 1000;
+
+/// The gauge's recent readings, for the force-stable criterion.
+#[derive(Debug, Clone, Default)]
+pub struct GaugeHistory {
+    readings: std::collections::VecDeque<(f64, f64)>,
+}
+
+impl GaugeHistory {
+    /// Add the reading taken at `t_s`.
+    pub fn push(&mut self, t_s: f64, pressure_n_per_m: f64) {
+        self.readings.push_back((t_s, pressure_n_per_m));
+        while self.readings.len() > GAUGE_HISTORY {
+            self.readings.pop_front();
+        }
+    }
+
+    /// The latest reading.
+    pub fn last(&self) -> Option<f64> {
+        self.readings.back().map(|&(_, p)| p)
+    }
+
+    /// Whether every reading of the last `window_s` before `now_s` is within `tolerance` of
+    /// `target`, and the readings cover the whole window.
+    pub fn stable(&self, now_s: f64, target: f64, tolerance: f64, window_s: f64) -> bool {
+        let mut recent = self
+            .readings
+            .iter()
+            .rev()
+            .take_while(|(t, _)| *t >= now_s - window_s);
+        let covered = self
+            .readings
+            .iter()
+            .rev()
+            .nth(recent.clone().count())
+            .is_some_and(|(t, _)| *t < now_s - window_s);
+        covered && recent.all(|(_, p)| (p - target).abs() < tolerance)
+    }
+}
 
 /// Samples per displacement message (docs/log-format.md: chosen by measurement).
 pub const DISPLACEMENT_BATCH: usize = 100;
@@ -80,6 +127,8 @@ pub enum Sample {
     Diagnostics(SimDiagnostics),
     /// Simulated rigs: every particle (on request).
     Particles(SimParticles),
+    /// The rig's state: clamps, interlocks and the link's counters (the serial rig).
+    State(RigState),
 }
 
 /// The cell, whatever drives it. All times are the rig's clock (real time on the cell, simulated
@@ -112,4 +161,70 @@ pub trait Rig {
     fn packing_fraction(&self) -> Option<f64> {
         None
     }
+    /// The rig's state now for `/rig/state` (the serial rig fills in its link's counters).
+    fn rig_state(&self) -> RigState {
+        RigState {
+            t_s: self.time_s(),
+            ..RigState::default()
+        }
+    }
+    /// The stage's force feedback (a stage rig's): steps of `step_m` at most one per
+    /// `step_m / speed_m_per_s`, holding the gauge within `band_n_per_m` of the target. Rigs
+    /// whose boundary takes the pressure directly ignore it.
+    fn configure_stage(
+        &mut self,
+        _step_m: f64,
+        _band_n_per_m: f64,
+        _speed_m_per_s: f64,
+    ) -> Result<()> {
+        Ok(())
+    }
+    /// How the rig's link did, in a line for the end of a run (the serial rig; `None` in
+    /// process).
+    fn link_summary(&self) -> Option<String> {
+        None
+    }
+    /// Stop every motion now, because of `cause` (an interlock, an e-stop, an error): the run
+    /// is ending. The simulated rigs stop the shear drive; the serial rig sends the e-stop.
+    fn stop_all(&mut self, _cause: &str) -> Result<()> {
+        self.set_shear_speed(0.0)
+    }
+}
+
+/// The simulated rig of a scene at its `[rig] fidelity`, sampling at `sampling`. `control` is
+/// the protocol's training control (the DEM rig's boundary must match it); without one (the
+/// simulated controller of `shearcell simrig`, which is told its feedback by command) the
+/// control follows the scene's top wall.
+pub fn for_scene(
+    scene: shearcell_sim::Scene,
+    sampling: crate::protocol::Sampling,
+    control: Option<crate::protocol::Control>,
+) -> Result<Box<dyn Rig + Send>> {
+    use crate::protocol::Control;
+    use shearcell_sim::scene::spec::Fidelity;
+    Ok(match scene.spec.rig.fidelity {
+        Fidelity::Kinematic => Box::new(kinematic::KinematicRig::new(sampling)),
+        Fidelity::Analytic => Box::new(analytic::AnalyticRig::new(scene, sampling)),
+        Fidelity::Dem => {
+            let control = control.unwrap_or_else(|| {
+                let stage = scene
+                    .state
+                    .body(shearcell_sim::WallRole::Top)
+                    .is_some_and(|b| {
+                        matches!(b.motion, shearcell_sim::state::BodyMotion::Stage { .. })
+                    });
+                if stage {
+                    // Replaced by the station's feedback command before anything moves.
+                    Control::StageSteps {
+                        step_m: 1e-6,
+                        speed_m_per_s: 1e-4,
+                        pressure_step_n_per_m: 1.0,
+                    }
+                } else {
+                    Control::PressureSteps { step_n_per_m: 1.0 }
+                }
+            });
+            Box::new(dem::DemRig::new(scene, sampling, control)?)
+        }
+    })
 }

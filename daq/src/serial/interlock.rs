@@ -1,0 +1,109 @@
+//! The station's interlocks, pure: each reading is checked against the limits of rig.toml and
+//! the protocol, and a trip says its cause in words that go into the log. The serial rig acts
+//! on a trip (every motion stopped, the run ended with its log finished).
+
+use std::time::{Duration, Instant};
+
+use super::config::SafetyConfig;
+
+/// The limits in force for a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interlocks {
+    /// The gauge above this stops the stage, N/m: P_max plus the margin.
+    pub over_pressure_n_per_m: f64,
+    /// The gap's soft travel limits, m.
+    pub soft_limits_m: Option<[f64; 2]>,
+    /// No displacement frame for this long stops all motion.
+    pub watchdog: Duration,
+}
+
+impl Interlocks {
+    /// The limits of a protocol with this P_max under `safety`.
+    pub fn new(safety: &SafetyConfig, max_pressure_n_per_m: f64) -> Interlocks {
+        Interlocks {
+            over_pressure_n_per_m: max_pressure_n_per_m + safety.over_pressure_margin_n_per_m,
+            soft_limits_m: safety.soft_limits_m,
+            watchdog: Duration::from_millis(safety.watchdog_ms),
+        }
+    }
+
+    /// A gauge reading: the cause of a trip, if it trips.
+    pub fn gauge(&self, pressure_n_per_m: f64) -> Option<String> {
+        (pressure_n_per_m > self.over_pressure_n_per_m).then(|| {
+            format!(
+                "over-pressure: the gauge read {pressure_n_per_m:.3} N/m, above P_max plus the margin ({:.3} N/m)",
+                self.over_pressure_n_per_m
+            )
+        })
+    }
+
+    /// A stage reading (the gap): the cause of a trip, if it trips.
+    pub fn gap(&self, gap_m: f64) -> Option<String> {
+        let [lo, hi] = self.soft_limits_m?;
+        (!(lo..=hi).contains(&gap_m))
+            .then(|| format!("soft travel limit: the gap is {gap_m:.6} m, outside [{lo}, {hi}] m"))
+    }
+
+    /// The watchdog at `now`, the last displacement frame having come at `last`.
+    pub fn watchdog(&self, last: Instant, now: Instant) -> Option<String> {
+        let quiet = now.saturating_duration_since(last);
+        (quiet > self.watchdog).then(|| {
+            format!(
+                "watchdog: no displacement frame for {} ms (limit {} ms)",
+                quiet.as_millis(),
+                self.watchdog.as_millis()
+            )
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> Interlocks {
+        Interlocks::new(
+            &SafetyConfig {
+                soft_limits_m: Some([0.01, 0.2]),
+                ..SafetyConfig::default()
+            },
+            100.0,
+        )
+    }
+
+    #[test]
+    fn over_pressure_trips_above_p_max_plus_margin_only() {
+        let l = limits();
+        assert_eq!(l.gauge(129.9), None);
+        assert!(l
+            .gauge(130.1)
+            .is_some_and(|c| c.starts_with("over-pressure") && c.contains("130.000")));
+    }
+
+    #[test]
+    fn soft_limits_trip_outside_and_not_at_the_limits() {
+        let l = limits();
+        assert_eq!(l.gap(0.01), None);
+        assert_eq!(l.gap(0.2), None);
+        assert!(l.gap(0.009).is_some());
+        assert!(l.gap(0.21).is_some_and(|c| c.contains("soft travel limit")));
+        assert_eq!(
+            Interlocks {
+                soft_limits_m: None,
+                ..l
+            }
+            .gap(5.0),
+            None
+        );
+    }
+
+    #[test]
+    fn the_watchdog_trips_after_its_time() {
+        let l = limits();
+        let t = Instant::now();
+        assert_eq!(l.watchdog(t, t + Duration::from_millis(500)), None);
+        assert!(l.watchdog(t, t + Duration::from_millis(501)).is_some());
+        // A clock that runs backwards (never on Instant) does not trip it.
+        assert_eq!(l.watchdog(t + Duration::from_secs(1), t), None);
+    }
+}

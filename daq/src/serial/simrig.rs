@@ -1,0 +1,670 @@
+//! The simulated rig behind a pseudo-terminal (`shearcell simrig`): the controllers' firmware
+//! emulated over a simulated [`Rig`], speaking the rig protocol on the master side of a pty
+//! whose slave is reached through a symlink, so the station cannot tell it from the cell. The
+//! rig's clock is the controller's; it runs paced to the wall clock (or faster, or unpaced).
+//! Faults are injected on a schedule of the rig's clock, for demonstrations and tests.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use serialport::{SerialPort, TTYPort};
+
+use super::frame::{Decoded, Decoder, Frame, Kind, VERSION};
+use super::payload::{device, DeviceInfo, Event, Message, Op, Reading, Status};
+use crate::error::{DaqError, Result};
+use crate::rig::{Rig, Sample};
+
+/// The rig's clock advances in chunks of this, s (one displacement frame).
+const CHUNK_S: f64 = 0.01;
+
+/// Firmware version the simulated devices report.
+const FIRMWARE: u16 = 1;
+
+/// One fault, at a time of the rig's clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScheduledFault {
+    /// When, s of the rig's clock.
+    pub at_s: f64,
+    /// What.
+    pub fault: Fault,
+}
+
+/// The faults `--faults` can inject.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Fault {
+    /// This many random bytes on the line.
+    Garbage(usize),
+    /// One byte flipped in each of the next this many frames.
+    Corrupt(usize),
+    /// The next this many displacement frames are not sent.
+    Drop(usize),
+    /// Nothing sent (and the rig stopped) for this long, s of wall time.
+    Freeze(f64),
+    /// The port closes (an unplug) and comes back after this long, s of wall time.
+    Hangup(f64),
+    /// One displacement sample far outside the sensor's range, and the event.
+    Range,
+    /// One gauge reading of 2000 N/m.
+    OverPressure,
+    /// The handshake is never answered (at any time: the controller is mute from the start).
+    Silent,
+}
+
+/// Parse a fault schedule: `KIND@T[:ARG],…` with T in s of the rig's clock, e.g.
+/// `garbage@0.5:64,drop@1:3,freeze@2:0.8,hangup@3:0.2,range@4,overpressure@5,silent`.
+pub fn parse_faults(spec: &str) -> std::result::Result<Vec<ScheduledFault>, String> {
+    let mut faults = Vec::new();
+    for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        if item == "silent" {
+            faults.push(ScheduledFault {
+                at_s: 0.0,
+                fault: Fault::Silent,
+            });
+            continue;
+        }
+        let (kind, rest) = item
+            .split_once('@')
+            .ok_or_else(|| format!("'{item}': expected KIND@T[:ARG] (or silent)"))?;
+        let (at, arg) = match rest.split_once(':') {
+            Some((at, arg)) => (at, Some(arg)),
+            None => (rest, None),
+        };
+        let at_s: f64 = at
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite() && *t >= 0.0)
+            .ok_or_else(|| format!("'{item}': the time '{at}' is not a number of seconds ≥ 0"))?;
+        let count = |default: usize| match arg {
+            None => Ok(default),
+            Some(a) => a
+                .parse::<usize>()
+                .map_err(|_| format!("'{item}': '{a}' is not a count")),
+        };
+        let seconds = || match arg {
+            None => Err(format!("'{item}': give the duration, {kind}@{at}:SECONDS")),
+            Some(a) => a
+                .parse::<f64>()
+                .ok()
+                .filter(|s| s.is_finite() && *s >= 0.0)
+                .ok_or_else(|| format!("'{item}': '{a}' is not a number of seconds ≥ 0")),
+        };
+        let fault = match kind {
+            "garbage" => Fault::Garbage(count(64)?),
+            "corrupt" => Fault::Corrupt(count(1)?),
+            "drop" => Fault::Drop(count(1)?),
+            "freeze" => Fault::Freeze(seconds()?),
+            "hangup" => Fault::Hangup(seconds()?),
+            "range" => Fault::Range,
+            "overpressure" => Fault::OverPressure,
+            _ => {
+                return Err(format!(
+                    "'{item}': unknown fault '{kind}'; expected garbage, corrupt, drop, freeze, hangup, range, overpressure or silent"
+                ))
+            }
+        };
+        faults.push(ScheduledFault { at_s, fault });
+    }
+    faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+    Ok(faults)
+}
+
+/// How to serve.
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    /// Rig time per wall time: 1 real time, 10 ten times faster, 0 as fast as it goes.
+    pub pace: f64,
+    /// The fault schedule.
+    pub faults: Vec<ScheduledFault>,
+    /// Set to stop serving.
+    pub stop: Arc<AtomicBool>,
+    /// Stop once the rig's clock reaches this, s (default: serve until stopped).
+    pub until_s: Option<f64>,
+}
+
+/// What a serving did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ServeSummary {
+    /// Frames written.
+    pub frames: u64,
+    /// Handshakes answered.
+    pub handshakes: u64,
+    /// Commands carried out or refused.
+    pub commands: u64,
+    /// Times every motion was stopped (e-stop commands, the watchdog, the soft limits).
+    pub motion_stops: u64,
+    /// Times the controller's watchdog tripped (the station went quiet).
+    pub watchdog_trips: u64,
+    /// The rig's clock at the end, s.
+    pub end_t_s: f64,
+}
+
+/// A pseudo-terminal: the master the controller speaks on, the slave kept open (so that a
+/// station closing its side is not a hang-up), and a thread reading what the station sends.
+struct Pty {
+    master: TTYPort,
+    _slave: TTYPort,
+    frames: mpsc::Receiver<Frame>,
+    /// Cleared when the pty is dropped: its reader thread ends.
+    wanted: Arc<AtomicBool>,
+}
+
+impl Drop for Pty {
+    fn drop(&mut self) {
+        self.wanted.store(false, Ordering::SeqCst);
+    }
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> DaqError + '_ {
+    move |source| DaqError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+impl Pty {
+    /// A new pty, reachable at `link` (a symlink replaced atomically).
+    fn open(link: &Path) -> Result<Pty> {
+        let serial = |e: serialport::Error| DaqError::Link {
+            message: format!("cannot create a pseudo-terminal: {e}"),
+        };
+        let (mut master, slave) = TTYPort::pair().map_err(serial)?;
+        master.set_timeout(Duration::from_secs(1)).map_err(serial)?;
+        let name = slave.name().ok_or_else(|| DaqError::Link {
+            message: "the pseudo-terminal has no name".to_string(),
+        })?;
+        let tmp = PathBuf::from(format!("{}.new", link.display()));
+        let _ = std::fs::remove_file(&tmp);
+        std::os::unix::fs::symlink(&name, &tmp).map_err(io_error(&tmp))?;
+        std::fs::rename(&tmp, link).map_err(io_error(link))?;
+        let mut reader = master.try_clone_native().map_err(serial)?;
+        let (tx, frames) = mpsc::channel();
+        let wanted = Arc::new(AtomicBool::new(true));
+        let still = wanted.clone();
+        std::thread::Builder::new()
+            .name("simrig-reader".to_string())
+            .spawn(move || {
+                let mut decoder = Decoder::default();
+                let mut decoded = Vec::new();
+                let mut buf = [0u8; 1024];
+                while still.load(Ordering::SeqCst) {
+                    match reader.read(&mut buf) {
+                        Ok(0) => return,
+                        Ok(n) => decoder.push(&buf[..n], &mut decoded),
+                        Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+                        // No station on the other side yet (or any more): keep listening.
+                        Err(_) => std::thread::sleep(Duration::from_millis(20)),
+                    }
+                    for d in decoded.drain(..) {
+                        if let Decoded::Frame(f) = d {
+                            if tx.send(f).is_err() {
+                                return;
+                            }
+                        }
+                    }
+                }
+            })
+            .map_err(io_error(link))?;
+        Ok(Pty {
+            master,
+            _slave: slave,
+            frames,
+            wanted,
+        })
+    }
+}
+
+/// The emulated controllers.
+struct Controller {
+    rig: Box<dyn Rig + Send>,
+    link: PathBuf,
+    pty: Option<Pty>,
+    options: ServeOptions,
+    next_fault: usize,
+    sequence: [u16; 256],
+    /// Answering the handshake and streaming (after a hello, until the watchdog trips).
+    connected: bool,
+    estopped: bool,
+    clamps: u8,
+    drive_nm_per_s: i32,
+    watchdog: Option<Duration>,
+    last_heard: Instant,
+    soft_limits_m: Option<[f64; 2]>,
+    corrupt: usize,
+    drop: usize,
+    range: bool,
+    overpressure: bool,
+    silent: bool,
+    next_slow_t_s: [f64; 2],
+    rng: rand_chacha::ChaCha8Rng,
+    summary: ServeSummary,
+    /// The wall clock and the rig's clock when pacing was last anchored.
+    anchor: (Instant, f64),
+    /// When an unplugged port comes back.
+    reopen_at: Option<Instant>,
+}
+
+/// Serve `rig` at `link` until `options.stop` is set (or `until_s`), then remove the link.
+pub fn serve(rig: Box<dyn Rig + Send>, link: &Path, options: ServeOptions) -> Result<ServeSummary> {
+    let silent = options.faults.iter().any(|f| f.fault == Fault::Silent);
+    let t0 = rig.time_s();
+    let mut c = Controller {
+        rig,
+        link: link.to_path_buf(),
+        pty: Some(Pty::open(link)?),
+        options,
+        next_fault: 0,
+        sequence: [0; 256],
+        connected: false,
+        estopped: false,
+        clamps: 0,
+        drive_nm_per_s: 0,
+        watchdog: None,
+        last_heard: Instant::now(),
+        soft_limits_m: None,
+        corrupt: 0,
+        drop: 0,
+        range: false,
+        overpressure: false,
+        silent,
+        next_slow_t_s: [t0, t0],
+        rng: rand_chacha::ChaCha8Rng::seed_from_u64(7),
+        summary: ServeSummary::default(),
+        anchor: (Instant::now(), t0),
+        reopen_at: None,
+    };
+    let result = c.run();
+    let _ = std::fs::remove_file(link);
+    c.summary.end_t_s = c.rig.time_s();
+    result.map(|()| c.summary)
+}
+
+impl Controller {
+    fn run(&mut self) -> Result<()> {
+        while !self.options.stop.load(Ordering::SeqCst) {
+            if self
+                .options
+                .until_s
+                .is_some_and(|until| self.rig.time_s() >= until)
+            {
+                return Ok(());
+            }
+            if self.reopen_at.is_some_and(|t| Instant::now() >= t) {
+                self.reopen_at = None;
+                self.pty = Some(Pty::open(&self.link)?);
+                // The station has not been heard while the port was away.
+                self.last_heard = Instant::now();
+            }
+            self.listen()?;
+            if !self.connected {
+                std::thread::sleep(Duration::from_millis(2));
+                continue;
+            }
+            if let Some(timeout) = self.watchdog {
+                if self.last_heard.elapsed() > timeout {
+                    // The station is gone: stop, say so, and wait for the next hello.
+                    self.stop_motion()?;
+                    self.summary.watchdog_trips += 1;
+                    self.send(device::CONTROLLER, &Message::Event(Event::Watchdog));
+                    self.watchdog = None;
+                    self.connected = false;
+                    continue;
+                }
+            }
+            self.inject()?;
+            self.step()?;
+            self.pace();
+        }
+        Ok(())
+    }
+
+    /// Handle everything the station sent.
+    fn listen(&mut self) -> Result<()> {
+        loop {
+            let Some(pty) = &self.pty else {
+                return Ok(());
+            };
+            let frame = match pty.frames.try_recv() {
+                Ok(f) => f,
+                Err(_) => return Ok(()),
+            };
+            self.last_heard = Instant::now();
+            match frame.kind {
+                Kind::Hello if !self.silent => self.hello(&frame),
+                Kind::Command => self.command(&frame)?,
+                _ => {}
+            }
+        }
+    }
+
+    fn hello(&mut self, frame: &Frame) {
+        let Ok(Some(Message::Hello { devices, .. })) = Message::decode(frame) else {
+            return;
+        };
+        let ack = Message::HelloAck {
+            version: VERSION,
+            devices: devices
+                .iter()
+                .filter(|d| device::ALL.contains(d))
+                .map(|&d| DeviceInfo {
+                    device: d,
+                    firmware: FIRMWARE,
+                    capabilities: 0,
+                })
+                .collect(),
+        };
+        self.send(device::CONTROLLER, &ack);
+        self.summary.handshakes += 1;
+        if !self.connected {
+            self.connected = true;
+            self.anchor = (Instant::now(), self.rig.time_s());
+        }
+    }
+
+    fn command(&mut self, frame: &Frame) -> Result<()> {
+        let id = match frame.payload.get(..2) {
+            Some(b) => u16::from_le_bytes([b[0], b[1]]),
+            None => return Ok(()),
+        };
+        let status = match Message::decode(frame) {
+            Ok(Some(Message::Command {
+                op: Op::Heartbeat, ..
+            })) => return Ok(()),
+            Ok(Some(Message::Command { op, .. })) => self.execute(op)?,
+            Ok(_) => Status::UnknownOpcode,
+            Err(_) => Status::OutOfRange,
+        };
+        self.summary.commands += 1;
+        self.send(frame.device, &Message::Response { id, status });
+        Ok(())
+    }
+
+    fn execute(&mut self, op: Op) -> Result<Status> {
+        let moves = match op {
+            Op::HoldForce { .. } | Op::MoveTo { .. } | Op::Step { .. } => true,
+            Op::SetSpeed { speed_nm_per_s } => speed_nm_per_s != 0,
+            Op::SetClamps { bits } => bits & 1 == 0 && self.clamps & 1 == 1,
+            _ => false,
+        };
+        if self.estopped && moves {
+            return Ok(Status::Interlock);
+        }
+        Ok(match op {
+            Op::HoldForce {
+                target_un_per_m,
+                band_un_per_m,
+                step_nm,
+                speed_nm_per_s,
+            } => {
+                let set = self
+                    .rig
+                    .configure_stage(
+                        f64::from(step_nm) * 1e-9,
+                        f64::from(band_un_per_m) * 1e-6,
+                        f64::from(speed_nm_per_s) * 1e-9,
+                    )
+                    .and_then(|()| {
+                        self.rig
+                            .set_pressure_target(f64::from(target_un_per_m) * 1e-6)
+                    });
+                if set.is_ok() {
+                    Status::Done
+                } else {
+                    Status::OutOfRange
+                }
+            }
+            // The simulated stage moves under force feedback only.
+            Op::MoveTo { .. } | Op::Step { .. } => Status::UnknownOpcode,
+            Op::Stop => {
+                self.rig.set_clamp(true)?;
+                Status::Done
+            }
+            Op::SoftLimits { min_nm, max_nm } => {
+                self.soft_limits_m = Some([min_nm as f64 * 1e-9, max_nm as f64 * 1e-9]);
+                Status::Done
+            }
+            Op::SetClamps { bits } => {
+                self.rig.set_clamp(bits & 1 == 1)?;
+                self.clamps = bits;
+                self.send_reading(device::CLAMPS, Reading::Clamps(bits));
+                Status::Done
+            }
+            Op::SetSpeed { speed_nm_per_s } => {
+                self.rig.set_shear_speed(f64::from(speed_nm_per_s) * 1e-9)?;
+                self.drive_nm_per_s = speed_nm_per_s;
+                self.send_reading(device::DRIVE, Reading::DriveNmPerS(speed_nm_per_s));
+                Status::Done
+            }
+            Op::EStop => {
+                self.stop_motion()?;
+                self.send(
+                    device::CONTROLLER,
+                    &Message::Event(Event::EStop { source: 0 }),
+                );
+                Status::Done
+            }
+            Op::Release => {
+                self.estopped = false;
+                self.rig.set_clamp(self.clamps & 1 == 1)?;
+                Status::Done
+            }
+            Op::Watchdog { timeout_ms } => {
+                self.watchdog = (timeout_ms > 0).then(|| Duration::from_millis(timeout_ms.into()));
+                Status::Done
+            }
+            Op::Heartbeat => Status::Done,
+        })
+    }
+
+    /// Stop every motion: the drive to 0, the stage held where it is.
+    fn stop_motion(&mut self) -> Result<()> {
+        self.estopped = true;
+        self.summary.motion_stops += 1;
+        self.rig.set_shear_speed(0.0)?;
+        self.drive_nm_per_s = 0;
+        self.rig.set_clamp(true)
+    }
+
+    /// The faults due now.
+    fn inject(&mut self) -> Result<()> {
+        let now = self.rig.time_s();
+        while let Some(f) = self.options.faults.get(self.next_fault).copied() {
+            if f.at_s > now {
+                break;
+            }
+            self.next_fault += 1;
+            match f.fault {
+                Fault::Garbage(n) => {
+                    let bytes: Vec<u8> = (0..n).map(|_| self.rng.gen()).collect();
+                    self.write(&bytes);
+                }
+                Fault::Corrupt(n) => self.corrupt += n,
+                Fault::Drop(n) => self.drop += n,
+                Fault::Freeze(s) => {
+                    std::thread::sleep(Duration::from_secs_f64(s));
+                    self.anchor = (Instant::now(), self.rig.time_s());
+                }
+                Fault::Hangup(s) => {
+                    // The devices run on; what they send meanwhile is lost.
+                    self.pty = None;
+                    self.reopen_at = Some(Instant::now() + Duration::from_secs_f64(s));
+                }
+                Fault::Range => self.range = true,
+                Fault::OverPressure => self.overpressure = true,
+                Fault::Silent => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Advance the rig by one chunk and send what it measured.
+    fn step(&mut self) -> Result<()> {
+        let mut samples = Vec::new();
+        self.rig.advance(CHUNK_S, &mut |s| {
+            samples.push(s.clone());
+            Ok(())
+        })?;
+        for s in samples {
+            match s {
+                Sample::Displacement(batch) => {
+                    let t_us = (batch.t_s * 1e6).round() as u64;
+                    let mut nm: Vec<i32> = batch
+                        .displacement_m
+                        .iter()
+                        .map(|m| {
+                            (m * 1e9)
+                                .round()
+                                .clamp(f64::from(i32::MIN), f64::from(i32::MAX))
+                                as i32
+                        })
+                        .collect();
+                    if std::mem::take(&mut self.range) {
+                        nm[0] = i32::MAX;
+                        self.send(
+                            device::CONTROLLER,
+                            &Message::Event(Event::OverRange {
+                                device: device::SENSOR,
+                            }),
+                        );
+                    }
+                    if self.drop > 0 {
+                        self.drop -= 1;
+                        self.sequence[usize::from(device::SENSOR)] =
+                            self.sequence[usize::from(device::SENSOR)].wrapping_add(1);
+                        continue;
+                    }
+                    self.send_at(
+                        device::SENSOR,
+                        &Message::Sample(Reading::DisplacementNm(nm)),
+                        t_us,
+                    );
+                }
+                Sample::Pressure(p) => {
+                    let n_per_m = if std::mem::take(&mut self.overpressure) {
+                        2000.0
+                    } else {
+                        p.pressure_n_per_m
+                    };
+                    let un = (n_per_m * 1e6)
+                        .round()
+                        .clamp(f64::from(i32::MIN), f64::from(i32::MAX))
+                        as i32;
+                    let t_us = (p.t_s * 1e6).round() as u64;
+                    self.send_at(
+                        device::GAUGE,
+                        &Message::Sample(Reading::GaugeUnPerM(un)),
+                        t_us,
+                    );
+                }
+                Sample::Stage(s) => {
+                    let t_us = (s.t_s * 1e6).round() as u64;
+                    let nm = (s.position_m * 1e9).round() as i64;
+                    self.send_at(device::STAGE, &Message::Sample(Reading::StageNm(nm)), t_us);
+                    if let Some([lo, hi]) = self.soft_limits_m {
+                        if !(lo..=hi).contains(&s.position_m) && !self.estopped {
+                            self.stop_motion()?;
+                            self.send(device::STAGE, &Message::Event(Event::SoftLimit));
+                        }
+                    }
+                }
+                // The cell has no engine diagnostics and no particle positions.
+                Sample::Diagnostics(_) | Sample::Particles(_) | Sample::State(_) => {}
+            }
+        }
+        // Clamps at 1 Hz, the drive at 10 Hz, besides their changes.
+        let now = self.rig.time_s();
+        if now >= self.next_slow_t_s[0] {
+            self.next_slow_t_s[0] = now + 1.0;
+            self.send_reading(device::CLAMPS, Reading::Clamps(self.clamps));
+        }
+        if now >= self.next_slow_t_s[1] {
+            self.next_slow_t_s[1] = now + 0.1;
+            self.send_reading(device::DRIVE, Reading::DriveNmPerS(self.drive_nm_per_s));
+        }
+        Ok(())
+    }
+
+    /// Sleep until the wall clock catches up with the rig's, at the pace asked for.
+    fn pace(&self) {
+        if self.options.pace <= 0.0 {
+            return;
+        }
+        let (wall, rig) = self.anchor;
+        let due = wall
+            + Duration::from_secs_f64(((self.rig.time_s() - rig) / self.options.pace).max(0.0));
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+    }
+
+    fn send_reading(&mut self, d: u8, reading: Reading) {
+        let t_us = (self.rig.time_s() * 1e6).round() as u64;
+        self.send_at(d, &Message::Sample(reading), t_us);
+    }
+
+    fn send(&mut self, d: u8, message: &Message) {
+        let t_us = (self.rig.time_s() * 1e6).round() as u64;
+        self.send_at(d, message, t_us);
+    }
+
+    fn send_at(&mut self, d: u8, message: &Message, time_us: u64) {
+        let seq = &mut self.sequence[usize::from(d)];
+        let frame = message.frame(d, *seq, time_us);
+        *seq = seq.wrapping_add(1);
+        let mut bytes = frame.encode();
+        if self.corrupt > 0 {
+            self.corrupt -= 1;
+            let i = bytes.len() / 2;
+            bytes[i] ^= 0x10;
+        }
+        self.write(&bytes);
+        self.summary.frames += 1;
+    }
+
+    /// Write to the station; a station that does not read (none there, or gone) loses the
+    /// bytes after the port's timeout, as on a real line.
+    fn write(&mut self, bytes: &[u8]) {
+        if let Some(pty) = &mut self.pty {
+            let _ = pty.master.write_all(bytes);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fault_schedules_parse_in_time_order() {
+        let f = parse_faults("hangup@3:0.2, garbage@0.5:64,drop@1,silent").unwrap_or_default();
+        let kinds: Vec<Fault> = f.iter().map(|f| f.fault).collect();
+        assert_eq!(
+            kinds,
+            vec![
+                Fault::Silent,
+                Fault::Garbage(64),
+                Fault::Drop(1),
+                Fault::Hangup(0.2)
+            ]
+        );
+    }
+
+    #[test]
+    fn bad_fault_schedules_say_what_is_wrong() {
+        for (spec, says) in [
+            ("flood@1", "unknown fault 'flood'"),
+            ("freeze@1", "give the duration"),
+            ("drop@x", "not a number"),
+            ("garbage@1:lots", "not a count"),
+            ("hangup", "expected KIND@T"),
+        ] {
+            let e = parse_faults(spec).err().unwrap_or_default();
+            assert!(e.contains(says), "{spec}: {e}");
+        }
+    }
+}

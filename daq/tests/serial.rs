@@ -1,0 +1,468 @@
+//! The serial rig end to end: the station (`SerialRig` under the protocol executor, recording)
+//! against the simulated rig served on a pseudo-terminal (`simrig::serve` on a thread), with
+//! the kinematic model and with a small DEM pack, and with every fault the simulated rig can
+//! inject. In each faulty case the fault is detected and recorded, every sample received
+//! before it is in the finished file, motion is stopped where it must be, and nothing panics.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use shearcell_daq::executor::{execute_safely, Execution};
+use shearcell_daq::log::{read_log, Log};
+use shearcell_daq::protocol::{self, Protocol, Sampling};
+use shearcell_daq::rig::{self, Rig};
+use shearcell_daq::schema::{
+    DisplacementBatch, ProtocolPhase, RigState, DISPLACEMENT, PROTOCOL_PHASE, RIG_STATE,
+};
+use shearcell_daq::serial::config::RigConfig;
+use shearcell_daq::serial::simrig::{self, ServeOptions, ServeSummary};
+use shearcell_daq::serial::station::{create_cell_log, LinkReport, SerialRig};
+use shearcell_daq::sim_record::ProtocolSource;
+use shearcell_daq::{DaqError, Result};
+use shearcell_sim::Scene;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data")
+        .join(name)
+}
+
+fn decode<T: serde::de::DeserializeOwned>(log: &Log, topic: &str) -> Vec<T> {
+    log.topic(topic)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect()
+}
+
+/// The simulated rig of `scene`, served at `link` on a thread.
+struct Served {
+    stop: Arc<AtomicBool>,
+    thread: JoinHandle<Result<ServeSummary>>,
+}
+
+impl Served {
+    fn start(scene: &str, link: &Path, faults: &str, pace: f64) -> Served {
+        let scene = Scene::load(&data(scene)).unwrap();
+        let rig = rig::for_scene(scene, Sampling::default(), None).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let options = ServeOptions {
+            pace,
+            faults: simrig::parse_faults(faults).unwrap(),
+            stop: stop.clone(),
+            until_s: None,
+        };
+        let at = link.to_path_buf();
+        let thread = std::thread::spawn(move || simrig::serve(rig, &at, options));
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !link.exists() {
+            assert!(
+                Instant::now() < deadline,
+                "the simulated rig did not appear"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Served { stop, thread }
+    }
+
+    /// Stop serving; what the controller did.
+    fn stop(self) -> ServeSummary {
+        self.stop.store(true, Ordering::SeqCst);
+        self.thread.join().unwrap().unwrap()
+    }
+}
+
+/// A run's outcome: the executor's result, the link's report, the log read back.
+struct Outcome {
+    result: Result<Execution>,
+    report: LinkReport,
+    log: Log,
+    controller: ServeSummary,
+}
+
+fn config(link: &Path) -> RigConfig {
+    let mut c = RigConfig::on_port(&link.display().to_string());
+    // Tests should fail fast when a handshake is not answered.
+    c.link.handshake_timeout_ms = 200;
+    c.link.handshake_tries = 2;
+    c
+}
+
+/// The pace of the kinematic runs: 5× real time keeps the station's view of the rig's clock
+/// within a frame or two of the controller's, so commands take effect when the protocol says
+/// (unpaced, the controller would run seconds ahead of what the station has read).
+const PACE: f64 = 5.0;
+
+fn run_over_serial(
+    scene: &str,
+    protocol: &Protocol,
+    faults: &str,
+    pace: f64,
+    tweak: impl FnOnce(&mut RigConfig),
+) -> Outcome {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig.link");
+    let served = Served::start(scene, &link, faults, pace);
+    let mut config = config(&link);
+    tweak(&mut config);
+    let mut rig = SerialRig::connect(config.clone(), protocol, "serial-protocol.toml").unwrap();
+    let path = dir.path().join("run.mcap");
+    let source = ProtocolSource {
+        source: "serial-protocol.toml",
+        text: "",
+    };
+    let mut log = create_cell_log(&path, &config, "", &source).unwrap();
+    let result = execute_safely(protocol, &mut rig, &mut log);
+    log.finish().unwrap();
+    let report = rig.report();
+    drop(rig);
+    // A controller that was frozen reads the station's last commands when it wakes.
+    std::thread::sleep(Duration::from_millis(300));
+    let controller = served.stop();
+    Outcome {
+        result,
+        report,
+        log: read_log(&path).unwrap(),
+        controller,
+    }
+}
+
+fn serial_protocol() -> Protocol {
+    protocol::parse(
+        &std::fs::read_to_string(data("serial-protocol.toml")).unwrap(),
+        "serial-protocol.toml",
+    )
+    .unwrap()
+}
+
+fn displacement_samples(log: &Log) -> u64 {
+    decode::<DisplacementBatch>(log, DISPLACEMENT)
+        .iter()
+        .map(|b| b.displacement_m.len() as u64)
+        .sum()
+}
+
+fn last_state(log: &Log) -> RigState {
+    decode::<RigState>(log, RIG_STATE).pop().unwrap()
+}
+
+/// The whole protocol on the kinematic model over the link equals the same protocol in
+/// process: the same phases and steps, every displacement sample of the rig's clock (10 kHz,
+/// no gap), nothing counted as a fault.
+#[test]
+fn the_kinematic_rig_runs_the_protocol_over_a_pty_like_in_process() {
+    let protocol = serial_protocol();
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &protocol,
+        "",
+        PACE,
+        |_| {},
+    );
+    let run = o.result.unwrap();
+    assert_eq!(run.unsettled_steps, 0);
+    let mut in_process = rig::kinematic::KinematicRig::new(protocol.spec.sampling);
+    let mut log = shearcell_daq::log::LogWriter::create(
+        &std::env::temp_dir().join(format!("serial-in-process-{}.mcap", std::process::id())),
+        shearcell_daq::log::LogOptions::default(),
+    )
+    .unwrap();
+    let reference = shearcell_daq::executor::execute(&protocol, &mut in_process, &mut log).unwrap();
+    log.finish().unwrap();
+    assert_eq!((run.phases, run.steps), (reference.phases, reference.steps));
+    let phases: Vec<ProtocolPhase> = decode(&o.log, PROTOCOL_PHASE);
+    assert_eq!(phases.len(), 2 * run.phases + run.steps);
+    // Every sample the link delivered is in the file, and the link lost none: the file holds
+    // the sensor's samples from the handshake to the end at 10 kHz, within the one frame
+    // (100 samples) in flight at the end.
+    let samples = displacement_samples(&o.log);
+    assert_eq!(samples, o.report.displacement_samples);
+    let expected = (run.end_t_s * 10_000.0).round() as u64;
+    assert!(
+        samples.abs_diff(expected) <= 100,
+        "{samples} samples for {expected}"
+    );
+    let c = o.report.counters;
+    assert_eq!(
+        (c.crc_errors, c.sequence_gaps, c.resyncs, c.reconnects),
+        (0, 0, 0, 0)
+    );
+    // The kinematic rig's dilation (up to 10 µm while shearing) arrives at the wire's 1 nm.
+    let batches: Vec<DisplacementBatch> = decode(&o.log, DISPLACEMENT);
+    let peak = batches
+        .iter()
+        .flat_map(|b| b.displacement_m.iter())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(peak > 1e-6 && peak < 1.2e-5, "peak displacement {peak} m");
+    assert_eq!(o.log.metadata("run").unwrap()["rig_backend"], "serial");
+}
+
+/// A small DEM pack under the stage, over the link: the controller runs the force feedback
+/// the station commands, and every target is held by the protocol's own criterion.
+#[test]
+fn a_dem_stage_runs_the_lab_protocol_over_a_pty() {
+    let protocol = protocol::parse(
+        &std::fs::read_to_string(data("stage-protocol.toml")).unwrap(),
+        "stage-protocol.toml",
+    )
+    .unwrap();
+    let o = run_over_serial("dem-stage-small.toml", &protocol, "", 1.0, |_| {});
+    let run = o.result.unwrap();
+    assert_eq!(run.unsettled_steps, 0, "{:?}", run.step_records);
+    assert!(run.steps >= 3);
+    let c = o.report.counters;
+    assert_eq!((c.crc_errors, c.sequence_gaps, c.resyncs), (0, 0, 0));
+    assert_eq!(displacement_samples(&o.log), o.report.displacement_samples);
+    // The shear ran clamped: the state says so.
+    assert!(decode::<RigState>(&o.log, RIG_STATE)
+        .iter()
+        .any(|s| s.compression_clamped));
+}
+
+/// Garbage, corrupted and dropped frames are counted, the run goes on, and everything that
+/// arrived whole is in the file.
+#[test]
+fn garbled_bytes_and_dropped_frames_are_counted_and_the_run_goes_on() {
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &serial_protocol(),
+        "garbage@0.2:300,corrupt@0.4:3,drop@0.6:4",
+        PACE,
+        |_| {},
+    );
+    o.result.unwrap();
+    let c = o.report.counters;
+    assert!(c.sequence_gaps >= 4, "{c:?}");
+    assert!(c.crc_errors + c.resyncs >= 3, "{c:?}");
+    assert_eq!(displacement_samples(&o.log), o.report.displacement_samples);
+    // /rig/state carries the counters as of the end of the last phase (the link's readers
+    // go on counting until the station closes it).
+    let state = last_state(&o.log);
+    assert!(
+        (4..=c.sequence_gaps).contains(&state.sequence_gaps),
+        "{state:?}"
+    );
+}
+
+/// The port closing mid-run (an unplug) is recorded; the station reopens it within the
+/// watchdog time and the run finishes, the frames lost meanwhile counted as missing.
+#[test]
+fn an_unplugged_port_is_reopened_and_the_run_finishes() {
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &serial_protocol(),
+        "hangup@0.3:0.15",
+        1.0,
+        |_| {},
+    );
+    o.result.unwrap();
+    let c = o.report.counters;
+    assert_eq!(c.reconnects, 1);
+    assert!(c.sequence_gaps > 0, "{c:?}");
+    let notes: Vec<String> = decode::<RigState>(&o.log, RIG_STATE)
+        .into_iter()
+        .map(|s| s.note)
+        .collect();
+    assert!(notes.iter().any(|n| n.contains("lost")), "{notes:?}");
+    assert!(notes.iter().any(|n| n.contains("reconnected")), "{notes:?}");
+}
+
+/// Ends the run with an interlock naming `cause`, the log finished with the trip recorded and
+/// every sample received in it, and the controller told to stop every motion.
+fn assert_tripped(o: &Outcome, cause: &str) {
+    match &o.result {
+        Err(DaqError::Interlock { cause: c }) => assert!(c.contains(cause), "{c}"),
+        other => panic!("expected the {cause} interlock, got {other:?}"),
+    }
+    assert!(o.log.truncated.is_none());
+    let state = last_state(&o.log);
+    assert!(state.interlock.contains(cause), "{state:?}");
+    assert_eq!(displacement_samples(&o.log), o.report.displacement_samples);
+    assert!(o.controller.motion_stops >= 1, "{:?}", o.controller);
+}
+
+#[test]
+fn a_frozen_stream_trips_the_watchdog() {
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &serial_protocol(),
+        "freeze@0.3:0.45",
+        1.0,
+        |c| c.safety.watchdog_ms = 300,
+    );
+    assert_tripped(&o, "watchdog: no displacement frame");
+}
+
+#[test]
+fn over_pressure_stops_the_stage() {
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &serial_protocol(),
+        "overpressure@0.3",
+        PACE,
+        |_| {},
+    );
+    assert_tripped(&o, "over-pressure: the gauge read 2000.000 N/m");
+}
+
+#[test]
+fn leaving_the_soft_travel_limits_stops_the_stage() {
+    // The kinematic gap is 1 m less 10 µm per N/m: the 5 N/m of the protocol's P_max takes it
+    // to 0.99995 m, outside these limits.
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &serial_protocol(),
+        "",
+        PACE,
+        |c| c.safety.soft_limits_m = Some([0.99996, 1.1]),
+    );
+    assert_tripped(&o, "soft travel limit");
+}
+
+/// An out-of-range reading is recorded as measured (not clipped), counted and noted, and the
+/// run goes on.
+#[test]
+fn an_out_of_range_reading_is_recorded_and_counted() {
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &serial_protocol(),
+        "range@0.3",
+        PACE,
+        |_| {},
+    );
+    o.result.unwrap();
+    assert!(o.report.out_of_range >= 1);
+    let batches: Vec<DisplacementBatch> = decode(&o.log, DISPLACEMENT);
+    let wild = batches
+        .iter()
+        .flat_map(|b| b.displacement_m.iter())
+        .filter(|v| **v > 2.0)
+        .count();
+    assert_eq!(
+        wild, 1,
+        "the one wild sample is recorded as it came (2.147 m)"
+    );
+    assert!(decode::<RigState>(&o.log, RIG_STATE)
+        .iter()
+        .any(|s| s.note.contains("outside the sensor's range")));
+}
+
+/// An e-stop from the live view (the recorder's tap refusing) stops the run and the cell.
+#[test]
+fn the_e_stop_stops_every_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig.link");
+    let served = Served::start("../../scenes/kinematic-rig.toml", &link, "", PACE);
+    let protocol = serial_protocol();
+    let config = config(&link);
+    let mut rig = SerialRig::connect(config.clone(), &protocol, "p").unwrap();
+    let path = dir.path().join("run.mcap");
+    let source = ProtocolSource {
+        source: "p",
+        text: "",
+    };
+    let mut log = create_cell_log(&path, &config, "", &source).unwrap();
+    let mut seen = 0;
+    log.set_tap(Box::new(move |_topic: &str, _data: &[u8]| {
+        seen += 1;
+        if seen > 50 {
+            Err("e-stop from the dashboard".to_string())
+        } else {
+            Ok(())
+        }
+    }));
+    let result = execute_safely(&protocol, &mut rig, &mut log);
+    assert!(
+        matches!(result, Err(DaqError::Stopped { .. })),
+        "{result:?}"
+    );
+    log.finish().unwrap();
+    drop(rig);
+    let controller = served.stop();
+    assert!(controller.motion_stops >= 1);
+    let log = read_log(&path).unwrap();
+    assert!(last_state(&log)
+        .interlock
+        .contains("e-stop from the dashboard"));
+}
+
+/// A controller that never answers the handshake is a refused connection, quickly, with the
+/// port in the message; nothing is recorded.
+#[test]
+fn a_silent_controller_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig.link");
+    let served = Served::start("../../scenes/kinematic-rig.toml", &link, "silent", 0.0);
+    let started = Instant::now();
+    let err = SerialRig::connect(config(&link), &serial_protocol(), "p")
+        .err()
+        .unwrap();
+    assert!(matches!(err, DaqError::Link { .. }));
+    let text = err.to_string();
+    assert!(
+        text.contains("rig.link: no answer to the handshake (2 tries of 200 ms)"),
+        "{text}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(3));
+    assert_eq!(served.stop().handshakes, 0);
+}
+
+/// No port at the path (an unplugged cable before the run): refused with the path.
+#[test]
+fn a_missing_port_is_refused() {
+    let err = SerialRig::connect(
+        config(Path::new("/nonexistent/tty")),
+        &serial_protocol(),
+        "p",
+    )
+    .err()
+    .unwrap();
+    assert!(
+        err.to_string().contains("/nonexistent/tty: cannot open"),
+        "{err}"
+    );
+}
+
+/// The station going quiet (killed, unplugged at its end) trips the controller's watchdog:
+/// the simulated rig stops every motion by itself.
+#[test]
+fn the_controller_stops_motion_when_the_station_goes_quiet() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig.link");
+    let served = Served::start("../../scenes/kinematic-rig.toml", &link, "", 1.0);
+    let mut c = config(&link);
+    c.safety.watchdog_ms = 100;
+    let mut rig = SerialRig::connect(c, &serial_protocol(), "p").unwrap();
+    rig.set_shear_speed(1e-3).unwrap();
+    drop(rig);
+    std::thread::sleep(Duration::from_millis(400));
+    let controller = served.stop();
+    assert_eq!(controller.watchdog_trips, 1);
+    assert!(controller.motion_stops >= 1);
+}
+
+/// Protocols the cell cannot run are refused before anything is opened.
+#[test]
+fn protocols_the_cell_cannot_run_are_refused() {
+    let piston = protocol::parse(
+        &std::fs::read_to_string(data("short-protocol.toml")).unwrap(),
+        "short-protocol.toml",
+    )
+    .unwrap();
+    let err = SerialRig::connect(
+        config(Path::new("/dev/null")),
+        &piston,
+        "short-protocol.toml",
+    )
+    .err()
+    .unwrap();
+    assert!(
+        err.to_string().contains(
+            "short-protocol.toml: training.control: the cell's compression boundary is a stage"
+        ),
+        "{err}"
+    );
+}
