@@ -80,9 +80,13 @@ enum Command {
         /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic, analytic or dem).
         #[arg(long, value_name = "SCENE.toml")]
         scene: PathBuf,
-        /// Where the pseudo-terminal appears (a symlink to it).
+        /// Where the pseudo-terminal appears (a symlink to it); with --per-device, a folder
+        /// where one appears per device (stage, gauge, sensor, clamps, drive).
         #[arg(long, value_name = "PATH")]
         link: PathBuf,
+        /// One port per device instead of one multiplexing controller.
+        #[arg(long)]
+        per_device: bool,
         /// Faults on a schedule of the rig's clock, e.g.
         /// garbage@0.5:64,corrupt@1:2,drop@1.5:3,freeze@2:0.8,hangup@3:0.2,range@4,overpressure@5,silent
         #[arg(long, value_name = "SCHEDULE")]
@@ -304,10 +308,18 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Simrig {
             scene,
             link,
+            per_device,
             faults,
             pace,
             until,
-        } => simrig(&scene, &link, faults.as_deref().unwrap_or(""), pace, until),
+        } => simrig(
+            &scene,
+            &link,
+            per_device,
+            faults.as_deref().unwrap_or(""),
+            pace,
+            until,
+        ),
         Command::Campaign {
             file,
             out,
@@ -363,6 +375,31 @@ fn check(file: &Path) -> anyhow::Result<()> {
             "{name}: ok — campaign: {} training trajectories, {} shear measurements",
             c.trajectories.len(),
             c.measurements.len()
+        );
+        return Ok(());
+    }
+    if text
+        .parse::<toml::Table>()
+        .is_ok_and(|t| t.contains_key("link"))
+    {
+        let c = RigConfig::parse(&text, &name)?;
+        let ports = c.ports();
+        println!(
+            "{name}: ok — rig: {} port{} ({}), watchdog {} ms, over-pressure margin {} N/m{}",
+            ports.len(),
+            if ports.len() == 1 { "" } else { "s" },
+            ports
+                .iter()
+                .map(|p| p.path.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            c.safety.watchdog_ms,
+            c.safety.over_pressure_margin_n_per_m,
+            if c.sample.is_some() {
+                ", sample geometry for Φ"
+            } else {
+                ", no sample geometry (no Φ)"
+            }
         );
         return Ok(());
     }
@@ -602,6 +639,7 @@ fn run_protocol(
 fn simrig(
     scene_file: &Path,
     link: &Path,
+    per_device: bool,
     faults: &str,
     pace: f64,
     until_s: Option<f64>,
@@ -617,15 +655,47 @@ fn simrig(
     let flag = stop.clone();
     // Ctrl-C (or SIGTERM from a test) ends serving; the link is removed on the way out.
     let _ = ctrlc_flag(flag);
-    eprintln!(
-        "simrig: serving {} on {} (pace {pace}); try: shearcell run --rig serial --port {} --protocol P.toml --out RUN.mcap",
-        scene_file.display(),
-        link.display(),
-        link.display()
-    );
-    let summary = simrig::serve(
+    use shearcell_daq::serial::config::PortPlan;
+    use shearcell_daq::serial::payload::device;
+    let links: Vec<PortPlan> = if per_device {
+        std::fs::create_dir_all(link).map_err(|source| DaqError::Io {
+            path: link.display().to_string(),
+            source,
+        })?;
+        device::ALL
+            .iter()
+            .map(|&d| PortPlan {
+                path: link.join(device::name(d)).display().to_string(),
+                devices: vec![d],
+            })
+            .collect()
+    } else {
+        vec![PortPlan {
+            path: link.display().to_string(),
+            devices: device::ALL.to_vec(),
+        }]
+    };
+    if per_device {
+        let ports: Vec<String> = links
+            .iter()
+            .map(|l| format!("{} = \"{}\"", device::name(l.devices[0]), l.path))
+            .collect();
+        eprintln!(
+            "simrig: serving {} on one port per device (pace {pace}); rig.toml:\n[link]\nports = {{ {} }}",
+            scene_file.display(),
+            ports.join(", ")
+        );
+    } else {
+        eprintln!(
+            "simrig: serving {} on {} (pace {pace}); try: shearcell run --rig serial --port {} --protocol P.toml --out RUN.mcap",
+            scene_file.display(),
+            link.display(),
+            link.display()
+        );
+    }
+    let summary = simrig::serve_links(
         rig,
-        link,
+        &links,
         simrig::ServeOptions {
             pace,
             faults,

@@ -223,3 +223,45 @@ fn random_input_never_panics_the_decoder_nor_grows_it() {
     // Only unmangled frames can decode (the 1-in-4 of the third kind left intact, mostly).
     assert!(frames <= rounds);
 }
+
+#[test]
+fn random_payloads_never_panic_and_what_decodes_encodes_back_the_same() {
+    // A bounded-time fuzz run of the payload decoder: frames of every kind and device with
+    // random payloads (short ones, where the valid lengths are). A payload that decodes must be
+    // the encoding of what it decoded to: no two payloads mean the same message.
+    use shearcell_daq::serial::payload::Message;
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let kinds = [
+        Kind::Sample,
+        Kind::Command,
+        Kind::Response,
+        Kind::Hello,
+        Kind::HelloAck,
+        Kind::Event,
+    ];
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(1);
+    let (mut rounds, mut decoded) = (0usize, 0usize);
+    while std::time::Instant::now() < deadline {
+        rounds += 1;
+        let len = if rng.gen_bool(0.8) {
+            rng.gen_range(0..24)
+        } else {
+            rng.gen_range(0..900)
+        };
+        let f = Frame {
+            kind: kinds[rng.gen_range(0..kinds.len())],
+            device: rng.gen_range(0..8),
+            sequence: rng.gen(),
+            time_us: rng.gen(),
+            payload: (0..len).map(|_| rng.gen_range(0..8)).collect(),
+        };
+        if let Ok(Some(m)) = Message::decode(&f) {
+            decoded += 1;
+            assert_eq!(m.frame(f.device, f.sequence, f.time_us), f, "{m:?}");
+        }
+    }
+    assert!(
+        rounds > 1000 && decoded > 100,
+        "{rounds} rounds, {decoded} decoded"
+    );
+}

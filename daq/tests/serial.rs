@@ -4,6 +4,7 @@
 //! inject. In each faulty case the fault is detected and recorded, every sample received
 //! before it is in the finished file, motion is stopped where it must be, and nothing panics.
 
+#![cfg(feature = "serial")]
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
@@ -198,6 +199,64 @@ fn the_kinematic_rig_runs_the_protocol_over_a_pty_like_in_process() {
         .fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(peak > 1e-6 && peak < 1.2e-5, "peak displacement {peak} m");
     assert_eq!(o.log.metadata("run").unwrap()["rig_backend"], "serial");
+}
+
+/// One port per device (rig.toml's `ports`): the station opens five links, handshakes each,
+/// and runs the protocol as over one.
+#[test]
+fn one_port_per_device_runs_like_one_controller() {
+    use shearcell_daq::serial::config::PortPlan;
+    use shearcell_daq::serial::payload::device;
+    let dir = tempfile::tempdir().unwrap();
+    let plans: Vec<PortPlan> = device::ALL
+        .iter()
+        .map(|&d| PortPlan {
+            path: dir.path().join(device::name(d)).display().to_string(),
+            devices: vec![d],
+        })
+        .collect();
+    let scene = Scene::load(&data("../../scenes/kinematic-rig.toml")).unwrap();
+    let rig = rig::for_scene(scene, Sampling::default(), None).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let options = ServeOptions {
+        pace: PACE,
+        faults: Vec::new(),
+        stop: stop.clone(),
+        until_s: None,
+    };
+    let served_plans = plans.clone();
+    let thread = std::thread::spawn(move || simrig::serve_links(rig, &served_plans, options));
+    while !plans.iter().all(|p| Path::new(&p.path).exists()) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let ports: Vec<String> = plans
+        .iter()
+        .map(|p| format!("{} = \"{}\"", device::name(p.devices[0]), p.path))
+        .collect();
+    let config = RigConfig::parse(
+        &format!("[link]\nports = {{ {} }}\n", ports.join(", ")),
+        "rig.toml",
+    )
+    .unwrap();
+    let protocol = serial_protocol();
+    let mut rig = SerialRig::connect(config.clone(), &protocol, "p").unwrap();
+    let path = dir.path().join("run.mcap");
+    let source = ProtocolSource {
+        source: "p",
+        text: "",
+    };
+    let mut log = create_cell_log(&path, &config, "", &source).unwrap();
+    let run = execute_safely(&protocol, &mut rig, &mut log).unwrap();
+    log.finish().unwrap();
+    assert_eq!(run.unsettled_steps, 0);
+    assert_eq!(rig.report().devices.len(), 5);
+    let c = rig.report().counters;
+    assert_eq!((c.crc_errors, c.sequence_gaps, c.resyncs), (0, 0, 0));
+    drop(rig);
+    stop.store(true, Ordering::SeqCst);
+    thread.join().unwrap().unwrap();
+    let log = read_log(&path).unwrap();
+    assert!(displacement_samples(&log) > 9000);
 }
 
 /// A small DEM pack under the stage, over the link: the controller runs the force feedback

@@ -311,21 +311,29 @@ fn progress(frame: &mut Frame, area: Rect, state: &State, view: &View) {
             state.drive_m_per_s * 1e3
         )),
         Line::raw(format!(
-            "interlock {} · link: {} CRC errors, {} frames missing, {} resyncs",
+            "interlock {}",
             if state.rig.interlock.is_empty() {
                 "none"
             } else {
                 &state.rig.interlock
-            },
+            }
+        )),
+        Line::raw(format!(
+            "link: {} CRC · {} missing · {} resyncs · {} reconnects · {} out of range",
             state.rig.crc_errors,
             state.rig.sequence_gaps,
-            state.rig.resyncs
+            state.rig.resyncs,
+            state.rig.reconnects,
+            state.rig.out_of_range
         )),
         Line::raw(match state.dilatancy() {
             Some(d) => format!("D so far = {:.3e}", d),
             None => "D so far: - (no shear yet)".to_string(),
         }),
     ];
+    if !state.rig.note.is_empty() {
+        lines.push(Line::raw(format!("link: {}", state.rig.note)));
+    }
     if view.live {
         lines.push(Line::raw(format!(
             "view: {} messages dropped while drawing lagged (the recording has every one)",

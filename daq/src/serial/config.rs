@@ -132,6 +132,9 @@ pub struct SampleConfig {
     /// The gap less the grains' free height (the boundaries' rows), m.
     #[serde(default)]
     pub gap_offset_m: f64,
+    /// The grains' friction coefficient μ, as measured (the analysis groups runs by it).
+    #[serde(default)]
+    pub friction_coefficient: Option<f64>,
 }
 
 impl SampleConfig {

@@ -2,12 +2,16 @@
 //! (docs/rig-protocol.md). [`frame`] and [`payload`] are the wire format; [`config`] is rig.toml;
 //! [`link`] the tokio tasks that read and write the ports; [`station`] the [`crate::rig::Rig`]
 //! the executor drives, with the [`interlock`]s; [`simrig`] the simulated rig behind a
-//! pseudo-terminal, which speaks the same protocol.
+//! pseudo-terminal, which speaks the same protocol. The last three are the `serial` feature
+//! (tokio and the serial ports), which the binary enables and the replay crate does not.
 
 pub mod config;
 pub mod frame;
 pub mod interlock;
+#[cfg(feature = "serial")]
 pub mod link;
 pub mod payload;
+#[cfg(feature = "serial")]
 pub mod simrig;
+#[cfg(feature = "serial")]
 pub mod station;

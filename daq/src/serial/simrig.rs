@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use serialport::{SerialPort, TTYPort};
 
+use super::config::PortPlan;
 use super::frame::{Decoded, Decoder, Frame, Kind, VERSION};
 use super::payload::{device, DeviceInfo, Event, Message, Op, Reading, Status};
 use crate::error::{DaqError, Result};
@@ -221,8 +222,12 @@ impl Pty {
 /// The emulated controllers.
 struct Controller {
     rig: Box<dyn Rig + Send>,
-    link: PathBuf,
-    pty: Option<Pty>,
+    /// The links served and the devices on each.
+    links: Vec<PortPlan>,
+    /// Each link's pty (`None` while unplugged).
+    ptys: Vec<Option<Pty>>,
+    /// The link of the frame being answered.
+    reply_to: usize,
     options: ServeOptions,
     next_fault: usize,
     sequence: [u16; 256],
@@ -248,14 +253,33 @@ struct Controller {
     reopen_at: Option<Instant>,
 }
 
-/// Serve `rig` at `link` until `options.stop` is set (or `until_s`), then remove the link.
+/// Serve `rig` on one link carrying every device (a multiplexing controller).
 pub fn serve(rig: Box<dyn Rig + Send>, link: &Path, options: ServeOptions) -> Result<ServeSummary> {
+    let plan = PortPlan {
+        path: link.display().to_string(),
+        devices: device::ALL.to_vec(),
+    };
+    serve_links(rig, &[plan], options)
+}
+
+/// Serve `rig` on these links (one per device, or any split) until `options.stop` is set (or
+/// `until_s`), then remove the links.
+pub fn serve_links(
+    rig: Box<dyn Rig + Send>,
+    links: &[PortPlan],
+    options: ServeOptions,
+) -> Result<ServeSummary> {
     let silent = options.faults.iter().any(|f| f.fault == Fault::Silent);
     let t0 = rig.time_s();
+    let ptys = links
+        .iter()
+        .map(|l| Pty::open(Path::new(&l.path)).map(Some))
+        .collect::<Result<Vec<_>>>()?;
     let mut c = Controller {
         rig,
-        link: link.to_path_buf(),
-        pty: Some(Pty::open(link)?),
+        links: links.to_vec(),
+        ptys,
+        reply_to: 0,
         options,
         next_fault: 0,
         sequence: [0; 256],
@@ -278,7 +302,9 @@ pub fn serve(rig: Box<dyn Rig + Send>, link: &Path, options: ServeOptions) -> Re
         reopen_at: None,
     };
     let result = c.run();
-    let _ = std::fs::remove_file(link);
+    for l in links {
+        let _ = std::fs::remove_file(&l.path);
+    }
     c.summary.end_t_s = c.rig.time_s();
     result.map(|()| c.summary)
 }
@@ -295,7 +321,9 @@ impl Controller {
             }
             if self.reopen_at.is_some_and(|t| Instant::now() >= t) {
                 self.reopen_at = None;
-                self.pty = Some(Pty::open(&self.link)?);
+                for (pty, plan) in self.ptys.iter_mut().zip(&self.links) {
+                    *pty = Some(Pty::open(Path::new(&plan.path))?);
+                }
                 // The station has not been heard while the port was away.
                 self.last_heard = Instant::now();
             }
@@ -324,21 +352,18 @@ impl Controller {
 
     /// Handle everything the station sent.
     fn listen(&mut self) -> Result<()> {
-        loop {
-            let Some(pty) = &self.pty else {
-                return Ok(());
-            };
-            let frame = match pty.frames.try_recv() {
-                Ok(f) => f,
-                Err(_) => return Ok(()),
-            };
-            self.last_heard = Instant::now();
-            match frame.kind {
-                Kind::Hello if !self.silent => self.hello(&frame),
-                Kind::Command => self.command(&frame)?,
-                _ => {}
+        for link in 0..self.ptys.len() {
+            while let Some(Ok(frame)) = self.ptys[link].as_ref().map(|p| p.frames.try_recv()) {
+                self.last_heard = Instant::now();
+                self.reply_to = link;
+                match frame.kind {
+                    Kind::Hello if !self.silent => self.hello(&frame),
+                    Kind::Command => self.command(&frame)?,
+                    _ => {}
+                }
             }
         }
+        Ok(())
     }
 
     fn hello(&mut self, frame: &Frame) {
@@ -349,7 +374,7 @@ impl Controller {
             version: VERSION,
             devices: devices
                 .iter()
-                .filter(|d| device::ALL.contains(d))
+                .filter(|d| self.links[self.reply_to].devices.contains(d))
                 .map(|&d| DeviceInfo {
                     device: d,
                     firmware: FIRMWARE,
@@ -480,7 +505,9 @@ impl Controller {
             match f.fault {
                 Fault::Garbage(n) => {
                     let bytes: Vec<u8> = (0..n).map(|_| self.rng.gen()).collect();
-                    self.write(&bytes);
+                    for link in 0..self.links.len() {
+                        self.write(link, &bytes);
+                    }
                 }
                 Fault::Corrupt(n) => self.corrupt += n,
                 Fault::Drop(n) => self.drop += n,
@@ -490,7 +517,9 @@ impl Controller {
                 }
                 Fault::Hangup(s) => {
                     // The devices run on; what they send meanwhile is lost.
-                    self.pty = None;
+                    for pty in &mut self.ptys {
+                        *pty = None;
+                    }
                     self.reopen_at = Some(Instant::now() + Duration::from_secs_f64(s));
                 }
                 Fault::Range => self.range = true,
@@ -622,14 +651,25 @@ impl Controller {
             let i = bytes.len() / 2;
             bytes[i] ^= 0x10;
         }
-        self.write(&bytes);
+        // A device's frames go on its link; the controller's answers go back where the
+        // question came from, its events everywhere.
+        let links: Vec<usize> = match (d, message) {
+            (device::CONTROLLER, Message::Event(_)) => (0..self.links.len()).collect(),
+            (device::CONTROLLER, _) => vec![self.reply_to],
+            _ => (0..self.links.len())
+                .filter(|&i| self.links[i].devices.contains(&d))
+                .collect(),
+        };
+        for link in links {
+            self.write(link, &bytes);
+        }
         self.summary.frames += 1;
     }
 
     /// Write to the station; a station that does not read (none there, or gone) loses the
     /// bytes after the port's timeout, as on a real line.
-    fn write(&mut self, bytes: &[u8]) {
-        if let Some(pty) = &mut self.pty {
+    fn write(&mut self, link: usize, bytes: &[u8]) {
+        if let Some(Some(pty)) = self.ptys.get_mut(link) {
             let _ = pty.master.write_all(bytes);
         }
     }

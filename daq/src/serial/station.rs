@@ -601,6 +601,9 @@ pub fn create_cell_log(
             sample.insert(s("grain_area_m2"), geometry.grain_area_m2.to_string());
             sample.insert(s("free_width_m"), geometry.free_width_m.to_string());
             sample.insert(s("gap_offset_m"), geometry.gap_offset_m.to_string());
+            if let Some(mu) = geometry.friction_coefficient {
+                sample.insert(s("friction_coefficient"), mu.to_string());
+            }
         }
         log.write_metadata("sample", &sample)?;
         log.write_metadata(
