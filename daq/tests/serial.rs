@@ -110,12 +110,7 @@ fn run_over_serial(
     let mut config = config(&link);
     tweak(&mut config);
     let mut rig = SerialRig::connect(config.clone(), protocol, "serial-protocol.toml").unwrap();
-    let path = dir.path().join("run.mcap");
-    let source = ProtocolSource {
-        source: "serial-protocol.toml",
-        text: "",
-    };
-    let mut log = create_cell_log(&path, &config, "", &source).unwrap();
+    let (path, mut log) = cell_log(dir.path(), &config);
     let result = execute_safely(protocol, &mut rig, &mut log);
     log.finish().unwrap();
     let report = rig.report();
@@ -129,6 +124,17 @@ fn run_over_serial(
         log: read_log(&path).unwrap(),
         controller,
     }
+}
+
+/// The log of a run on the cell, in `dir`.
+fn cell_log(dir: &Path, config: &RigConfig) -> (PathBuf, shearcell_daq::log::LogWriter) {
+    let path = dir.join("run.mcap");
+    let source = ProtocolSource {
+        source: "serial-protocol.toml",
+        text: "",
+    };
+    let log = create_cell_log(&path, config, "", &source).unwrap();
+    (path, log)
 }
 
 fn serial_protocol() -> Protocol {
@@ -240,12 +246,7 @@ fn one_port_per_device_runs_like_one_controller() {
     .unwrap();
     let protocol = serial_protocol();
     let mut rig = SerialRig::connect(config.clone(), &protocol, "p").unwrap();
-    let path = dir.path().join("run.mcap");
-    let source = ProtocolSource {
-        source: "p",
-        text: "",
-    };
-    let mut log = create_cell_log(&path, &config, "", &source).unwrap();
+    let (path, mut log) = cell_log(dir.path(), &config);
     let run = execute_safely(&protocol, &mut rig, &mut log).unwrap();
     log.finish().unwrap();
     assert_eq!(run.unsettled_steps, 0);
@@ -390,7 +391,7 @@ fn an_out_of_range_reading_is_recorded_and_counted() {
         &serial_protocol(),
         "range@0.3",
         PACE,
-        |_| {},
+        |c| c.safety.displacement_range_m = Some([-5e-3, 5e-3]),
     );
     o.result.unwrap();
     assert!(o.report.out_of_range >= 1);
@@ -418,12 +419,7 @@ fn the_e_stop_stops_every_motion() {
     let protocol = serial_protocol();
     let config = config(&link);
     let mut rig = SerialRig::connect(config.clone(), &protocol, "p").unwrap();
-    let path = dir.path().join("run.mcap");
-    let source = ProtocolSource {
-        source: "p",
-        text: "",
-    };
-    let mut log = create_cell_log(&path, &config, "", &source).unwrap();
+    let (path, mut log) = cell_log(dir.path(), &config);
     let mut seen = 0;
     log.set_tap(Box::new(move |_topic: &str, _data: &[u8]| {
         seen += 1;

@@ -8,7 +8,7 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::canvas::{Canvas, Circle};
-use ratatui::widgets::{Axis, Block, Borders, Chart, Dataset, Gauge, GraphType, Paragraph};
+use ratatui::widgets::{Axis, Block, Borders, Chart, Dataset, Gauge, GraphType, Paragraph, Wrap};
 use ratatui::Frame;
 
 use crate::state::{State, WINDOW_S};
@@ -238,6 +238,19 @@ fn gauge_and_gap(frame: &mut Frame, area: Rect, state: &State, view: &View) {
 }
 
 fn loops(frame: &mut Frame, area: Rect, state: &State, view: &View) {
+    if !state.phi_known && state.t_s > 0.0 {
+        let text = "no Φ: the log's sample metadata has no grain_area_m2 and free_width_m \
+                    (rig.toml [sample] on the cell)";
+        frame.render_widget(
+            Paragraph::new(text).wrap(Wrap { trim: true }).block(
+                Block::default()
+                    .borders(Borders::ALL)
+                    .title("P [N/m] against Φ"),
+            ),
+            area,
+        );
+        return;
+    }
     let x = bounds(state.loop_now.iter().chain(&state.loop_before).map(|p| p.1));
     let y = bounds(state.loop_now.iter().chain(&state.loop_before).map(|p| p.0));
     let now: Vec<(f64, f64)> = state.loop_now.iter().map(|(p, f)| (*f, *p)).collect();
@@ -328,6 +341,9 @@ fn progress(frame: &mut Frame, area: Rect, state: &State, view: &View) {
         )),
         Line::raw(match state.dilatancy() {
             Some(d) => format!("D so far = {:.3e}", d),
+            None if !state.phi_known && state.t_s > 0.0 => {
+                "D so far: - (no Φ: no sample geometry)".to_string()
+            }
             None => "D so far: - (no shear yet)".to_string(),
         }),
     ];

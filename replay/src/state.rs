@@ -56,6 +56,8 @@ pub struct State {
     pub diagnostics: Option<SimDiagnostics>,
     /// The time of the newest record applied, s.
     pub t_s: f64,
+    /// Whether the log gives the sample geometry Φ needs (the P–Φ loops and D need it).
+    pub phi_known: bool,
 }
 
 fn trim<T>(q: &mut VecDeque<(f64, T)>, now: f64)
@@ -82,6 +84,7 @@ impl State {
     /// Apply one record.
     pub fn apply(&mut self, t: f64, record: &Record, phi: Option<&PhiGeometry>) {
         self.t_s = t;
+        self.phi_known = phi.is_some();
         match record {
             Record::Displacement(b) => {
                 self.delta_rate_hz = b.sample_rate_hz;

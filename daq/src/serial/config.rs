@@ -88,9 +88,10 @@ pub struct SafetyConfig {
     #[serde(default = "default_watchdog_ms")]
     pub watchdog_ms: u64,
     /// The displacement sensor's range [min, max], m: a sample outside is counted and reported
-    /// as out of range (recorded as measured, never clipped). Default ±5 mm.
-    #[serde(default = "default_sensor_range")]
-    pub displacement_range_m: [f64; 2],
+    /// as out of range (recorded as measured, never clipped). Default: none (a simulated rig's
+    /// sensor follows the boundary through the whole training, centimetres).
+    #[serde(default)]
+    pub displacement_range_m: Option<[f64; 2]>,
     /// The force gauge's range, N/m (a reading above it is out of range). Default 1000.
     #[serde(default = "default_gauge_range")]
     pub gauge_range_n_per_m: f64,
@@ -102,9 +103,6 @@ fn default_margin() -> f64 {
 fn default_watchdog_ms() -> u64 {
     500
 }
-fn default_sensor_range() -> [f64; 2] {
-    [-5e-3, 5e-3]
-}
 fn default_gauge_range() -> f64 {
     1000.0
 }
@@ -115,7 +113,7 @@ impl Default for SafetyConfig {
             over_pressure_margin_n_per_m: default_margin(),
             soft_limits_m: None,
             watchdog_ms: default_watchdog_ms(),
-            displacement_range_m: default_sensor_range(),
+            displacement_range_m: None,
             gauge_range_n_per_m: default_gauge_range(),
         }
     }
@@ -263,7 +261,10 @@ impl RigConfig {
                 "safety.soft_limits_m",
                 s.soft_limits_m.unwrap_or([0.0, 1.0]),
             ),
-            ("safety.displacement_range_m", s.displacement_range_m),
+            (
+                "safety.displacement_range_m",
+                s.displacement_range_m.unwrap_or([0.0, 1.0]),
+            ),
         ] {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return bad(

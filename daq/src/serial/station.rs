@@ -339,7 +339,11 @@ impl SerialRig {
     ) -> Result<()> {
         match message {
             Message::Sample(Reading::DisplacementNm(nm)) => {
-                let [lo, hi] = self.config.safety.displacement_range_m;
+                let [lo, hi] = self
+                    .config
+                    .safety
+                    .displacement_range_m
+                    .unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
                 let displacement_m: Vec<f64> = nm.iter().map(|&v| f64::from(v) * 1e-9).collect();
                 let outside = displacement_m
                     .iter()
