@@ -41,7 +41,7 @@ impl Simrig {
 
     /// Stop it; what it printed.
     fn stop(mut self) -> String {
-        signal(&self.child, "TERM");
+        signal(&self.child, nix::sys::signal::Signal::SIGTERM);
         let status = self.child.wait().unwrap();
         let mut said = String::new();
         if let Some(mut e) = self.child.stderr.take() {
@@ -52,13 +52,9 @@ impl Simrig {
     }
 }
 
-fn signal(child: &Child, name: &str) {
-    let ok = std::process::Command::new("kill")
-        .args([format!("-{name}"), child.id().to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok);
+fn signal(child: &Child, signal: nix::sys::signal::Signal) {
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(child.id()).unwrap());
+    nix::sys::signal::kill(pid, signal).unwrap();
 }
 
 fn rig_toml(dir: &Path, link: &Path) -> PathBuf {
@@ -207,7 +203,7 @@ fn ctrl_c_stops_the_run_and_the_cell_and_finishes_the_log() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
-    signal(&run, "INT");
+    signal(&run, nix::sys::signal::Signal::SIGINT);
     let status = run.wait().unwrap();
     let said = simrig.stop();
     assert_eq!(status.code(), Some(1));
