@@ -172,10 +172,33 @@ enum Command {
         #[arg(long, value_enum, default_value = "csv")]
         format: ExportFormat,
     },
+    /// Studies of the digital twin.
+    Study {
+        #[command(subcommand)]
+        what: StudyCommand,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum StudyCommand {
+    /// What accuracy costs in time: dt, the equilibrium tolerance, the skin and the number of
+    /// disks against the error on restitution, Φ_1(P_max), ⟨δ⟩ and D; a table (DIR/accuracy.md,
+    /// .csv) and plots of error against wall time with the Pareto front (resumable).
+    Accuracy {
+        /// The output folder.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// A small study that runs in a minute (20 + 20 disks, two settings a knob).
+        #[arg(long)]
+        quick: bool,
+        /// Runs at once (default 1: each run's wall time is its own).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
     },
 }
 
@@ -343,6 +366,9 @@ fn run(command: Command) -> Result<(), Failure> {
             topic,
             format,
         } => export(&file, &topic, format),
+        Command::Study {
+            what: StudyCommand::Accuracy { out, quick, jobs },
+        } => study_accuracy(&out, quick, jobs),
         Command::Bench {
             what:
                 BenchCommand::Step {
@@ -707,6 +733,20 @@ fn simrig(
         "simrig: {} handshakes, {} commands, {} frames, {:.3} s of rig time",
         summary.handshakes, summary.commands, summary.frames, summary.end_t_s
     );
+    Ok(())
+}
+
+fn study_accuracy(out: &Path, quick: bool, jobs: usize) -> anyhow::Result<()> {
+    let study = shearcell_study::accuracy::run(
+        out,
+        shearcell_study::accuracy::StudyOptions { quick, jobs },
+    )
+    .map_err(|e| anyhow::anyhow!("study accuracy: {e}"))?;
+    let table = std::fs::read_to_string(out.join("accuracy.md")).unwrap_or_default();
+    println!("{table}");
+    for f in &study.files {
+        println!("wrote {}", f.display());
+    }
     Ok(())
 }
 

@@ -13,6 +13,7 @@ pub mod report;
 pub mod run;
 pub mod spectrum;
 pub mod stats;
+pub mod tradeoff;
 
 pub use error::{AnalysisError, Result};
 pub use pipeline::{analyze, Analysis};

@@ -719,3 +719,123 @@ fn packing<DB: DrawingBackend>(
     }
     Ok(())
 }
+
+/// One knob's points on the trade-off plot: (wall time s, error).
+pub struct TradeoffSeries {
+    /// The knob, as the legend says it.
+    pub label: String,
+    /// (wall time, error) of each setting, with the setting's name.
+    pub points: Vec<(f64, f64, String)>,
+}
+
+/// Error against wall time on log axes, one marker series per knob, the Pareto front over all
+/// of them as a line and `floor` (the seed-to-seed spread) as a dashed level, as NAME.svg and
+/// NAME.png in `dir`. Points with an error of 0 (exactly the reference) cannot be shown on a
+/// log axis: the title counts them.
+pub fn write_tradeoff_plot(
+    series: &[TradeoffSeries],
+    floor: Option<f64>,
+    y_desc: &str,
+    dir: &Path,
+    name: &str,
+) -> Result<Vec<PathBuf>, String> {
+    register_font()?;
+    std::fs::create_dir_all(dir).map_err(err)?;
+    let mut files = Vec::new();
+    render!(dir, name, files, |root| tradeoff(
+        &root, series, floor, y_desc
+    ));
+    Ok(files)
+}
+
+fn tradeoff<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    series: &[TradeoffSeries],
+    floor: Option<f64>,
+    y_desc: &str,
+) -> PlotResult {
+    let all: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|(t, e, _)| (*t, *e)))
+        .collect();
+    let shown: Vec<(f64, f64)> = all
+        .iter()
+        .copied()
+        .filter(|(t, e)| *t > 0.0 && *e > 0.0)
+        .collect();
+    let hidden = all.len() - shown.len();
+    // Whole decades, so that a log axis always has labelled ticks.
+    let decades = |(lo, hi): (f64, f64)| {
+        (
+            10f64.powf(lo.log10().floor()),
+            10f64.powf(hi.log10().ceil().max(lo.log10().floor() + 1.0)),
+        )
+    };
+    let (x_lo, x_hi) = decades(log_range(shown.iter().map(|p| p.0)));
+    let (y_lo, y_hi) = decades(log_range(shown.iter().map(|p| p.1).chain(floor)));
+    let title = if hidden > 0 {
+        format!("error against wall time ({hidden} settings equal to their reference, error 0, not shown)")
+    } else {
+        "error against wall time".to_string()
+    };
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", CAPTION))
+        .margin(20)
+        .x_label_area_size(60)
+        .y_label_area_size(100)
+        .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale())
+        .map_err(err)?;
+    axes(&mut chart, "wall time per run [s]", y_desc)?;
+    for (k, s) in series.iter().enumerate() {
+        let c = color(k);
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .map(|(t, e, _)| (*t, *e))
+            .filter(|(t, e)| *t > 0.0 && *e > 0.0)
+            .collect();
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 6, c.filled())))
+            .map_err(err)?
+            .label(s.label.clone())
+            .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
+        chart
+            .draw_series(
+                s.points
+                    .iter()
+                    .filter(|(t, e, _)| *t > 0.0 && *e > 0.0)
+                    .map(|(t, e, name)| {
+                        Text::new(
+                            name.clone(),
+                            (*t, *e),
+                            ("sans-serif", LABEL - 4).into_font(),
+                        )
+                    }),
+            )
+            .map_err(err)?;
+    }
+    let front: Vec<(f64, f64)> = crate::tradeoff::pareto_front(&shown);
+    chart
+        .draw_series(LineSeries::new(front, BLACK.stroke_width(2)))
+        .map_err(err)?
+        .label("Pareto front")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    if let Some(f) = floor.filter(|f| *f > 0.0) {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x_lo, f), (x_hi, f)],
+                8,
+                6,
+                RGBColor(127, 127, 127).stroke_width(2),
+            ))
+            .map_err(err)?
+            .label("seed-to-seed spread")
+            .legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 20, y)],
+                    RGBColor(127, 127, 127).stroke_width(2),
+                )
+            });
+    }
+    legend(&mut chart)
+}

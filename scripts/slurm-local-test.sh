@@ -1,0 +1,104 @@
+#!/usr/bin/env bash
+# A campaign on a real Slurm: install Debian's slurm-wlm and munge (if missing), start a
+# single-node cluster on localhost (munged, slurmctld, slurmd; state in a scratch folder),
+# submit the campaign's job arrays with the scripts `shearcell campaign --slurm` writes, wait
+# for them, and check that every run's result equals a local run's. Stops the daemons it
+# started on the way out.
+#
+# Usage: [SHEARCELL_BIN=...] scripts/slurm-local-test.sh [CAMPAIGN.toml] [SCRATCH_DIR]
+#   (default: tests/data/campaign-small/campaign.toml, 4 runs of a few seconds; run as root or
+#   with sudo, which the daemons need)
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+campaign="${1:-$root/tests/data/campaign-small/campaign.toml}"
+scratch="${2:-/tmp/shearcell-slurm}"
+sudo=""; [ "$(id -u)" = 0 ] || sudo=sudo
+if ! command -v slurmctld > /dev/null || ! command -v munged > /dev/null; then
+  echo "== apt-get install slurm-wlm munge"
+  $sudo apt-get update -qq && $sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq slurm-wlm munge > /dev/null
+fi
+# SHEARCELL_BIN: a binary already built (CI passes the test build's); default: a release build.
+bin="${SHEARCELL_BIN:-}"
+if [ -z "$bin" ]; then
+  cargo build --release --manifest-path "$root/Cargo.toml" -q
+  bin="$root/target/release/shearcell"
+fi
+rm -rf "$scratch"; mkdir -p "$scratch"/{state,spool,log}
+conf="$scratch/slurm.conf"
+host=$(hostname -s)
+cpus=$(nproc)
+cat > "$conf" <<CONF
+ClusterName=shearcell-test
+SlurmctldHost=$host
+SlurmUser=$(id -un)
+AuthType=auth/munge
+StateSaveLocation=$scratch/state
+SlurmdSpoolDir=$scratch/spool
+SlurmctldPidFile=$scratch/slurmctld.pid
+SlurmdPidFile=$scratch/slurmd.pid
+SlurmctldLogFile=$scratch/log/slurmctld.log
+SlurmdLogFile=$scratch/log/slurmd.log
+ProctrackType=proctrack/linuxproc
+TaskPlugin=task/none
+SelectType=select/cons_tres
+SelectTypeParameters=CR_Core
+ReturnToService=2
+MpiDefault=none
+JobAcctGatherType=jobacct_gather/none
+NodeName=$host CPUs=$cpus State=UNKNOWN
+PartitionName=test Nodes=$host Default=YES MaxTime=INFINITE State=UP
+CONF
+export SLURM_CONF="$conf"
+started=()
+cleanup() {
+  for pid in "${started[@]}"; do $sudo kill "$pid" 2> /dev/null || true; done
+}
+trap cleanup EXIT
+if ! pgrep -x munged > /dev/null; then
+  [ -f /etc/munge/munge.key ] || $sudo mungekey --create > /dev/null
+  $sudo mkdir -p /run/munge && $sudo chown munge: /run/munge 2> /dev/null || true
+  $sudo -u munge munged 2> /dev/null || $sudo munged --force
+  started+=("$(pgrep -xn munged)")
+fi
+$sudo env SLURM_CONF="$conf" slurmctld
+$sudo env SLURM_CONF="$conf" slurmd
+sleep 1
+started+=("$(cat "$scratch/slurmctld.pid")" "$(cat "$scratch/slurmd.pid")")
+for _ in $(seq 60); do
+  state=$(sinfo -h -N -o %T 2> /dev/null | head -1)
+  [ "$state" = idle ] && break
+  sleep 1
+done
+echo "== single-node Slurm on $host: node $state ($(sinfo --version))"
+[ "$state" = idle ] || { cat "$scratch/log/slurmctld.log" "$scratch/log/slurmd.log"; exit 1; }
+
+echo "== local run"
+"$bin" campaign "$campaign" --out "$scratch/local" --quiet > /dev/null
+echo "== the same campaign as Slurm job arrays"
+"$bin" campaign "$campaign" --out "$scratch/cluster" --slurm
+bash "$scratch/cluster/slurm/submit.sh"
+for _ in $(seq 900); do
+  [ -z "$(squeue -h -o %i)" ] && break
+  sleep 1
+done
+[ -z "$(squeue -h -o %i)" ] || { echo "jobs still queued after 15 minutes"; squeue; exit 1; }
+failed=$(sacct -n -X -o State 2> /dev/null | grep -vc COMPLETED || true)
+echo "== jobs done ($(ls "$scratch/cluster/slurm/logs" | wc -l) job logs)"
+python3 - "$scratch/local/manifest.json" "$scratch/cluster/manifest.json" <<'PY'
+import json, sys
+def results(path):
+    m = json.load(open(path))
+    out = {}
+    for kind in ("trajectories", "measurements"):
+        for t in m[kind]:
+            s = dict(t["summary"])
+            s.pop("wall_time_s", None)
+            out[t["id"]] = json.dumps(s, sort_keys=True)
+    return out
+local, cluster = results(sys.argv[1]), results(sys.argv[2])
+assert local.keys() == cluster.keys(), (sorted(local), sorted(cluster))
+diff = [k for k in local if local[k] != cluster[k]]
+assert not diff, f"results differ: {diff}"
+print(f"== {len(local)} tasks run as Slurm job arrays: every result equals the local run's")
+PY
+[ "$failed" = 0 ] || { echo "$failed Slurm jobs did not complete"; sacct -X; exit 1; }
