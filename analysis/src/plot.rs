@@ -728,8 +728,8 @@ pub struct TradeoffSeries {
     pub points: Vec<(f64, f64, String)>,
 }
 
-/// Error against wall time on log axes, one marker series per knob, the Pareto front over all
-/// of them as a line and `floor` (the seed-to-seed spread) as a dashed level, as NAME.svg and
+/// Error against wall time on log axes, one marker series per knob with its Pareto front as a
+/// line (each knob's errors are against its own reference), and `floor` (the seed-to-seed spread) as a dashed level, as NAME.svg and
 /// NAME.png in `dir`. Points with an error of 0 (exactly the reference) cannot be shown on a
 /// log axis: the title counts them.
 pub fn write_tradeoff_plot(
@@ -774,7 +774,11 @@ fn tradeoff<DB: DrawingBackend>(
     let (x_lo, x_hi) = decades(log_range(shown.iter().map(|p| p.0)));
     let (y_lo, y_hi) = decades(log_range(shown.iter().map(|p| p.1).chain(floor)));
     let title = if hidden > 0 {
-        format!("error against wall time ({hidden} settings equal to their reference, error 0, not shown)")
+        format!(
+            "error against wall time ({hidden} setting{} equal to {} reference, error 0, not shown)",
+            if hidden == 1 { "" } else { "s" },
+            if hidden == 1 { "its" } else { "their" }
+        )
     } else {
         "error against wall time".to_string()
     };
@@ -814,12 +818,27 @@ fn tradeoff<DB: DrawingBackend>(
             )
             .map_err(err)?;
     }
-    let front: Vec<(f64, f64)> = crate::tradeoff::pareto_front(&shown);
-    chart
-        .draw_series(LineSeries::new(front, BLACK.stroke_width(2)))
-        .map_err(err)?
-        .label("Pareto front")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    // Each knob's front: its errors are against its own reference, so fronts are per knob.
+    for (k, s) in series.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .map(|(t, e, _)| (*t, *e))
+            .filter(|(t, e)| *t > 0.0 && *e > 0.0)
+            .collect();
+        let front = crate::tradeoff::pareto_front(&pts);
+        if front.len() > 1 {
+            let c = color(k);
+            let line = chart
+                .draw_series(LineSeries::new(front, c.stroke_width(2)))
+                .map_err(err)?;
+            if k == 0 {
+                line.label("Pareto front (per knob)").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
+                });
+            }
+        }
+    }
     if let Some(f) = floor.filter(|f| *f > 0.0) {
         chart
             .draw_series(DashedLineSeries::new(

@@ -669,6 +669,12 @@ fn write(study: &mut Study, out: &Path) -> Result<(), String> {
             |r: &Row| r.phi_error,
             study.floor.map(|f| f[0]),
         ),
+        (
+            "accuracy_restitution",
+            "|Δe| (head-on collision)",
+            |r: &Row| r.restitution_error,
+            None,
+        ),
     ] {
         let series: Vec<TradeoffSeries> = [Knob::Dt, Knob::Tolerance, Knob::Skin]
             .iter()
@@ -681,6 +687,7 @@ fn write(study: &mut Study, out: &Path) -> Result<(), String> {
                     .filter_map(|r| Some((r.measured.wall_s, pick(r)?, r.setting.clone())))
                     .collect(),
             })
+            .filter(|s: &TradeoffSeries| !s.points.is_empty())
             .collect();
         study
             .files
