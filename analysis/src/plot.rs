@@ -817,18 +817,9 @@ fn tradeoff<DB: DrawingBackend>(
                     }),
             )
             .map_err(err)?;
-    }
-    // Each knob's front: its errors are against its own reference, so fronts are per knob.
-    for (k, s) in series.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = s
-            .points
-            .iter()
-            .map(|(t, e, _)| (*t, *e))
-            .filter(|(t, e)| *t > 0.0 && *e > 0.0)
-            .collect();
+        // Each knob's own front: its errors are against its own reference.
         let front = crate::tradeoff::pareto_front(&pts);
         if front.len() > 1 {
-            let c = color(k);
             let line = chart
                 .draw_series(LineSeries::new(front, c.stroke_width(2)))
                 .map_err(err)?;
