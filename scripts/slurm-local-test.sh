@@ -52,6 +52,13 @@ export SLURM_CONF="$conf"
 started=()
 cleanup() {
   for pid in "${started[@]}"; do $sudo kill "$pid" 2> /dev/null || true; done
+  # slurmctld saves its state on the way out: wait (up to 15 s) until every daemon is gone.
+  for _ in $(seq 30); do
+    alive=0
+    for pid in "${started[@]}"; do kill -0 "$pid" 2> /dev/null && alive=1; done
+    [ "$alive" = 0 ] && break
+    sleep 0.5
+  done
 }
 trap cleanup EXIT
 if ! pgrep -x munged > /dev/null; then
