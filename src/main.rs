@@ -88,7 +88,7 @@ enum Command {
         #[arg(long)]
         per_device: bool,
         /// Faults on a schedule of the rig's clock, e.g.
-        /// garbage@0.5:64,corrupt@1:2,drop@1.5:3,freeze@2:0.8,hangup@3:0.2,range@4,overpressure@5,silent
+        /// garbage@0.5:64,corrupt@1:2,drop@1.5:3,freeze@2:0.8,hangup@3:0.2,range@4,overpressure@5,mute@6,silent
         #[arg(long, value_name = "SCHEDULE")]
         faults: Option<String>,
         /// Rig time per wall time: 1 real time, 10 ten times faster, 0 as fast as it goes.

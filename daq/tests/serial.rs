@@ -356,6 +356,20 @@ fn a_frozen_stream_trips_the_watchdog() {
     assert_tripped(&o, "watchdog: no displacement frame");
 }
 
+/// A controller whose answers stop coming (its replies lost, the samples still streaming): the
+/// next command is resent once, then the device is declared lost and the run ends.
+#[test]
+fn an_unanswered_command_is_a_lost_device() {
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &serial_protocol(),
+        "mute@0.15",
+        PACE,
+        |_| {},
+    );
+    assert_tripped(&o, "lost device: the stage did not answer HoldForce");
+}
+
 #[test]
 fn over_pressure_stops_the_stage() {
     let o = run_over_serial(

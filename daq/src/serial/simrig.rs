@@ -52,12 +52,15 @@ pub enum Fault {
     Range,
     /// One gauge reading of 2000 N/m.
     OverPressure,
+    /// From now on, commands are carried out but never answered (a controller whose replies
+    /// are lost), while the samples stream on.
+    Mute,
     /// The handshake is never answered (at any time: the controller is mute from the start).
     Silent,
 }
 
 /// Parse a fault schedule: `KIND@T[:ARG],…` with T in s of the rig's clock, e.g.
-/// `garbage@0.5:64,drop@1:3,freeze@2:0.8,hangup@3:0.2,range@4,overpressure@5,silent`.
+/// `garbage@0.5:64,drop@1:3,freeze@2:0.8,hangup@3:0.2,range@4,overpressure@5,mute@6,silent`.
 pub fn parse_faults(spec: &str) -> std::result::Result<Vec<ScheduledFault>, String> {
     let mut faults = Vec::new();
     for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
@@ -102,9 +105,10 @@ pub fn parse_faults(spec: &str) -> std::result::Result<Vec<ScheduledFault>, Stri
             "hangup" => Fault::Hangup(seconds()?),
             "range" => Fault::Range,
             "overpressure" => Fault::OverPressure,
+            "mute" => Fault::Mute,
             _ => {
                 return Err(format!(
-                    "'{item}': unknown fault '{kind}'; expected garbage, corrupt, drop, freeze, hangup, range, overpressure or silent"
+                    "'{item}': unknown fault '{kind}'; expected garbage, corrupt, drop, freeze, hangup, range, overpressure, mute or silent"
                 ))
             }
         };
@@ -243,6 +247,7 @@ struct Controller {
     drop: usize,
     range: bool,
     overpressure: bool,
+    muted: bool,
     silent: bool,
     next_slow_t_s: [f64; 2],
     rng: rand_chacha::ChaCha8Rng,
@@ -294,6 +299,7 @@ pub fn serve_links(
         drop: 0,
         range: false,
         overpressure: false,
+        muted: false,
         silent,
         next_slow_t_s: [t0, t0],
         rng: rand_chacha::ChaCha8Rng::seed_from_u64(7),
@@ -404,7 +410,9 @@ impl Controller {
             Err(_) => Status::OutOfRange,
         };
         self.summary.commands += 1;
-        self.send(frame.device, &Message::Response { id, status });
+        if !self.muted {
+            self.send(frame.device, &Message::Response { id, status });
+        }
         Ok(())
     }
 
@@ -524,6 +532,7 @@ impl Controller {
                 }
                 Fault::Range => self.range = true,
                 Fault::OverPressure => self.overpressure = true,
+                Fault::Mute => self.muted = true,
                 Fault::Silent => {}
             }
         }
