@@ -241,6 +241,7 @@ fn every_shipped_campaign_validates() {
     for name in [
         "campaigns/demo/campaign.toml",
         "campaigns/paper/campaign.toml",
+        "campaigns/reproduction/campaign.toml",
     ] {
         let out = shearcell(&["check", workspace(name).to_str().unwrap()]);
         assert!(out.status.success(), "{name}: {}", text(&out.stderr));
