@@ -4,6 +4,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+use common::data;
+
 use std::path::{Path, PathBuf};
 
 use shearcell_daq::campaign::layout::Layout;
@@ -15,12 +18,6 @@ use shearcell_daq::rig::dem::DemRig;
 use shearcell_daq::schema::{ProtocolPhase, StagePosition, PROTOCOL_PHASE, STAGE_POSITION};
 use shearcell_daq::sim_record::{create_run_log, ProtocolSource};
 use shearcell_daq::DaqError;
-
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/data")
-        .join(name)
-}
 
 fn stage_samples(log: &Log) -> Vec<StagePosition> {
     log.topic(STAGE_POSITION)

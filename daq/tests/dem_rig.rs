@@ -5,7 +5,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::{Path, PathBuf};
+mod common;
+use common::{data, decode};
+
+use std::path::Path;
 
 use shearcell_daq::executor::execute;
 use shearcell_daq::log::{read_log, Log, LogOptions, LogWriter};
@@ -17,18 +20,6 @@ use shearcell_daq::schema::{
 };
 use shearcell_daq::DaqError;
 use shearcell_sim::Scene;
-
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/data")
-        .join(name)
-}
-
-fn decode<T: serde::de::DeserializeOwned>(log: &Log, topic: &str) -> Vec<T> {
-    log.topic(topic)
-        .map(|m| serde_json::from_slice(&m.data).unwrap())
-        .collect()
-}
 
 fn run(scene: &str, protocol: &Protocol, dir: &Path) -> Log {
     let scene = Scene::load(&data(scene)).unwrap();

@@ -7,6 +7,9 @@
 #![cfg(feature = "serial")]
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+use common::{data, decode};
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -26,18 +29,6 @@ use shearcell_daq::serial::station::{create_cell_log, LinkReport, SerialRig};
 use shearcell_daq::sim_record::ProtocolSource;
 use shearcell_daq::{DaqError, Result};
 use shearcell_sim::Scene;
-
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/data")
-        .join(name)
-}
-
-fn decode<T: serde::de::DeserializeOwned>(log: &Log, topic: &str) -> Vec<T> {
-    log.topic(topic)
-        .map(|m| serde_json::from_slice(&m.data).unwrap())
-        .collect()
-}
 
 /// The simulated rig of `scene`, served at `link` on a thread.
 struct Served {
