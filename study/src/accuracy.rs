@@ -146,6 +146,20 @@ pub struct Measured {
     pub refused: Option<String>,
 }
 
+impl Measured {
+    /// A setting that could not run (or did not finish) after `wall_s`, and why.
+    fn refused(id: &str, wall_s: f64, why: String) -> Measured {
+        Measured {
+            id: id.to_string(),
+            wall_s,
+            phi_max: None,
+            mean_dilation_m: None,
+            dilatancy: None,
+            refused: Some(why),
+        }
+    }
+}
+
 /// One row of the study: a setting, what it measured, its errors against its knob's reference.
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
@@ -303,18 +317,10 @@ fn measure(s: &Setting, runs: &Path, quick: bool) -> Result<Measured, String> {
             return Ok(m);
         }
     }
-    let refused = |why: String| Measured {
-        id: id.clone(),
-        wall_s: 0.0,
-        phi_max: None,
-        mean_dilation_m: None,
-        dilatancy: None,
-        refused: Some(why),
-    };
     let scene_spec = s.scene()?;
     let scene_text = toml::to_string(&scene_spec).map_err(|e| e.to_string())?;
     let measured = match shearcell_sim::scene::validate::build(scene_spec, &id) {
-        Err(e) => refused(e.to_string()),
+        Err(e) => Measured::refused(&id, 0.0, e.to_string()),
         Ok(scene) => run_protocol(&id, scene, &scene_text, &s.protocol(quick)?, runs)?,
     };
     let text = serde_json::to_string_pretty(&measured).map_err(|e| e.to_string())?;
@@ -351,14 +357,7 @@ fn run_protocol(
     log.finish().map_err(|e| e.to_string())?;
     if let Err(e) = run {
         // An unstable run is a result of the study, not its failure.
-        return Ok(Measured {
-            id: id.to_string(),
-            wall_s,
-            phi_max: None,
-            mean_dilation_m: None,
-            dilatancy: None,
-            refused: Some(e.to_string()),
-        });
+        return Ok(Measured::refused(id, wall_s, e.to_string()));
     }
     std::fs::rename(&partial, &path).map_err(io(&path))?;
     let loaded = shearcell_replay::runs::load_run(&path, None).map_err(|e| e.to_string())?;

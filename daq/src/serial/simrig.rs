@@ -641,8 +641,7 @@ impl Controller {
     }
 
     fn send_reading(&mut self, d: u8, reading: Reading) {
-        let t_us = (self.rig.time_s() * 1e6).round() as u64;
-        self.send_at(d, &Message::Sample(reading), t_us);
+        self.send(d, &Message::Sample(reading));
     }
 
     fn send(&mut self, d: u8, message: &Message) {
