@@ -15,7 +15,7 @@ scratch="${2:-/tmp/shearcell-slurm}"
 sudo=""; [ "$(id -u)" = 0 ] || sudo=sudo
 if ! command -v slurmctld > /dev/null || ! command -v munged > /dev/null; then
   echo "== apt-get install slurm-wlm munge"
-  $sudo apt-get update -qq && $sudo DEBIAN_FRONTEND=noninteractive apt-get install -y -qq slurm-wlm munge > /dev/null
+  $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq slurm-wlm munge > /dev/null
 fi
 # SHEARCELL_BIN: a binary already built (CI passes the test build's); default: a release build.
 bin="${SHEARCELL_BIN:-}"

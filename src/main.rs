@@ -944,7 +944,7 @@ fn analyze(
     } else {
         print!("{}", shearcell_analysis::report::table(&analysis));
     }
-    // The numbers are written even when the plots cannot be (no font): report that last.
+    // The numbers are written even when the plots cannot be: report that last.
     let plot_error = match plots {
         Ok(p) => {
             files.extend(p);

@@ -2,8 +2,8 @@
 //! X_n against n (log-log) with its fits, δ(t), the averaged spectrum S(f), ⟨δ⟩ against γ̇ for
 //! each μ, A[D_{n+1} − D_n] against n with its fits, and a picture of a packing.
 //!
-//! Text is drawn with a TrueType font read at run time: `SHEARCELL_FONT`, else DejaVu Sans where
-//! Debian's fonts-dejavu-core puts it. Log axes show only positive values; what a log axis cannot
+//! Text is drawn with DejaVu Sans, embedded in the binary (the `dejavu` crate), so plots need
+//! nothing installed; `SHEARCELL_FONT=/path/to/font.ttf` overrides it. Log axes show only positive values; what a log axis cannot
 //! show (a zero or negative difference) is counted in the figure's caption, never dropped silently.
 
 use std::path::{Path, PathBuf};
@@ -17,13 +17,6 @@ use crate::fit::PowerLaw;
 use crate::pipeline::Analysis;
 use crate::run::RecordedRun;
 
-/// Where the font is looked for.
-const FONT_PATHS: [&str; 3] = [
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-];
-
 const SIZE: (u32, u32) = (1000, 700);
 const LABEL: u32 = 24;
 const CAPTION: u32 = 28;
@@ -33,20 +26,22 @@ type PlotResult = Result<(), String>;
 fn register_font() -> Result<(), String> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
-        let candidates: Vec<PathBuf> = std::env::var_os("SHEARCELL_FONT")
-            .map(PathBuf::from)
-            .into_iter()
-            .chain(FONT_PATHS.iter().map(PathBuf::from))
-            .collect();
-        let Some(bytes) = candidates.iter().find_map(|p| std::fs::read(p).ok()) else {
-            return Err(format!(
-                "plots need a TrueType font: none at {candidates:?} (install fonts-dejavu-core, or set SHEARCELL_FONT)"
-            ));
+        let bytes: &'static [u8] = match std::env::var_os("SHEARCELL_FONT") {
+            Some(path) => {
+                let path = PathBuf::from(path);
+                let bytes = std::fs::read(&path).map_err(|e| {
+                    format!(
+                        "SHEARCELL_FONT={}: cannot read the font: {e}",
+                        path.display()
+                    )
+                })?;
+                // The font lives as long as the process: plotters wants it 'static.
+                Box::leak(bytes.into_boxed_slice())
+            }
+            None => dejavu::sans::regular(),
         };
-        // The font lives as long as the process: plotters wants it 'static.
-        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
         plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-            .map_err(|_| "the font file is not a valid TrueType font".to_string())
+            .map_err(|_| "the font (SHEARCELL_FONT) is not a valid TrueType font".to_string())
     })
     .clone()
 }
