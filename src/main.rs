@@ -45,6 +45,9 @@ enum Command {
         /// Record the run as an MCAP log (docs/log-format.md).
         #[arg(long, value_name = "RUN.mcap")]
         out: Option<PathBuf>,
+        /// Replace an existing --out log or observables.csv.
+        #[arg(long)]
+        force: bool,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -67,9 +70,12 @@ enum Command {
         /// The protocol.
         #[arg(long, value_name = "P.toml")]
         protocol: PathBuf,
-        /// The log to write.
+        /// The log to write (an existing one is refused without --force).
         #[arg(long, value_name = "RUN.mcap")]
         out: PathBuf,
+        /// Replace an existing --out log.
+        #[arg(long)]
+        force: bool,
         /// Show the live dashboard while the run records (q closes it, e is the e-stop).
         #[arg(long)]
         dashboard: bool,
@@ -158,8 +164,11 @@ enum Command {
     Recover {
         /// The broken log.
         broken: PathBuf,
-        /// Where the whole one goes.
+        /// Where the whole one goes (never BROKEN itself; an existing file needs --force).
         fixed: PathBuf,
+        /// Replace an existing FIXED.
+        #[arg(long)]
+        force: bool,
     },
     /// Print one topic of a log as CSV or JSON lines.
     Export {
@@ -277,7 +286,13 @@ impl From<anyhow::Error> for Failure {
                     | DaqError::Invalid { .. },
                 ) => true,
                 Some(DaqError::Engine { source, .. }) => sim_bad_input(source),
-                Some(DaqError::Io { source, .. }) => source.kind() == std::io::ErrorKind::NotFound,
+                // An input that is missing, a folder, or not text.
+                Some(DaqError::Io { source, .. }) => matches!(
+                    source.kind(),
+                    std::io::ErrorKind::NotFound
+                        | std::io::ErrorKind::IsADirectory
+                        | std::io::ErrorKind::InvalidData
+                ),
                 _ => false,
             };
         let code = if bad_input || error.downcast_ref::<UsageError>().is_some() {
@@ -307,8 +322,9 @@ fn run(command: Command) -> Result<(), Failure> {
             scene,
             csv,
             out,
+            force,
             quiet,
-        } => sim(&scene, csv.as_deref(), out.as_deref(), quiet),
+        } => sim(&scene, csv.as_deref(), out.as_deref(), force, quiet),
         Command::Run {
             rig,
             scene,
@@ -316,6 +332,7 @@ fn run(command: Command) -> Result<(), Failure> {
             port,
             protocol,
             out,
+            force,
             dashboard,
         } => run_protocol(
             &RigChoice {
@@ -326,6 +343,7 @@ fn run(command: Command) -> Result<(), Failure> {
             },
             &protocol,
             &out,
+            force,
             dashboard,
         ),
         Command::Simrig {
@@ -360,7 +378,11 @@ fn run(command: Command) -> Result<(), Failure> {
             window,
         } => analyze(&runs, &out, json, window),
         Command::Replay { file, speed } => replay(&file, speed),
-        Command::Recover { broken, fixed } => recover(&broken, &fixed),
+        Command::Recover {
+            broken,
+            fixed,
+            force,
+        } => recover(&broken, &fixed, force),
         Command::Export {
             file,
             topic,
@@ -395,6 +417,35 @@ fn check(file: &Path) -> anyhow::Result<()> {
         file: file.to_path_buf(),
         source,
     })?;
+    let table: toml::Table = match text.parse() {
+        Ok(t) => t,
+        // Not TOML at all: the scene parser says where, with the line.
+        Err(_) => {
+            return Err(Scene::from_toml(&text, &name).err().map_or_else(
+                || anyhow::anyhow!("{name}: not valid TOML"),
+                anyhow::Error::from,
+            ))
+        }
+    };
+    // Which kind of file this is, from the one table that tells them apart.
+    let kinds = [
+        ("axes", "a campaign"),
+        ("link", "a rig.toml"),
+        ("training", "a protocol"),
+        ("cell", "a scene"),
+    ];
+    if !kinds.iter().any(|(key, _)| table.contains_key(*key)) {
+        return Err(UsageError(format!(
+            "{name}: not a file `check` knows: expected a scene (with a [cell] table), a protocol ([training]), \
+             a campaign ([axes]) or a rig.toml ([link]); found {}",
+            if table.is_empty() {
+                "no table at all".to_string()
+            } else {
+                table.keys().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
+            }
+        ))
+        .into());
+    }
     if campaign::is_campaign(&text) {
         let c = Campaign::load(file)?;
         println!(
@@ -437,31 +488,49 @@ fn check(file: &Path) -> anyhow::Result<()> {
             .map(|ph| ph.pressure_targets_n_per_m.len())
             .sum();
         println!(
-            "{name}: ok — protocol: {} training cycles to P_max = {} N/m, then shear at P_w = {} N/m for {} s; {} phases, {steps} pressure steps",
+            "{name}: ok — protocol: {} training cycles to P_max = {} N/m, then shear at P_w = {} N/m for {} s; {} phases, {steps} pressure steps; \
+             at most {:.0} s of rig time (every step to its time-out) and a log of at most {:.1} MB (limit sampling.max_log_gb = {} GB)",
             p.spec.training.cycles,
             p.spec.training.max_pressure_n_per_m,
             p.spec.shear.working_pressure_n_per_m,
             p.spec.shear.duration_s,
-            p.plan.len()
+            p.plan.len(),
+            p.bounds.rig_time_s,
+            p.bounds.log_bytes / 1e6,
+            p.spec.sampling.max_log_gb
         );
         return Ok(());
     }
     let scene = Scene::from_toml(&text, &name)?;
     let t = scene.config.timestep;
     println!(
-        "{}: ok — {} grains, {} wall particles; dt = {:.4e} (collision time {:.4e}, stable bound {:.4e}, F_max = {:.4e} m g)",
+        "{}: ok — {} grains, {} wall particles; dt = {:.4e} (collision time {:.4e}, stable bound {:.4e}, F_max = {:.4e} m g); \
+         `sim` runs {:.3e} steps",
         file.display(),
         scene.state.particles.n_grains,
         scene.state.particles.len() - scene.state.particles.n_grains,
         t.dt,
         t.collision_time,
         t.stable_dt,
-        t.max_force
+        t.max_force,
+        scene.spec.run.duration / t.dt
     );
     Ok(())
 }
 
-fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
+fn sim(
+    path: &Path,
+    csv: Option<&Path>,
+    out: Option<&Path>,
+    force: bool,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    if let Some(out) = out {
+        check_output(out, &[path], force)?;
+    }
+    if let Some(dir) = csv {
+        check_output(&dir.join(CsvSink::FILE_NAME), &[path], force)?;
+    }
     let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
         file: path.to_path_buf(),
         source,
@@ -493,11 +562,17 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
             Some((_, w)) => executor::record(w, s),
             None => Ok(()),
         };
-        let mut samples = 0u64;
-        while last.t < duration - 0.5 * interval.min(duration) {
-            samples += 1;
-            // To the next sample time on the grid k × interval, so that nothing drifts.
-            let next = (samples as f64 * interval).min(duration);
+        // Samples on the grid k × interval (nothing drifts), the last at `duration`; counted
+        // ahead, so that a run too short for one step still ends.
+        let samples = if duration <= 0.0 {
+            0
+        } else if interval >= duration {
+            1
+        } else {
+            (duration / interval + 0.5).ceil() as u64 - 1
+        };
+        for k in 1..=samples {
+            let next = (k as f64 * interval).min(duration);
             rig.advance(units.t_s(next - last.t), &mut record)?;
             last = rig.observe();
             write_csv(&last);
@@ -537,6 +612,39 @@ fn sim(path: &Path, csv: Option<&Path>, out: Option<&Path>, quiet: bool) -> anyh
     Ok(())
 }
 
+/// Refuse to write `out` over one of `inputs` (ever), over a folder, or over an existing file
+/// unless `force`: a previous run's log is never replaced without a word.
+fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<(), UsageError> {
+    use std::os::unix::fs::MetadataExt;
+    let Ok(existing) = std::fs::metadata(out) else {
+        return Ok(());
+    };
+    for input in inputs {
+        if let Ok(m) = std::fs::metadata(input) {
+            if m.dev() == existing.dev() && m.ino() == existing.ino() {
+                return Err(UsageError(format!(
+                    "{}: is the input {}; an output never replaces an input",
+                    out.display(),
+                    input.display()
+                )));
+            }
+        }
+    }
+    if existing.is_dir() {
+        return Err(UsageError(format!(
+            "{}: is a folder; expected the name of a file to write",
+            out.display()
+        )));
+    }
+    if !force {
+        return Err(UsageError(format!(
+            "{}: exists; give --force to replace it",
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Which rig `run` drives, as the command line says.
 struct RigChoice<'a> {
     kind: RigKind,
@@ -556,8 +664,19 @@ fn run_protocol(
     choice: &RigChoice<'_>,
     protocol_file: &Path,
     out: &Path,
+    force: bool,
     dashboard: bool,
 ) -> anyhow::Result<()> {
+    let inputs: Vec<&Path> = [Some(protocol_file), choice.scene, choice.config]
+        .into_iter()
+        .flatten()
+        .chain(choice.port.map(Path::new))
+        .collect();
+    check_output(out, &inputs, force)?;
+    if dashboard {
+        shearcell_replay::require_terminal()
+            .map_err(|e| UsageError(format!("--dashboard: {e}; nothing was started")))?;
+    }
     let protocol_text = read_text(protocol_file)?;
     let protocol_name = protocol_file.display().to_string();
     let protocol = protocol::parse(&protocol_text, &protocol_name)?;
@@ -970,12 +1089,14 @@ fn replay(file: &Path, speed: f64) -> anyhow::Result<()> {
     if !(speed.is_finite() && speed > 0.0) {
         return Err(UsageError(format!("--speed: expected a number > 0, got {speed}")).into());
     }
+    shearcell_replay::require_terminal().map_err(UsageError)?;
     // Read (and refuse a bad log) before the terminal is taken over.
     shearcell_daq::log::read_log(file)?;
     shearcell_replay::app::replay(file, speed).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
-fn recover(broken: &Path, fixed: &Path) -> anyhow::Result<()> {
+fn recover(broken: &Path, fixed: &Path, force: bool) -> anyhow::Result<()> {
+    check_output(fixed, &[broken], force)?;
     let log = shearcell_daq::log::recover(broken, fixed)?;
     match &log.truncated {
         Some(why) => println!(

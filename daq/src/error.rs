@@ -48,7 +48,7 @@ pub enum DaqError {
         message: String,
     },
     /// The simulated rig's engine failed (an unstable run, a bad snapshot, an invalid command).
-    #[error("{context}: {source}")]
+    #[error("{context}")]
     Engine {
         /// Which scene or file.
         context: String,
@@ -74,6 +74,14 @@ pub enum DaqError {
     Link {
         /// Which port and what happened.
         message: String,
+    },
+    /// A campaign folder is in use by another process.
+    #[error("{path}: in use by {holder}; wait for it to finish, or stop it")]
+    Busy {
+        /// The folder.
+        path: String,
+        /// Who holds it.
+        holder: String,
     },
     /// A topic was asked for that the log does not have.
     #[error("{path}: no topic {topic}; the log has {available}")]

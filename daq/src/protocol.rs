@@ -10,6 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DaqError, Result};
+use shearcell_sim::toml_input::number;
 
 /// A protocol file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -114,6 +115,7 @@ pub struct Shear {
     /// How long the shear lasts, s.
     pub duration_s: f64,
     /// The window of ⟨δ⟩ and its spectrum, s after shear start.
+    #[serde(deserialize_with = "shearcell_sim::toml_input::exactly_two")]
     pub averaging_window_s: [f64; 2],
     /// Clamp the compression boundary before shearing (the lab's electromagnetic clamps). Default false.
     #[serde(default)]
@@ -137,6 +139,10 @@ pub struct Sampling {
     /// of the packing). Default: never.
     #[serde(default)]
     pub particles_interval_s: Option<f64>,
+    /// The largest log this protocol may write, GB (10⁹ bytes), as projected from its rates
+    /// and longest duration before anything runs. Default 8.
+    #[serde(default = "default_max_log_gb")]
+    pub max_log_gb: f64,
 }
 
 fn default_displacement_hz() -> f64 {
@@ -144,6 +150,54 @@ fn default_displacement_hz() -> f64 {
 }
 fn default_slow_hz() -> f64 {
     100.0
+}
+fn default_max_log_gb() -> f64 {
+    8.0
+}
+
+/// Sampling rates accepted, Hz: from one sample in 1000 s to the sensor's 10 kHz × 100.
+pub const RATE_RANGE_HZ: [f64; 2] = [1e-3, 1e6];
+/// Longest rig time a protocol may take, s (30 days).
+pub const MAX_RIG_TIME_S: f64 = 30.0 * 86_400.0;
+/// Most equilibrium checks within one step's timeout.
+pub const MAX_CHECKS_PER_STEP: f64 = 1e6;
+/// Most pressure steps in one leg (training or the compression to P_w).
+pub const MAX_STEPS_PER_LEG: f64 = 100_000.0;
+/// Most `/sim/particles` pictures in one run.
+pub const MAX_PARTICLE_PICTURES: f64 = 10_000.0;
+/// Bytes a displacement sample takes in the log at most: a full-precision f64 in a compressed
+/// batch (5.75 B measured on the kinematic rig's synthetic signal; a real sensor's 10 nm
+/// quantisation gives 1.2 B).
+const DISPLACEMENT_BYTES_MAX: f64 = 8.0;
+/// Bytes a slow sample (stage, gauge) takes at most: one JSON message, uncompressed.
+const SLOW_SAMPLE_BYTES_MAX: f64 = 100.0;
+
+/// What a protocol can cost at most, from its rates and time-outs alone: every step waits its
+/// whole time-out, the shear lasts its duration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// Pressure steps held, each up to `equilibrium.timeout_s`.
+    pub steps: usize,
+    /// The longest rig time, s.
+    pub rig_time_s: f64,
+    /// The largest log, bytes (without `/sim/particles`).
+    pub log_bytes: f64,
+}
+
+impl Bounds {
+    /// The bounds of a spec (its plan's step count from `steps`).
+    fn of(spec: &ProtocolSpec, steps: usize) -> Bounds {
+        let rig_time_s = steps as f64 * spec.equilibrium.timeout_s + spec.shear.duration_s;
+        let s = &spec.sampling;
+        let log_bytes = rig_time_s
+            * (s.displacement_hz * DISPLACEMENT_BYTES_MAX
+                + (s.stage_hz + s.pressure_hz) * SLOW_SAMPLE_BYTES_MAX);
+        Bounds {
+            steps,
+            rig_time_s,
+            log_bytes,
+        }
+    }
 }
 
 impl Default for Sampling {
@@ -153,6 +207,7 @@ impl Default for Sampling {
             stage_hz: default_slow_hz(),
             pressure_hz: default_slow_hz(),
             particles_interval_s: None,
+            max_log_gb: default_max_log_gb(),
         }
     }
 }
@@ -195,6 +250,8 @@ pub struct Protocol {
     pub spec: ProtocolSpec,
     /// The phases in order.
     pub plan: Vec<Phase>,
+    /// What it can cost at most.
+    pub bounds: Bounds,
 }
 
 /// Parse and validate protocol text; `file` names it in errors.
@@ -209,7 +266,10 @@ pub fn parse(text: &str, file: &str) -> Result<Protocol> {
 pub fn from_spec(spec: ProtocolSpec, file: &str) -> Result<Protocol> {
     validate(&spec, file)?;
     let plan = plan(&spec);
-    Ok(Protocol { spec, plan })
+    let steps = plan.iter().map(|p| p.pressure_targets_n_per_m.len()).sum();
+    let bounds = Bounds::of(&spec, steps);
+    check_bounds(&spec, &bounds, file)?;
+    Ok(Protocol { spec, plan, bounds })
 }
 
 /// Whether `text` is a protocol file (it has a `[training]` table) rather than a scene.
@@ -236,7 +296,7 @@ fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
             Err(DaqError::invalid(
                 file,
                 field,
-                format!("expected a finite number > 0, got {v}"),
+                format!("expected a finite number > 0, got {}", number(v)),
             ))
         }
     };
@@ -247,7 +307,7 @@ fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
             Err(DaqError::invalid(
                 file,
                 field,
-                format!("expected a finite number ≥ 0, got {v}"),
+                format!("expected a finite number ≥ 0, got {}", number(v)),
             ))
         }
     };
@@ -295,12 +355,29 @@ fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
             ),
         ));
     }
-    if s.training.max_pressure_n_per_m / step > 100_000.0 {
-        return Err(DaqError::invalid(
-            file,
-            "training.control",
-            "more than 100 000 steps per leg: the step is too small",
-        ));
+    for (field, pressure) in [
+        (
+            "training.max_pressure_n_per_m",
+            s.training.max_pressure_n_per_m,
+        ),
+        (
+            "shear.working_pressure_n_per_m",
+            s.shear.working_pressure_n_per_m,
+        ),
+    ] {
+        positive(field, pressure)?;
+        if !(pressure / step <= MAX_STEPS_PER_LEG) {
+            return Err(DaqError::invalid(
+                file,
+                field,
+                format!(
+                    "{} N/m in steps of {} N/m is {:.3e} steps in one leg; at most {MAX_STEPS_PER_LEG} are accepted",
+                    number(pressure),
+                    number(step),
+                    pressure / step
+                ),
+            ));
+        }
     }
     if s.preparation.initial_pressure_n_per_m > s.training.max_pressure_n_per_m {
         return Err(DaqError::invalid(
@@ -350,13 +427,93 @@ fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
             ),
         ));
     }
-    positive("sampling.displacement_hz", s.sampling.displacement_hz)?;
-    positive("sampling.stage_hz", s.sampling.stage_hz)?;
-    positive("sampling.pressure_hz", s.sampling.pressure_hz)?;
+    if !(s.equilibrium.timeout_s / s.equilibrium.check_interval_s <= MAX_CHECKS_PER_STEP) {
+        return Err(DaqError::invalid(
+            file,
+            "equilibrium.check_interval_s",
+            format!(
+                "{} s is {:.3e} checks within timeout_s = {} s; at most {MAX_CHECKS_PER_STEP} are accepted",
+                number(s.equilibrium.check_interval_s),
+                s.equilibrium.timeout_s / s.equilibrium.check_interval_s,
+                number(s.equilibrium.timeout_s)
+            ),
+        ));
+    }
+    let [lo, hi] = RATE_RANGE_HZ;
+    for (field, hz) in [
+        ("sampling.displacement_hz", s.sampling.displacement_hz),
+        ("sampling.stage_hz", s.sampling.stage_hz),
+        ("sampling.pressure_hz", s.sampling.pressure_hz),
+    ] {
+        if !(lo..=hi).contains(&hz) {
+            return Err(DaqError::invalid(
+                file,
+                field,
+                format!(
+                    "expected a rate from {lo:e} to {hi:e} Hz, got {}",
+                    number(hz)
+                ),
+            ));
+        }
+    }
+    positive("sampling.max_log_gb", s.sampling.max_log_gb)?;
     match s.sampling.particles_interval_s {
         Some(interval) => positive("sampling.particles_interval_s", interval),
         None => Ok(()),
     }
+}
+
+/// Refuse a protocol whose longest run, or largest log, is beyond what a run may take.
+fn check_bounds(s: &ProtocolSpec, b: &Bounds, file: &str) -> Result<()> {
+    if !(b.rig_time_s <= MAX_RIG_TIME_S) {
+        return Err(DaqError::invalid(
+            file,
+            if s.shear.duration_s > 0.5 * MAX_RIG_TIME_S {
+                "shear.duration_s"
+            } else {
+                "equilibrium.timeout_s"
+            },
+            format!(
+                "the run could take {:.3e} s of rig time ({} steps of up to timeout_s = {} s, then a shear of {} s); at most {MAX_RIG_TIME_S} s (30 days) are accepted",
+                b.rig_time_s,
+                b.steps,
+                number(s.equilibrium.timeout_s),
+                number(s.shear.duration_s)
+            ),
+        ));
+    }
+    let max_bytes = s.sampling.max_log_gb * 1e9;
+    if !(b.log_bytes <= max_bytes) {
+        return Err(DaqError::invalid(
+            file,
+            "sampling",
+            format!(
+                "the log could reach {:.1} GB ({:.3e} s of rig time at {} Hz of displacement, {} Hz of stage and {} Hz of gauge); \
+                 at most sampling.max_log_gb = {} GB: lower the rates or the durations, or raise max_log_gb",
+                b.log_bytes / 1e9,
+                b.rig_time_s,
+                s.sampling.displacement_hz,
+                s.sampling.stage_hz,
+                s.sampling.pressure_hz,
+                s.sampling.max_log_gb
+            ),
+        ));
+    }
+    if let Some(interval) = s.sampling.particles_interval_s {
+        if !(b.rig_time_s / interval <= MAX_PARTICLE_PICTURES) {
+            return Err(DaqError::invalid(
+                file,
+                "sampling.particles_interval_s",
+                format!(
+                    "{} s over up to {:.3e} s of rig time is {:.3e} pictures of every particle; at most {MAX_PARTICLE_PICTURES} are accepted",
+                    number(interval),
+                    b.rig_time_s,
+                    b.rig_time_s / interval
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Pressure targets from `from` to `to` (exclusive of `from`, inclusive of `to`) in steps.

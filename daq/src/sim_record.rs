@@ -223,6 +223,9 @@ pub struct CsvSink {
 }
 
 impl CsvSink {
+    /// The file's name inside DIR.
+    pub const FILE_NAME: &'static str = "observables.csv";
+
     /// Create DIR (if needed) and DIR/observables.csv with its header.
     pub fn create(dir: &Path) -> Result<CsvSink> {
         let io = |path: &Path| {
@@ -230,7 +233,7 @@ impl CsvSink {
             move |source| DaqError::Io { path, source }
         };
         std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let file = dir.join("observables.csv");
+        let file = dir.join(Self::FILE_NAME);
         let f = std::fs::File::create(&file).map_err(io(&file))?;
         let mut sink = CsvSink {
             writer: std::io::LineWriter::new(f),

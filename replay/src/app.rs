@@ -117,8 +117,9 @@ pub fn perform(
 
 /// Play `path` at `speed` in the terminal until the user quits.
 pub fn replay(path: &Path, speed: f64) -> Result<(), Box<dyn std::error::Error>> {
+    crate::require_terminal()?;
     let timeline = load(path)?;
-    let mut terminal = ratatui::init();
+    let mut terminal = ratatui::try_init()?;
     let result = run(&mut terminal, path, timeline, speed);
     ratatui::restore();
     result

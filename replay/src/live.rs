@@ -78,7 +78,9 @@ impl Live {
         let (tap, rx) = feed(VIEW_CAPACITY, &shared);
         let s = shared.clone();
         let thread = std::thread::spawn(move || {
-            let mut terminal = ratatui::init();
+            // A terminal that cannot be taken ends the dashboard, not the run: the recorder's
+            // tap finds the view gone and the run records on.
+            let mut terminal = ratatui::try_init().map_err(|e| format!("dashboard: {e}"))?;
             let result = run(&mut terminal, &meta, &rx, &s);
             ratatui::restore();
             result

@@ -8,6 +8,7 @@
 //! DIR/snapshots/<trajectory>-c<k>.snap   the state after k cycles (k = 0: after the preparation)
 //! DIR/runs/<measurement>.mcap            one log per shear measurement (+ .json: its summary)
 //! DIR/slurm/                             job-array scripts (--slurm)
+//! DIR/.lock                              held while a process works here (who: inside)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -46,7 +47,79 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     commit(path)
 }
 
+/// A lock on a campaign folder, released when dropped (or when its process dies: the kernel
+/// releases it, so a killed campaign never leaves the folder locked).
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: std::fs::File,
+}
+
 impl Layout {
+    /// Lock the folder: `exclusive` for a whole campaign (it removes stray `.partial` files and
+    /// rewrites the manifest), shared for one task (Slurm's array tasks run side by side). A
+    /// folder another process holds is refused, naming who holds it.
+    pub fn lock(&self, exclusive: bool) -> Result<FolderLock> {
+        use std::io::{Read, Seek, Write};
+        std::fs::create_dir_all(&self.dir).map_err(|source| DaqError::Io {
+            path: self.dir.display().to_string(),
+            source,
+        })?;
+        let path = self.dir.join(".lock");
+        let io = |source| DaqError::Io {
+            path: path.display().to_string(),
+            source,
+        };
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(io)?;
+        let taken = if exclusive {
+            file.try_lock()
+        } else {
+            file.try_lock_shared()
+        };
+        match taken {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                let _ = file.read_to_string(&mut holder);
+                let holder = holder.trim();
+                return Err(DaqError::Busy {
+                    path: self.dir.display().to_string(),
+                    holder: if holder.is_empty() {
+                        "Slurm tasks of this campaign".to_string()
+                    } else {
+                        holder.to_string()
+                    },
+                });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+        }
+        if exclusive {
+            let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+            let since = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs());
+            file.set_len(0).map_err(io)?;
+            file.rewind().map_err(io)?;
+            write!(
+                file,
+                "process {} on {} (since {since} s after 1970)",
+                std::process::id(),
+                if host.trim().is_empty() {
+                    "this machine"
+                } else {
+                    host.trim()
+                }
+            )
+            .map_err(io)?;
+        }
+        Ok(FolderLock { _file: file })
+    }
+
     /// The layout under `dir`.
     pub fn new(dir: &Path) -> Layout {
         Layout {

@@ -248,6 +248,7 @@ pub fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<()> {
 /// Run one task by index unless it is done (a Slurm array task: it touches only its own
 /// outputs and leaves the manifest to the final collecting step).
 pub fn run_one(c: &Campaign, out: &Layout, task: Task) -> Result<bool> {
+    let _lock = out.lock(false)?;
     out.create()?;
     let done = match task {
         Task::Train(k) => c
@@ -282,6 +283,7 @@ pub fn run_all(
     jobs: usize,
     progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<Manifest> {
+    let _lock = out.lock(true)?;
     out.create()?;
     remove_partials(out)?;
     let total = c.trajectories.len() + c.measurements.len();

@@ -222,13 +222,20 @@ struct CellGrid {
 impl CellGrid {
     fn new(x: &[f64], y: &[f64], radius: &[f64], geometry: &ListGeometry) -> CellGrid {
         let r_max = radius.iter().copied().fold(0.0_f64, f64::max);
-        let size = (2.0 * r_max + geometry.skin).max(1e-9);
         let (y_lo, y_hi) = min_max(y);
         let (x_lo, x_hi) = match geometry.period_x {
             Some(l) => (0.0, l),
             None => min_max(x),
         };
         let periodic = geometry.period_x.is_some();
+        // Cells as wide as the cut-off, unless disks spread so far apart (grains flying off in
+        // an open cell) that the grid would outgrow the disks: then wider cells, which find the
+        // same pairs among more candidates, so that memory stays proportional to the disks.
+        let max_cells = (4 * x.len()).max(1 << 16) as f64;
+        let mut size = (2.0 * r_max + geometry.skin).max(1e-9);
+        while ((y_hi - y_lo) / size + 1.0) * ((x_hi - x_lo) / size + 1.0) > max_cells {
+            size *= 2.0;
+        }
         let ny = (((y_hi - y_lo) / size).floor() as usize + 1).max(1);
         // Periodic: columns tile the period exactly, and the 3×3 stencil needs three distinct
         // ones (fewer means a single column). Open: columns of the cut-off's width over the span.

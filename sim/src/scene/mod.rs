@@ -1,6 +1,7 @@
 //! Scenes: the TOML file ([`spec`]), its validation into a buildable [`Scene`] ([`validate`]),
-//! and the initial geometry ([`placement`]).
+//! the initial geometry ([`placement`]) and what a scene may ask of the machine ([`limits`]).
 
+pub mod limits;
 pub mod placement;
 pub mod spec;
 pub mod validate;

@@ -5,6 +5,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use super::limits;
 use super::placement::{horizontal_row, random_sequential_addition, vertical_column, Placed};
 use super::spec::{DiskSpec, EffectSpec, GrainsKind, RowSpec, SceneSpec, SpeciesSpec, WallSide};
 use super::Scene;
@@ -14,6 +15,7 @@ use crate::effects::{Damping, EffectSet};
 use crate::error::{Result, SimError};
 use crate::state::{Body, BodyHandle, BodyMotion, Particles, State, WallRole};
 use crate::timestep::{self, PairKind};
+use crate::toml_input::number;
 use crate::walls;
 
 /// Overlap of initial disks tolerated, as a fraction of the smaller radius; more is refused.
@@ -63,21 +65,30 @@ impl Checker<'_> {
         if value.is_finite() && value > 0.0 {
             Ok(())
         } else {
-            Err(self.err(field, format!("expected a finite number > 0, got {value}")))
+            Err(self.err(
+                field,
+                format!("expected a finite number > 0, got {}", number(value)),
+            ))
         }
     }
     fn non_negative(&self, field: &str, value: f64) -> Result<()> {
         if value.is_finite() && value >= 0.0 {
             Ok(())
         } else {
-            Err(self.err(field, format!("expected a finite number ≥ 0, got {value}")))
+            Err(self.err(
+                field,
+                format!("expected a finite number ≥ 0, got {}", number(value)),
+            ))
         }
     }
     fn finite(&self, field: &str, value: f64) -> Result<()> {
         if value.is_finite() {
             Ok(())
         } else {
-            Err(self.err(field, format!("expected a finite number, got {value}")))
+            Err(self.err(
+                field,
+                format!("expected a finite number, got {}", number(value)),
+            ))
         }
     }
     fn row(&self, field: &str, row: &RowSpec) -> Result<()> {
@@ -121,6 +132,16 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
     let integ = &spec.integration;
     c.positive("integration.skin", integ.skin)?;
     c.positive("integration.dt_fraction", integ.dt_fraction)?;
+    if integ.dt_fraction < limits::MIN_DT_FRACTION {
+        return Err(c.err(
+            "integration.dt_fraction",
+            format!(
+                "expected at least {:e} (that many collision times a step; finer only multiplies the cost), got {}",
+                limits::MIN_DT_FRACTION,
+                integ.dt_fraction
+            ),
+        ));
+    }
     if let Some(dt) = integ.dt {
         c.positive("integration.dt", dt)?;
     }
@@ -140,6 +161,7 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
     c.positive("run.sample_interval", spec.run.sample_interval)?;
 
     let resolved = resolve_effects(&c, &spec)?;
+    check_sizes(&c, &spec, &resolved)?;
     let law = ContactLaw {
         kn: spec.contact.kn,
         kt: spec.contact.kn * spec.contact.kt_over_kn,
@@ -184,6 +206,7 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
         initial_overlap,
     )?;
 
+    check_run_length(&c, &spec, info.dt)?;
     let state = assemble_state(&spec, &resolved, &grains, &walls);
     let config = EngineConfig {
         law,
@@ -311,6 +334,151 @@ fn resolve_effects(c: &Checker<'_>, spec: &SceneSpec) -> Result<Resolved> {
         }
     }
     Ok(r)
+}
+
+/// Refuse, before anything is allocated, a scene whose particles or placement grid exceed
+/// [`limits`]: every size here is computed from the spec alone.
+fn check_sizes(c: &Checker<'_>, spec: &SceneSpec, r: &Resolved) -> Result<()> {
+    let (width, height) = (spec.cell.width, spec.cell.height);
+    let mut wall_rows: Vec<(String, &RowSpec, f64)> = Vec::new();
+    for (k, effect) in spec.effects.iter().enumerate() {
+        let field = format!("effect[{k}].row");
+        match effect {
+            EffectSpec::BottomWall { row }
+            | EffectSpec::Piston { row, .. }
+            | EffectSpec::Stage { row, .. }
+            | EffectSpec::Lid { row } => wall_rows.push((field, row, width)),
+            // Two columns, one each side.
+            EffectSpec::SideWalls { row } => wall_rows.push((field, row, 2.0 * height)),
+            _ => {}
+        }
+    }
+    let max = limits::MAX_PARTICLES as f64;
+    let mut particles = 0.0;
+    for (field, row, length) in &wall_rows {
+        let n = limits::row_particles(*length, row.diameter_min, row.spacing);
+        if !(n <= max) {
+            return Err(c.err(
+                field.clone(),
+                format!(
+                    "a row of {n:.3e} particles (length {} d at diameter_min = {} d, spacing {}); at most {} particles are accepted",
+                    number(*length),
+                    number(row.diameter_min),
+                    number(row.spacing),
+                    limits::MAX_PARTICLES
+                ),
+            ));
+        }
+        particles += n;
+    }
+    let g = &spec.grains;
+    let (grains, grain_field, d_max) = match (&g.species, &g.disks) {
+        (Some(species), _) => (
+            species.iter().map(|s| s.count as f64).sum::<f64>(),
+            "grains.species",
+            species.iter().map(|s| s.diameter).fold(0.0, f64::max),
+        ),
+        (None, Some(disks)) => (
+            disks.len() as f64,
+            "grains.disks",
+            disks.iter().map(|d| d.diameter).fold(0.0, f64::max),
+        ),
+        (None, None) => (0.0, "grains", 0.0),
+    };
+    if !(grains + particles <= max) {
+        return Err(c.err(
+            grain_field,
+            format!(
+                "{grains:.0} grains and up to {particles:.0} wall particles; at most {} particles are accepted",
+                limits::MAX_PARTICLES
+            ),
+        ));
+    }
+    let wall_d_max = wall_rows
+        .iter()
+        .map(|(_, row, _)| row.diameter_max)
+        .fold(0.0, f64::max);
+    let cut_off = d_max.max(wall_d_max);
+    let cells = limits::grid_cells(width, height, cut_off);
+    if cut_off > 0.0 && !(cells <= limits::MAX_GRID_CELLS) {
+        return Err(c.err(
+            "cell",
+            format!(
+                "a {} × {} cell spans {cells:.3e} cells of the largest disk ({} d); at most {:e} \
+                 (placement and the neighbour search keep one bucket per cell): make the cell smaller",
+                number(width),
+                number(height),
+                number(cut_off),
+                limits::MAX_GRID_CELLS
+            ),
+        ));
+    }
+    if let Some(disks) = &g.disks {
+        for (k, d) in disks.iter().enumerate() {
+            let f = format!("grains.disks[{k}]");
+            if !(d.diameter <= width.min(height)) {
+                return Err(c.err(
+                    format!("{f}.diameter"),
+                    format!(
+                        "expected at most the cell's smaller side {}, got {}",
+                        number(width.min(height)),
+                        number(d.diameter)
+                    ),
+                ));
+            }
+            if !r.effects.periodic_x && !(0.0..=width).contains(&d.x) {
+                return Err(c.err(
+                    format!("{f}.x"),
+                    format!(
+                        "expected a centre inside the cell, 0 ≤ x ≤ {}, got {}",
+                        number(width),
+                        number(d.x)
+                    ),
+                ));
+            }
+            if !(0.0..=height).contains(&d.y) {
+                return Err(c.err(
+                    format!("{f}.y"),
+                    format!(
+                        "expected a centre inside the cell, 0 ≤ y ≤ {}, got {}",
+                        number(height),
+                        number(d.y)
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Refuse a `shearcell sim` run longer than [`limits::MAX_STEPS`] or sampled more often than
+/// [`limits::MAX_SAMPLES`] times.
+fn check_run_length(c: &Checker<'_>, spec: &SceneSpec, dt: f64) -> Result<()> {
+    let run = &spec.run;
+    let steps = run.duration / dt;
+    if !(steps <= limits::MAX_STEPS) {
+        return Err(c.err(
+            "run.duration",
+            format!(
+                "{} time units at dt = {dt:.4e} are {steps:.3e} steps; at most {:e} are accepted",
+                number(run.duration),
+                limits::MAX_STEPS
+            ),
+        ));
+    }
+    let samples = run.duration / run.sample_interval;
+    if !(samples <= limits::MAX_SAMPLES) {
+        return Err(c.err(
+            "run.sample_interval",
+            format!(
+                "{} time units sampled every {} are {samples:.3e} samples; at most {:e} are accepted",
+                number(run.duration),
+                number(run.sample_interval),
+                limits::MAX_SAMPLES
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// A wall before it becomes a body.
@@ -713,7 +881,7 @@ fn choose_timestep(
     for p in pairs {
         let v = launch_speed(p);
         let o = timestep::impact_overlap(law, p, v);
-        if o > MAX_IMPACT_OVERLAP * p.r_min {
+        if !(o <= MAX_IMPACT_OVERLAP * p.r_min) {
             return Err(c.err(
                 "grains",
                 format!(
@@ -740,6 +908,39 @@ fn choose_timestep(
     let max_force = integ
         .max_expected_force
         .unwrap_or(static_force.max(impact).max(initial));
+    // The Hertz model holds for small overlaps only: a static load that would squash disks
+    // beyond MAX_IMPACT_OVERLAP (a huge pressure, gravity or mass) is refused, not integrated.
+    // (The free-fall impact in F_max is an upper bound of a transient; impacts are checked above.)
+    let load = integ.max_expected_force.unwrap_or(static_force);
+    for p in pairs {
+        let o = timestep::overlap_at_force(law, p, load);
+        if !(o <= MAX_IMPACT_OVERLAP * p.r_min) {
+            // Name what makes the load: the pressure (piston or max_pressure) or the weight.
+            let effect_at = |kind: &str| spec.effects.iter().position(|e| e.kind() == kind);
+            let field = if integ.max_expected_force.is_some() {
+                "integration.max_expected_force".to_string()
+            } else if pressure * spec.cell.width >= weight {
+                match (piston, effect_at("piston")) {
+                    (Some((_, p)), Some(k)) if p >= integ.max_pressure.unwrap_or(0.0) => {
+                        format!("effect[{k}].pressure")
+                    }
+                    _ => "integration.max_pressure".to_string(),
+                }
+            } else {
+                effect_at("gravity").map_or("grains".to_string(), |k| format!("effect[{k}].accel"))
+            };
+            return Err(c.err(
+                field,
+                format!(
+                    "the largest static contact force F = {load:.4e} m g (from the pressure {pressure:.4e} m g/d and the weight \
+                     {weight:.4e} m g) would overlap disks by {o:.4e} d, more than {:.0}% of the smaller radius \
+                     {:.4}: the Hertz model does not hold there; lower the pressure, gravity or masses, or stiffen contact.kn",
+                    100.0 * MAX_IMPACT_OVERLAP,
+                    p.r_min
+                ),
+            ));
+        }
+    }
     let info = timestep::choose(
         law,
         pairs,
@@ -748,7 +949,19 @@ fn choose_timestep(
         integ.dt,
         integ.dt_fraction,
     );
-    if info.dt > info.stable_dt {
+    if !(info.dt >= limits::MIN_DT_FRACTION * info.collision_time) {
+        return Err(c.err(
+            "integration.dt",
+            format!(
+                "dt = {:e} is below {:e} of the collision time {:.4e}: a collision would take more than {:.0} steps",
+                info.dt,
+                limits::MIN_DT_FRACTION,
+                info.collision_time,
+                1.0 / limits::MIN_DT_FRACTION
+            ),
+        ));
+    }
+    if !(info.dt <= info.stable_dt) {
         let field = if integ.dt.is_some() {
             "integration.dt"
         } else {
