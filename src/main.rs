@@ -1089,9 +1089,9 @@ fn replay(file: &Path, speed: f64) -> anyhow::Result<()> {
     if !(speed.is_finite() && speed > 0.0) {
         return Err(UsageError(format!("--speed: expected a number > 0, got {speed}")).into());
     }
-    shearcell_replay::require_terminal().map_err(UsageError)?;
     // Read (and refuse a bad log) before the terminal is taken over.
     shearcell_daq::log::read_log(file)?;
+    shearcell_replay::require_terminal().map_err(UsageError)?;
     shearcell_replay::app::replay(file, speed).map_err(|e| anyhow::anyhow!("{e}"))
 }
 

@@ -222,3 +222,186 @@ fn a_killed_run_keeps_every_sample_written_so_far() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// An output never replaces an input, and an existing output needs --force (issue:
+/// reliability — `sim victim.toml --out victim.toml` destroyed the scene).
+#[test]
+fn outputs_never_replace_inputs_or_existing_files_unless_forced() {
+    let dir = scratch("no-overwrite");
+    let scene = dir.join("victim.toml");
+    let original =
+        std::fs::read_to_string(common::workspace("scenes/two-disk-collision.toml")).unwrap();
+    std::fs::write(&scene, &original).unwrap();
+    let s = scene.to_str().unwrap();
+    let out = shearcell(&["sim", s, "--out", s, "--quiet"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("is the input"),
+        "{}",
+        text(&out.stderr)
+    );
+    let out = shearcell(&["sim", s, "--out", s, "--quiet", "--force"]);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "--force never writes over an input"
+    );
+    assert_eq!(std::fs::read_to_string(&scene).unwrap(), original);
+
+    let log = dir.join("run.mcap");
+    let l = log.to_str().unwrap();
+    assert!(shearcell(&["sim", s, "--out", l, "--quiet"])
+        .status
+        .success());
+    let first = std::fs::read(&log).unwrap();
+    let again = shearcell(&["sim", s, "--out", l, "--quiet"]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(
+        text(&again.stderr).contains("exists; give --force"),
+        "{}",
+        text(&again.stderr)
+    );
+    assert_eq!(
+        std::fs::read(&log).unwrap(),
+        first,
+        "the earlier log is untouched"
+    );
+    assert!(shearcell(&["sim", s, "--out", l, "--quiet", "--force"])
+        .status
+        .success());
+
+    let protocol = common::workspace("tests/data/short-protocol.toml");
+    let kinematic = common::workspace("scenes/kinematic-rig.toml");
+    let run = common::run_protocol(&kinematic, &protocol, &log);
+    assert_eq!(run.status.code(), Some(2), "run --out over an existing log");
+    let recovered = shearcell(&["recover", l, l]);
+    assert_eq!(
+        recovered.status.code(),
+        Some(2),
+        "recover over its own input"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Folders, binary or UTF-16 files and files of no known kind are bad input (exit 2), named.
+#[test]
+fn inputs_that_are_not_text_files_of_a_known_kind_exit_2() {
+    let dir = scratch("bad-kinds");
+    let folder = dir.join("folder.toml");
+    std::fs::create_dir_all(&folder).unwrap();
+    let utf16 = dir.join("utf16.toml");
+    let mut bytes = vec![0xff, 0xfe];
+    for c in "[training]\ncycles = 1\n".encode_utf16() {
+        bytes.extend(c.to_le_bytes());
+    }
+    std::fs::write(&utf16, bytes).unwrap();
+    let empty = dir.join("empty.toml");
+    std::fs::write(&empty, "").unwrap();
+    let protocol = common::workspace("protocols/paper-sim.toml");
+    let p = protocol.to_str().unwrap();
+    let f = folder.to_str().unwrap();
+    let out_log = dir.join("x.mcap");
+    let o = out_log.to_str().unwrap();
+    for (args, says) in [
+        (vec!["check", f], "Is a directory"),
+        (
+            vec!["check", utf16.to_str().unwrap()],
+            "not contain valid UTF-8",
+        ),
+        (
+            vec![
+                "run",
+                "--rig",
+                "sim",
+                "--scene",
+                f,
+                "--protocol",
+                p,
+                "--out",
+                o,
+            ],
+            "Is a directory",
+        ),
+        (vec!["export", f, "--topic", "/x"], "Is a directory"),
+        (vec!["campaign", f, "--out", o], "Is a directory"),
+        (
+            vec!["check", empty.to_str().unwrap()],
+            "expected a scene (with a [cell] table), a protocol",
+        ),
+    ] {
+        let out = shearcell(&args);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            text(&out.stderr)
+        );
+        let stderr = text(&out.stderr);
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "one message, once: {stderr}");
+    }
+    assert!(!out_log.exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Without a terminal the dashboard says so and nothing starts (it was a ratatui panic).
+#[test]
+fn the_dashboard_without_a_terminal_exits_2_before_anything_runs() {
+    let dir = scratch("no-terminal");
+    let log = dir.join("run.mcap");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--rig",
+            "sim",
+            "--scene",
+            "scenes/kinematic-rig.toml",
+            "--protocol",
+            "tests/data/short-protocol.toml",
+            "--out",
+            log.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        bin()
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(&args)
+            .stdin(std::process::Stdio::null())
+            .output()
+            .unwrap()
+    };
+    let out = run(&["--dashboard"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("needs a terminal"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(!log.exists(), "nothing was recorded");
+    assert!(run(&[]).status.success());
+    let out = bin()
+        .args(["replay", log.to_str().unwrap()])
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("needs a terminal"),
+        "{}",
+        text(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A scene whose run is shorter than one step still ends (it looped forever on 5e-324).
+#[test]
+fn a_run_shorter_than_a_step_ends() {
+    let dir = scratch("tiny-run");
+    let scene = dir.join("tiny.toml");
+    let text_in = std::fs::read_to_string(common::workspace("scenes/two-disk-collision.toml"))
+        .unwrap()
+        .replace("duration = 0.2", "duration = 5e-324");
+    std::fs::write(&scene, text_in).unwrap();
+    let out = shearcell(&["sim", scene.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -10,6 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DaqError, Result};
+use shearcell_sim::scene::limits::at_most;
 use shearcell_sim::toml_input::number;
 
 /// A protocol file.
@@ -366,7 +367,7 @@ fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
         ),
     ] {
         positive(field, pressure)?;
-        if !(pressure / step <= MAX_STEPS_PER_LEG) {
+        if !at_most(pressure / step, MAX_STEPS_PER_LEG) {
             return Err(DaqError::invalid(
                 file,
                 field,
@@ -427,7 +428,10 @@ fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
             ),
         ));
     }
-    if !(s.equilibrium.timeout_s / s.equilibrium.check_interval_s <= MAX_CHECKS_PER_STEP) {
+    if !at_most(
+        s.equilibrium.timeout_s / s.equilibrium.check_interval_s,
+        MAX_CHECKS_PER_STEP,
+    ) {
         return Err(DaqError::invalid(
             file,
             "equilibrium.check_interval_s",
@@ -465,7 +469,7 @@ fn validate(s: &ProtocolSpec, file: &str) -> Result<()> {
 
 /// Refuse a protocol whose longest run, or largest log, is beyond what a run may take.
 fn check_bounds(s: &ProtocolSpec, b: &Bounds, file: &str) -> Result<()> {
-    if !(b.rig_time_s <= MAX_RIG_TIME_S) {
+    if !at_most(b.rig_time_s, MAX_RIG_TIME_S) {
         return Err(DaqError::invalid(
             file,
             if s.shear.duration_s > 0.5 * MAX_RIG_TIME_S {
@@ -483,7 +487,7 @@ fn check_bounds(s: &ProtocolSpec, b: &Bounds, file: &str) -> Result<()> {
         ));
     }
     let max_bytes = s.sampling.max_log_gb * 1e9;
-    if !(b.log_bytes <= max_bytes) {
+    if !at_most(b.log_bytes, max_bytes) {
         return Err(DaqError::invalid(
             file,
             "sampling",
@@ -500,7 +504,7 @@ fn check_bounds(s: &ProtocolSpec, b: &Bounds, file: &str) -> Result<()> {
         ));
     }
     if let Some(interval) = s.sampling.particles_interval_s {
-        if !(b.rig_time_s / interval <= MAX_PARTICLE_PICTURES) {
+        if !at_most(b.rig_time_s / interval, MAX_PARTICLE_PICTURES) {
             return Err(DaqError::invalid(
                 file,
                 "sampling.particles_interval_s",

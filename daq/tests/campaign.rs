@@ -207,3 +207,32 @@ fn bad_campaign_files_name_the_file_the_field_and_what_was_expected() {
         }
     }
 }
+
+/// Two whole campaigns on one folder race (one died with "No such file or directory"): the
+/// folder is locked, and the second is refused naming the first. Slurm's tasks share it.
+#[test]
+fn a_campaign_folder_is_locked_and_says_who_holds_it() {
+    let dir = std::env::temp_dir().join(format!("shearcell-lock-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let layout = Layout::new(&dir);
+    let whole = layout.lock(true).unwrap();
+    let err = layout.lock(true).unwrap_err().to_string();
+    assert!(
+        err.contains("in use by process") && err.contains(&std::process::id().to_string()),
+        "{err}"
+    );
+    assert!(
+        layout.lock(false).is_err(),
+        "a task waits for a whole campaign"
+    );
+    drop(whole);
+    let task = layout.lock(false).unwrap();
+    let other_task = layout.lock(false).unwrap();
+    assert!(
+        layout.lock(true).is_err(),
+        "a whole campaign waits for its tasks"
+    );
+    drop((task, other_task));
+    assert!(layout.lock(true).is_ok(), "released when dropped");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -96,3 +96,98 @@ fn malformed_protocols_name_the_file_the_field_and_what_was_expected() {
         );
     }
 }
+
+/// Protocols whose run would not end, or whose log would fill the disk, are refused on the
+/// field that makes them so (issue: reliability — `shear.duration_s = 1e300` ran a kinematic
+/// rig that wrote 40 MB/s, `working_pressure_n_per_m = 1e300` was a `capacity overflow`).
+#[test]
+fn protocols_beyond_the_run_limits_are_refused_on_their_field() {
+    let good = std::fs::read_to_string(shipped("paper-sim.toml")).unwrap();
+    let cases = [
+        (
+            "working_pressure_n_per_m = 4.905",
+            "working_pressure_n_per_m = 1e300",
+            "shear.working_pressure_n_per_m",
+            "steps in one leg",
+        ),
+        (
+            "working_pressure_n_per_m = 4.905",
+            "working_pressure_n_per_m = 1e12",
+            "shear.working_pressure_n_per_m",
+            "steps in one leg",
+        ),
+        (
+            "duration_s = 22.4 ",
+            "duration_s = 1e300 ",
+            "shear.duration_s",
+            "30 days",
+        ),
+        (
+            "timeout_s = 3.2 ",
+            "timeout_s = 1e4 ",
+            "equilibrium.timeout_s",
+            "30 days",
+        ),
+        (
+            "displacement_hz = 10000",
+            "displacement_hz = 1e9",
+            "sampling.displacement_hz",
+            "1e6 Hz",
+        ),
+        (
+            "check_interval_s = 0.032 ",
+            "check_interval_s = 1e-12 ",
+            "equilibrium.check_interval_s",
+            "checks",
+        ),
+        (
+            "pressure_hz = 100",
+            "pressure_hz = 100\nparticles_interval_s = 1e-9",
+            "sampling.particles_interval_s",
+            "pictures",
+        ),
+        (
+            "duration_s = 22.4 ",
+            "duration_s = 2e6 ",
+            "sampling",
+            "max_log_gb",
+        ),
+        (
+            "[6.4, 22.4]",
+            "[6.4, 22.4, 30.0]",
+            "shear.averaging_window_s",
+            "invalid length 3",
+        ),
+    ];
+    for (from, to, field, says) in cases {
+        assert!(good.contains(from), "{from:?}");
+        let err = parse(&good.replacen(from, to, 1), "p.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with(&format!("p.toml: {field}: ")) && err.contains(says),
+            "{to}: {err}"
+        );
+    }
+    // The same long shear is accepted when the protocol allows a larger log.
+    let long = good
+        .replacen("duration_s = 22.4 ", "duration_s = 2e6 ", 1)
+        .replacen(
+            "pressure_hz = 100",
+            "pressure_hz = 100\nmax_log_gb = 250",
+            1,
+        );
+    let p = parse(&long, "p.toml").unwrap();
+    assert!(p.bounds.log_bytes > 8e9 && p.bounds.log_bytes <= 250e9);
+}
+
+#[test]
+fn a_protocol_states_its_longest_run_and_largest_log() {
+    let p = load(&shipped("paper-sim.toml")).unwrap();
+    // 362 steps of at most 3.2 s, then 22.4 s of shear.
+    assert_eq!(p.bounds.steps, 362);
+    assert!((p.bounds.rig_time_s - (362.0 * 3.2 + 22.4)).abs() < 1e-9);
+    // 8 B per displacement sample at 10 kHz, 100 B per slow sample at 2 × 100 Hz.
+    let bytes_per_s = 10_000.0 * 8.0 + 200.0 * 100.0;
+    assert!((p.bounds.log_bytes - p.bounds.rig_time_s * bytes_per_s).abs() < 1.0);
+}

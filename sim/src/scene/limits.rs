@@ -33,3 +33,8 @@ pub fn grid_cells(width: f64, height: f64, cut_off: f64) -> f64 {
 pub fn row_particles(length: f64, diameter_min: f64, spacing: f64) -> f64 {
     length / (diameter_min * spacing) + 3.0
 }
+
+/// `value ≤ limit`, false for NaN: a limit check that a NaN cannot slip through.
+pub fn at_most(value: f64, limit: f64) -> bool {
+    value <= limit
+}

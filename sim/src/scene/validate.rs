@@ -22,6 +22,10 @@ use crate::walls;
 pub const MAX_INITIAL_OVERLAP: f64 = 0.01;
 /// Largest impact overlap accepted, as a fraction of the smaller radius.
 pub const MAX_IMPACT_OVERLAP: f64 = 0.2;
+/// Largest overlap under the static load estimate, as a fraction of the smaller radius: the
+/// engine stops a run there (`SimError::ExcessiveOverlap`), so a scene whose estimate (three
+/// times the mean force per disk, an upper bound) reaches it is refused before it runs.
+pub const MAX_STATIC_OVERLAP: f64 = 0.5;
 /// Attempts per disk of random sequential addition before giving up.
 const PLACEMENT_TRIES: usize = 100_000;
 
@@ -357,7 +361,7 @@ fn check_sizes(c: &Checker<'_>, spec: &SceneSpec, r: &Resolved) -> Result<()> {
     let mut particles = 0.0;
     for (field, row, length) in &wall_rows {
         let n = limits::row_particles(*length, row.diameter_min, row.spacing);
-        if !(n <= max) {
+        if !limits::at_most(n, max) {
             return Err(c.err(
                 field.clone(),
                 format!(
@@ -385,7 +389,7 @@ fn check_sizes(c: &Checker<'_>, spec: &SceneSpec, r: &Resolved) -> Result<()> {
         ),
         (None, None) => (0.0, "grains", 0.0),
     };
-    if !(grains + particles <= max) {
+    if !limits::at_most(grains + particles, max) {
         return Err(c.err(
             grain_field,
             format!(
@@ -400,7 +404,7 @@ fn check_sizes(c: &Checker<'_>, spec: &SceneSpec, r: &Resolved) -> Result<()> {
         .fold(0.0, f64::max);
     let cut_off = d_max.max(wall_d_max);
     let cells = limits::grid_cells(width, height, cut_off);
-    if cut_off > 0.0 && !(cells <= limits::MAX_GRID_CELLS) {
+    if cut_off > 0.0 && !limits::at_most(cells, limits::MAX_GRID_CELLS) {
         return Err(c.err(
             "cell",
             format!(
@@ -416,7 +420,7 @@ fn check_sizes(c: &Checker<'_>, spec: &SceneSpec, r: &Resolved) -> Result<()> {
     if let Some(disks) = &g.disks {
         for (k, d) in disks.iter().enumerate() {
             let f = format!("grains.disks[{k}]");
-            if !(d.diameter <= width.min(height)) {
+            if !limits::at_most(d.diameter, width.min(height)) {
                 return Err(c.err(
                     format!("{f}.diameter"),
                     format!(
@@ -456,7 +460,7 @@ fn check_sizes(c: &Checker<'_>, spec: &SceneSpec, r: &Resolved) -> Result<()> {
 fn check_run_length(c: &Checker<'_>, spec: &SceneSpec, dt: f64) -> Result<()> {
     let run = &spec.run;
     let steps = run.duration / dt;
-    if !(steps <= limits::MAX_STEPS) {
+    if !limits::at_most(steps, limits::MAX_STEPS) {
         return Err(c.err(
             "run.duration",
             format!(
@@ -467,7 +471,7 @@ fn check_run_length(c: &Checker<'_>, spec: &SceneSpec, dt: f64) -> Result<()> {
         ));
     }
     let samples = run.duration / run.sample_interval;
-    if !(samples <= limits::MAX_SAMPLES) {
+    if !limits::at_most(samples, limits::MAX_SAMPLES) {
         return Err(c.err(
             "run.sample_interval",
             format!(
@@ -881,7 +885,7 @@ fn choose_timestep(
     for p in pairs {
         let v = launch_speed(p);
         let o = timestep::impact_overlap(law, p, v);
-        if !(o <= MAX_IMPACT_OVERLAP * p.r_min) {
+        if !limits::at_most(o, MAX_IMPACT_OVERLAP * p.r_min) {
             return Err(c.err(
                 "grains",
                 format!(
@@ -908,13 +912,13 @@ fn choose_timestep(
     let max_force = integ
         .max_expected_force
         .unwrap_or(static_force.max(impact).max(initial));
-    // The Hertz model holds for small overlaps only: a static load that would squash disks
-    // beyond MAX_IMPACT_OVERLAP (a huge pressure, gravity or mass) is refused, not integrated.
+    // A static load that would squash disks beyond what the engine runs with (a huge pressure,
+    // gravity or mass) is refused, not integrated.
     // (The free-fall impact in F_max is an upper bound of a transient; impacts are checked above.)
     let load = integ.max_expected_force.unwrap_or(static_force);
     for p in pairs {
         let o = timestep::overlap_at_force(law, p, load);
-        if !(o <= MAX_IMPACT_OVERLAP * p.r_min) {
+        if !limits::at_most(o, MAX_STATIC_OVERLAP * p.r_min) {
             // Name what makes the load: the pressure (piston or max_pressure) or the weight.
             let effect_at = |kind: &str| spec.effects.iter().position(|e| e.kind() == kind);
             let field = if integ.max_expected_force.is_some() {
@@ -934,8 +938,8 @@ fn choose_timestep(
                 format!(
                     "the largest static contact force F = {load:.4e} m g (from the pressure {pressure:.4e} m g/d and the weight \
                      {weight:.4e} m g) would overlap disks by {o:.4e} d, more than {:.0}% of the smaller radius \
-                     {:.4}: the Hertz model does not hold there; lower the pressure, gravity or masses, or stiffen contact.kn",
-                    100.0 * MAX_IMPACT_OVERLAP,
+                     {:.4}, where the Hertz model no longer holds and the engine stops; lower the pressure, gravity or masses, or stiffen contact.kn",
+                    100.0 * MAX_STATIC_OVERLAP,
                     p.r_min
                 ),
             ));
@@ -949,7 +953,7 @@ fn choose_timestep(
         integ.dt,
         integ.dt_fraction,
     );
-    if !(info.dt >= limits::MIN_DT_FRACTION * info.collision_time) {
+    if !limits::at_most(limits::MIN_DT_FRACTION * info.collision_time, info.dt) {
         return Err(c.err(
             "integration.dt",
             format!(
@@ -961,7 +965,7 @@ fn choose_timestep(
             ),
         ));
     }
-    if !(info.dt <= info.stable_dt) {
+    if !limits::at_most(info.dt, info.stable_dt) {
         let field = if integ.dt.is_some() {
             "integration.dt"
         } else {
