@@ -386,4 +386,24 @@ mod tests {
             assert_eq!(got, &expect[..], "grain {i}");
         }
     }
+
+    #[test]
+    fn disks_flown_far_apart_keep_the_grid_small_and_the_pairs_found() {
+        // Two touching pairs 1e12 d apart in both directions (grains flying off in an open
+        // cell): a grid at the cut-off would need 1e24 cells.
+        let x = [0.0, 0.9, 1e12, 1e12 + 0.9];
+        let y = [0.0, 0.0, 1e12, 1e12];
+        let r = [0.5; 4];
+        let geom = ListGeometry {
+            period_x: None,
+            skin: 0.3,
+            friction: false,
+            damping: [0.0, 0.0],
+        };
+        let grid = CellGrid::new(&x, &y, &r, &geom);
+        assert!(grid.nx * grid.ny <= 1 << 16, "{} × {} cells", grid.nx, grid.ny);
+        let mut list = NeighborList::default();
+        list.rebuild(&x, &y, &r, &[1.0; 4], 4, &geom);
+        assert_eq!(&list.neighbors[..], &[1, 3]);
+    }
 }
