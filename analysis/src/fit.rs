@@ -7,9 +7,11 @@
 //! errors are taken as relative, σ ∝ the model's value (weights recomputed from the current fit
 //! at each step), so that a power law spanning decades is not fitted to its largest points only.
 
+use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 use crate::error::{AnalysisError, Result};
+use crate::lsq;
 
 /// One point of a series: y(n) ± σ.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -83,34 +85,39 @@ fn check(points: &[Point], needed: usize, what: &str) -> Result<()> {
     Ok(())
 }
 
+/// y = a n^(−b) and its gradient in (a, b).
+fn power(n: f64, a: f64, b: f64) -> (f64, [f64; 2]) {
+    let f = n.powf(-b);
+    (a * f, [f, -a * f * n.ln()])
+}
+
 /// Fit y = a n^(−b) with b fixed (b = 1: the paper's 1/(C n)); a is linear, so this is exact.
 pub fn fixed_exponent(points: &[Point], b: f64, what: &str) -> Result<PowerLaw> {
     check(points, 1, what)?;
-    let w = weights(points, b);
-    let (mut sxx, mut sxy) = (0.0, 0.0);
-    for (p, w) in points.iter().zip(&w) {
-        let x = p.n.powf(-b);
-        sxx += w * x * x;
-        sxy += w * x * p.y;
-    }
-    let a = sxy / sxx;
-    let chi2: f64 = points
-        .iter()
-        .zip(&w)
-        .map(|(p, w)| w * (p.y - a * p.n.powf(-b)).powi(2))
-        .sum();
+    let w = DVector::from_vec(weights(points, b));
+    let design = DMatrix::from_fn(points.len(), 1, |i, _| points[i].n.powf(-b));
+    let y = DVector::from_iterator(points.len(), points.iter().map(|p| p.y));
+    let s = lsq::linear(&design, &y, &w)
+        .ok_or_else(|| degenerate(what, "the points do not determine a"))?;
     let dof = points.len().saturating_sub(1);
-    let reduced_chi2 = if dof > 0 { chi2 / dof as f64 } else { 0.0 };
+    let reduced_chi2 = if dof > 0 { s.chi2 / dof as f64 } else { 0.0 };
     let scale = scale(reduced_chi2, have_sigmas(points));
     Ok(PowerLaw {
-        a,
-        a_se: (scale / sxx).sqrt(),
+        a: s.params[0],
+        a_se: (scale * s.covariance[(0, 0)]).sqrt(),
         b,
         b_se: 0.0,
         b_fixed: true,
         points: points.len(),
         reduced_chi2,
     })
+}
+
+fn degenerate(what: &str, why: &str) -> AnalysisError {
+    AnalysisError::Degenerate {
+        what: what.to_string(),
+        why: why.to_string(),
+    }
 }
 
 /// The covariance scale: χ²_red when no σ was given (the scatter is the only error measure),
@@ -127,104 +134,137 @@ fn scale(reduced_chi2: f64, sigmas: bool) -> f64 {
 /// positive points (or a = mean(y n), b = 1 when fewer than two are positive).
 pub fn power_law(points: &[Point], what: &str) -> Result<PowerLaw> {
     check(points, 3, what)?;
-    let (mut a, mut b) = initial_guess(points);
+    let (a0, b0) = initial_guess(points);
     let sigmas = have_sigmas(points);
-    // Without σ the weights follow the fit (relative errors); re-weighting converges in a few
-    // rounds since the exponent moves little once the amplitude is right.
-    let mut w = weights(points, b);
-    let chi2 = |w: &[f64], a: f64, b: f64| -> f64 {
-        points
-            .iter()
-            .zip(w)
-            .map(|(p, w)| w * (p.y - a * p.n.powf(-b)).powi(2))
-            .sum()
+    let (x, y): (Vec<f64>, Vec<f64>) = points.iter().map(|p| (p.n, p.y)).unzip();
+    let model = |n: f64, p: &DVector<f64>| {
+        let (f, g) = power(n, p[0], p[1]);
+        (f, DVector::from_row_slice(&g))
     };
-    let mut lambda = 1e-3;
-    let mut current = chi2(&w, a, b);
-    let mut converged = false;
-    for _ in 0..500 {
-        if !sigmas {
-            w = weights(points, b);
-            current = chi2(&w, a, b);
-        }
-        // Normal equations of the linearised model: J = [n^−b, −a n^−b ln n].
-        let (mut h, mut g) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
-        for (p, w) in points.iter().zip(&w) {
-            let f = p.n.powf(-b);
-            let j = [f, -a * f * p.n.ln()];
-            let r = p.y - a * f;
-            for k in 0..2 {
-                g[k] += w * j[k] * r;
-                for l in 0..2 {
-                    h[k][l] += w * j[k] * j[l];
-                }
-            }
-        }
-        let damped = [
-            [h[0][0] * (1.0 + lambda), h[0][1]],
-            [h[1][0], h[1][1] * (1.0 + lambda)],
-        ];
-        let det = damped[0][0] * damped[1][1] - damped[0][1] * damped[1][0];
-        if !(det.is_finite() && det.abs() > 0.0) {
-            break;
-        }
-        let da = (damped[1][1] * g[0] - damped[0][1] * g[1]) / det;
-        let db = (damped[0][0] * g[1] - damped[1][0] * g[0]) / det;
-        let trial = chi2(&w, a + da, b + db);
-        if trial.is_finite() && trial <= current {
-            let small = da.abs() <= 1e-12 * a.abs().max(1e-300) && db.abs() <= 1e-12;
-            a += da;
-            b += db;
-            let improvement = current - trial;
-            current = trial;
-            lambda = (lambda * 0.3).max(1e-12);
-            if small || improvement <= 1e-15 * current.max(1e-300) {
-                converged = true;
-                break;
-            }
-        } else {
-            lambda *= 10.0;
-            if lambda > 1e12 {
-                // No step lowers χ²: at the minimum to machine precision.
-                converged = true;
-                break;
-            }
-        }
-    }
-    if !(converged && a.is_finite() && b.is_finite()) {
-        return Err(AnalysisError::Degenerate {
-            what: what.to_string(),
-            why: "the power-law fit did not converge (the points do not determine a and b)"
-                .to_string(),
-        });
-    }
-    // Covariance at the minimum.
-    let mut h = [[0.0f64; 2]; 2];
-    for (p, w) in points.iter().zip(&w) {
-        let f = p.n.powf(-b);
-        let j = [f, -a * f * p.n.ln()];
-        for k in 0..2 {
-            for l in 0..2 {
-                h[k][l] += w * j[k] * j[l];
-            }
-        }
-    }
-    let det = h[0][0] * h[1][1] - h[0][1] * h[1][0];
-    if !(det.is_finite() && det > 0.0) {
-        return Err(AnalysisError::Degenerate {
-            what: what.to_string(),
-            why: "the points do not determine both a and b (all at one n?)".to_string(),
-        });
-    }
-    let dof = points.len() - 2;
-    let reduced_chi2 = current / dof as f64;
-    let s = scale(reduced_chi2, sigmas);
+    // Without σ the weights follow the fit's exponent (relative errors).
+    let w = |p: &DVector<f64>| DVector::from_vec(weights(points, p[1]));
+    let s =
+        lsq::nonlinear(&x, &y, &model, &w, DVector::from_vec(vec![a0, b0])).ok_or_else(|| {
+            degenerate(
+                what,
+                "the power-law fit did not converge (the points do not determine a and b)",
+            )
+        })?;
+    let reduced_chi2 = s.chi2 / (points.len() - 2) as f64;
+    let k = scale(reduced_chi2, sigmas);
     Ok(PowerLaw {
-        a,
-        a_se: (s * h[1][1] / det).sqrt(),
-        b,
-        b_se: (s * h[0][0] / det).sqrt(),
+        a: s.params[0],
+        a_se: (k * s.covariance[(0, 0)]).sqrt(),
+        b: s.params[1],
+        b_se: (k * s.covariance[(1, 1)]).sqrt(),
         b_fixed: false,
+        points: points.len(),
+        reduced_chi2,
+    })
+}
+
+/// X_n = 1/(C (n + n₀)): the paper's recursion X_{n+1} = X_n − C X_n² solved at finite n (its
+/// 1/(C n) is the large-n limit; n₀ carries the start). 1/X_n is a line C n + C n₀.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RecursionLaw {
+    /// C.
+    pub c: f64,
+    /// Its standard error.
+    pub c_se: f64,
+    /// The offset n₀.
+    pub n0: f64,
+    /// Its standard error.
+    pub n0_se: f64,
+    /// The correlation of C and n₀ in the fit.
+    pub correlation: f64,
+    /// Points fitted.
+    pub points: usize,
+    /// χ² per degree of freedom.
+    pub reduced_chi2: f64,
+}
+
+impl RecursionLaw {
+    /// X at `n`.
+    pub fn at(&self, n: f64) -> f64 {
+        1.0 / (self.c * (n + self.n0))
+    }
+}
+
+/// Fit X_n = 1/(C (n + n₀)) in linear space (noisy X_n near zero or below count as they are),
+/// weighted by 1/σ² (or relative errors without σ), from the straight line 1/X_n = C n + C n₀
+/// through the positive points.
+pub fn recursion_law(points: &[Point], what: &str) -> Result<RecursionLaw> {
+    check(points, 3, what)?;
+    let positive: Vec<&Point> = points.iter().filter(|p| p.y > 0.0).collect();
+    let start = if positive.len() >= 2 {
+        let design = DMatrix::from_fn(
+            positive.len(),
+            2,
+            |i, c| if c == 0 { positive[i].n } else { 1.0 },
+        );
+        let inv = DVector::from_iterator(positive.len(), positive.iter().map(|p| 1.0 / p.y));
+        let w = DVector::from_iterator(positive.len(), positive.iter().map(|p| p.y.powi(4)));
+        lsq::linear(&design, &inv, &w)
+            .filter(|s| s.params[0] > 0.0)
+            .map(|s| (s.params[0], s.params[1] / s.params[0]))
+    } else {
+        None
+    };
+    let n_min = points.iter().map(|p| p.n).fold(f64::INFINITY, f64::min);
+    let (c0, n00) = match start {
+        Some((c, n0)) if n0 > -n_min => (c, n0),
+        _ => {
+            let f = fixed_exponent(points, 1.0, what)?;
+            if !(f.a > 0.0) {
+                return Err(degenerate(what, "the points do not fall with n: no C"));
+            }
+            (1.0 / f.a, 0.0)
+        }
+    };
+    let sigmas = have_sigmas(points);
+    let (x, y): (Vec<f64>, Vec<f64>) = points.iter().map(|p| (p.n, p.y)).unzip();
+    // A model beyond its pole (n + n₀ ≤ 0) is refused as non-finite, so the fit stays on the
+    // branch the data are on.
+    let model = |n: f64, p: &DVector<f64>| {
+        let m = n + p[1];
+        if !(m > 0.0 && p[0] > 0.0) {
+            return (f64::NAN, DVector::zeros(2));
+        }
+        let f = 1.0 / (p[0] * m);
+        (f, DVector::from_vec(vec![-f / p[0], -f / m]))
+    };
+    let w = |p: &DVector<f64>| {
+        DVector::from_iterator(
+            points.len(),
+            points.iter().map(|q| {
+                if sigmas {
+                    1.0 / (q.sigma * q.sigma)
+                } else {
+                    (p[0] * (q.n + p[1])).powi(2)
+                }
+            }),
+        )
+    };
+    let s =
+        lsq::nonlinear(&x, &y, &model, &w, DVector::from_vec(vec![c0, n00])).ok_or_else(|| {
+            degenerate(
+                what,
+                "the fit of 1/(C (n + n₀)) did not converge (the points do not determine C and n₀)",
+            )
+        })?;
+    let reduced_chi2 = s.chi2 / (points.len() - 2) as f64;
+    let k = scale(reduced_chi2, sigmas);
+    let (vc, vn, cov) = (
+        k * s.covariance[(0, 0)],
+        k * s.covariance[(1, 1)],
+        k * s.covariance[(0, 1)],
+    );
+    Ok(RecursionLaw {
+        c: s.params[0],
+        c_se: vc.sqrt(),
+        n0: s.params[1],
+        n0_se: vn.sqrt(),
+        correlation: cov / (vc * vn).sqrt(),
         points: points.len(),
         reduced_chi2,
     })
@@ -280,6 +320,19 @@ mod tests {
         );
         let f = fixed_exponent(&exact(0.02, 1.0, 1..10), 1.0, "test").unwrap();
         assert!((f.a - 0.02).abs() < 1e-15 && f.a_se < 1e-15, "{f:?}");
+        // X_n = 1/(C (n + n₀)) with C = 400, n₀ = 0.8.
+        let points: Vec<Point> = (1..8)
+            .map(|n| Point {
+                n: f64::from(n),
+                y: 1.0 / (400.0 * (f64::from(n) + 0.8)),
+                sigma: 0.0,
+            })
+            .collect();
+        let r = recursion_law(&points, "test").unwrap();
+        assert!(
+            (r.c - 400.0).abs() < 1e-6 && (r.n0 - 0.8).abs() < 1e-9,
+            "{r:?}"
+        );
     }
 
     #[test]

@@ -5,8 +5,11 @@
 //! Feed each run's log records to a [`run::RunBuilder`] (it keeps bounded memory), call
 //! [`pipeline::analyze`] on the runs, and write the result with [`report`].
 
+pub mod bootstrap;
 pub mod error;
 pub mod fit;
+pub mod laws;
+pub mod lsq;
 pub mod pipeline;
 pub mod plot;
 pub mod report;
@@ -16,5 +19,5 @@ pub mod stats;
 pub mod tradeoff;
 
 pub use error::{AnalysisError, Result};
-pub use pipeline::{analyze, Analysis};
+pub use pipeline::{analyze, analyze_with, Analysis};
 pub use run::{RecordedRun, RunBuilder};

@@ -1,16 +1,21 @@
 //! The analysis of a set of runs, lab or simulation alike (Sections II and III.B–C of the paper):
 //!
 //! - **Training**, per μ: Φ_n(P_max) per realization; X_n = Φ_{n+1} − Φ_n; per n its mean and
-//!   standard error over realizations; the fits X_n = a n^(−b) (b free) and X_n = 1/(C n).
-//!   Φ_∞ is *not* extrapolated: with b ≤ 1 the sum of X_n diverges, so any extrapolation is the
-//!   fit's artefact. Φ_∞(P_max) is reported as the largest n's Φ_n(P_max), a lower bound.
+//!   standard error over realizations; C from the recursion form X_n = 1/(C (n + n₀)) (the one A
+//!   uses) and from the 1/(C n) law, and the free exponent ([`crate::laws`]). Φ_∞(P_max) is
+//!   reported as the largest n's Φ_n(P_max), a lower bound, and extrapolated only where the
+//!   free fit's exponent exceeds 1 (with b ≤ 1 the sum of X_n diverges, as under the paper's own
+//!   1/n law, and any extrapolation would be the fit's artefact).
 //! - **Shear**, per (μ, γ̇, P_w, n): ⟨δ⟩, Φ_n(P_w), Φ*_n and D_n = Φ_n(P_w)/Φ*_n − 1 per run, then
 //!   mean and standard error over realizations; the spectrum of δ − ⟨δ⟩ on the window averaged
 //!   over the realizations, and its dominant frequency.
-//! - **Scaling**, per (μ, γ̇, P_w): A = Φ_∞ C / (1 + D_∞), with C from the training at that μ and
-//!   Φ_∞, D_∞ the largest n's Φ_n(P_w) and D_n (the asymptotic state the derivation assumes);
-//!   then A[D_{n+1} − D_n] against n, fitted as a n^(−b) per group and over all groups together
-//!   (the collapse). The fit is in linear space: differences that come out zero or negative count.
+//! - **Scaling**, per (μ, γ̇, P_w): A = Φ_∞ C / (1 + D_∞) and A[D_{n+1} − D_n] from paired
+//!   per-trajectory differences ([`crate::laws`]), fitted as a n^(−b) per group and over all
+//!   groups together (the collapse). The fit is in linear space: differences that come out zero
+//!   or negative count.
+//! - **Intervals**: a bootstrap over training trajectories ([`crate::bootstrap`]) gives a 90%
+//!   interval of C, A, every A[D_{n+1} − D_n] and the collapse, respecting the correlations the
+//!   fits' standard errors ignore.
 //!
 //! Whatever cannot be computed (too few cycles, no training for a μ, a single n) is listed in
 //! `notes` with the reason; nothing is silently dropped and no NaN is reported.
@@ -19,7 +24,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::fit::{self, Point, PowerLaw};
+use crate::bootstrap::{self, Interval};
+use crate::fit::{self, Point, PowerLaw, RecursionLaw};
+use crate::laws::{self, Family};
 use crate::run::RecordedRun;
 use crate::spectrum::{self, Peak, Spectrum};
 use crate::stats::{estimate, Estimate};
@@ -48,10 +55,21 @@ pub struct Training {
     pub x_fit: Option<PowerLaw>,
     /// X_n = a/n, C = 1/a.
     pub x_inverse_fit: Option<PowerLaw>,
-    /// C and its standard error.
+    /// X_n = 1/(C (n + n₀)).
+    pub x_recursion_fit: Option<RecursionLaw>,
+    /// C of the recursion form (the one A uses) and its standard error from the fit.
     pub c: Option<Estimate>,
+    /// Its bootstrap interval over trajectories.
+    pub c_interval: Option<Interval>,
+    /// C of the 1/(C n) law, for comparison.
+    pub c_inverse: Option<Estimate>,
+    /// Its bootstrap interval.
+    pub c_inverse_interval: Option<Interval>,
     /// Φ_∞(P_max): the largest n's Φ_n(P_max) (a lower bound; see the module doc).
     pub phi_inf_at_max: Option<Estimate>,
+    /// Φ_∞(P_max) extrapolated with the free fit, Φ_N + Σ_{n ≥ N} a n^(−b), where b > 1 (else
+    /// the sum diverges and there is none).
+    pub phi_inf_extrapolated: Option<f64>,
 }
 
 /// One shear measurement group: (μ, γ̇, P_w, n) over realizations.
@@ -95,10 +113,26 @@ pub struct Scaling {
     pub working_pressure_n_per_m: f64,
     /// A = Φ_∞ C / (1 + D_∞), with its standard error propagated from C, Φ_∞ and D_∞.
     pub a: Estimate,
-    /// A[D_{n+1} − D_n] at n, with its standard error from those of D_n and D_{n+1}.
+    /// A's bootstrap interval.
+    pub a_interval: Option<Interval>,
+    /// A[D_{n+1} − D_n] at n, from paired per-trajectory differences, with the standard error
+    /// of their mean.
     pub points: Vec<Point>,
+    /// Each point's bootstrap interval.
+    pub point_intervals: Vec<Option<Interval>>,
     /// a n^(−b) through them.
     pub fit: Option<PowerLaw>,
+}
+
+/// The collapse of every group's A[D_{n+1} − D_n], with its bootstrap intervals.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Collapse {
+    /// The fit (its standard errors treat the points as independent).
+    pub fit: PowerLaw,
+    /// The amplitude's interval.
+    pub a_interval: Option<Interval>,
+    /// The exponent's interval.
+    pub b_interval: Option<Interval>,
 }
 
 /// Everything computed.
@@ -113,7 +147,9 @@ pub struct Analysis {
     /// Per (μ, γ̇, P_w).
     pub scaling: Vec<Scaling>,
     /// A[D_{n+1} − D_n] of every group fitted together.
-    pub collapse: Option<PowerLaw>,
+    pub collapse: Option<Collapse>,
+    /// How the intervals were made.
+    pub bootstrap: bootstrap::Options,
     /// What could not be computed, and why.
     pub notes: Vec<String>,
 }
@@ -132,99 +168,92 @@ fn mu_text(mu: Option<f64>) -> String {
     mu.map_or_else(|| "unrecorded μ".to_string(), |m| format!("μ = {m}"))
 }
 
-/// Analyse `runs`.
+/// Analyse `runs`, with the default bootstrap.
 pub fn analyze(runs: &[RecordedRun]) -> Analysis {
+    analyze_with(runs, bootstrap::Options::default())
+}
+
+/// Analyse `runs`, bootstrapping with `options`.
+pub fn analyze_with(runs: &[RecordedRun], options: bootstrap::Options) -> Analysis {
     let mut notes = Vec::new();
-    let training = training(runs, &mut notes);
+    let families = laws::families(runs);
+    let estimated = laws::estimate_laws(&families, true, &mut notes);
+    let intervals = bootstrap::bootstrap(&families, &estimated, options);
+    let training = training(&families, &estimated, &intervals);
     let shear = shear(runs, &mut notes);
-    let (scaling, collapse) = scaling(&training, &shear, &mut notes);
+    let (scaling, collapse) = scaling(&families, &estimated, &intervals, &shear, &mut notes);
     Analysis {
         runs: runs.iter().map(|r| r.source.clone()).collect(),
         training,
         shear,
         scaling,
         collapse,
+        bootstrap: options,
         notes,
     }
 }
 
-fn training(runs: &[RecordedRun], notes: &mut Vec<String>) -> Vec<Training> {
-    // μ → (μ, realization → Φ_n(P_max) by n).
-    type ByRealization = BTreeMap<String, BTreeMap<u32, f64>>;
-    let mut by_mu: BTreeMap<String, (Option<f64>, ByRealization)> = BTreeMap::new();
-    for r in runs.iter().filter(|r| !r.phi_at_max.is_empty()) {
-        let entry = by_mu
-            .entry(mu_key(r.friction))
-            .or_insert_with(|| (r.friction, BTreeMap::new()));
-        entry
-            .1
-            .entry(r.realization.clone())
-            .or_default()
-            .extend(r.phi_at_max.iter().copied());
-    }
+fn training(
+    families: &[Family],
+    estimated: &laws::Laws,
+    intervals: &bootstrap::Intervals,
+) -> Vec<Training> {
     let mut out = Vec::new();
-    for (mu, realizations) in by_mu.into_values() {
+    for (fi, (family, t)) in families.iter().zip(&estimated.training).enumerate() {
         let mut phi: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
-        let mut x: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
-        let mut used = Vec::new();
-        for (name, cycles) in &realizations {
-            for (&n, &f) in cycles {
+        for tr in &family.trajectories {
+            for (&n, &f) in &tr.phi_at_max {
                 phi.entry(n).or_default().push(f);
-                if let Some(&next) = cycles.get(&(n + 1)) {
-                    x.entry(n).or_default().push(next - f);
-                }
             }
-            used.push(name.clone());
         }
-        let series = |m: &BTreeMap<u32, Vec<f64>>| -> Vec<SeriesPoint> {
-            m.iter()
-                .filter_map(|(&n, v)| estimate(v).map(|value| SeriesPoint { n, value }))
-                .collect()
-        };
-        let phi_at_max = series(&phi);
-        let x = series(&x);
-        let points: Vec<Point> = x
+        if phi.is_empty() {
+            continue;
+        }
+        let phi_at_max: Vec<SeriesPoint> = phi
             .iter()
-            .map(|p| Point {
-                n: f64::from(p.n),
-                y: p.value.mean,
-                sigma: p.value.se,
-            })
+            .filter_map(|(&n, v)| estimate(v).map(|value| SeriesPoint { n, value }))
             .collect();
-        let what = format!("X_n at {}", mu_text(mu));
-        let x_fit = fit::power_law(&points, &what)
-            .map_err(|e| notes.push(format!("no free-exponent fit: {e}")))
-            .ok();
-        let x_inverse_fit = fit::fixed_exponent(&points, 1.0, &what)
-            .map_err(|e| notes.push(format!("no 1/(C n) fit: {e}")))
-            .ok();
-        let c = match x_inverse_fit {
-            Some(f) if f.a > 0.0 => Some(Estimate {
+        let phi_inf_at_max = phi_at_max.last().map(|p| p.value);
+        let phi_inf_extrapolated = match (t.free, phi_at_max.last()) {
+            (Some(f), Some(last)) if f.b > 1.0 => Some(last.value.mean + tail_sum(&f, last.n)),
+            _ => None,
+        };
+        out.push(Training {
+            friction: family.friction,
+            realizations: family.trajectories.iter().map(|t| t.name.clone()).collect(),
+            phi_at_max,
+            x: t.x
+                .iter()
+                .map(|&(n, value)| SeriesPoint { n, value })
+                .collect(),
+            x_fit: t.free,
+            x_inverse_fit: t.inverse,
+            x_recursion_fit: t.recursion,
+            c: t.recursion.map(|r| Estimate {
+                mean: r.c,
+                se: r.c_se,
+                count: r.points,
+            }),
+            c_interval: intervals.c[fi],
+            c_inverse: t.inverse.filter(|f| f.a > 0.0).map(|f| Estimate {
                 mean: 1.0 / f.a,
                 se: f.a_se / (f.a * f.a),
                 count: f.points,
             }),
-            Some(f) => {
-                notes.push(format!(
-                    "{what}: the 1/(C n) fit gives a = {} ≤ 0 (no compaction): no C",
-                    f.a
-                ));
-                None
-            }
-            None => None,
-        };
-        out.push(Training {
-            friction: mu,
-            realizations: used,
-            phi_inf_at_max: phi_at_max.last().map(|p| p.value),
-            phi_at_max,
-            x,
-            x_fit,
-            x_inverse_fit,
-            c,
+            c_inverse_interval: intervals.c_inverse[fi],
+            phi_inf_at_max,
+            phi_inf_extrapolated,
         });
     }
     out
+}
+
+/// Σ_{n ≥ N} a n^(−b) for b > 1: the terms to N + 10⁴, then the Euler–Maclaurin tail.
+fn tail_sum(f: &PowerLaw, n_last: u32) -> f64 {
+    let n0 = f64::from(n_last);
+    let m = n0 + 1e4;
+    let direct: f64 = (0..10_000).map(|k| f.at(n0 + f64::from(k))).sum();
+    direct + f.a * m.powf(1.0 - f.b) / (f.b - 1.0) + 0.5 * f.at(m)
 }
 
 type ShearKey = (String, String, String, u32);
@@ -313,91 +342,86 @@ fn shear(runs: &[RecordedRun], notes: &mut Vec<String>) -> Vec<ShearGroup> {
 }
 
 fn scaling(
-    training: &[Training],
+    families: &[Family],
+    estimated: &laws::Laws,
+    intervals: &bootstrap::Intervals,
     shear: &[ShearGroup],
     notes: &mut Vec<String>,
-) -> (Vec<Scaling>, Option<PowerLaw>) {
-    let mut groups: BTreeMap<(String, String, String), Vec<&ShearGroup>> = BTreeMap::new();
-    for g in shear {
-        groups
-            .entry((
-                mu_key(g.friction),
-                value_key(g.shear_rate_per_s),
-                value_key(g.working_pressure_n_per_m),
-            ))
-            .or_default()
-            .push(g);
-    }
+) -> (Vec<Scaling>, Option<Collapse>) {
     let mut out = Vec::new();
-    let mut all = Vec::new();
-    for ((mu, _, _), mut gs) in groups {
-        gs.sort_by_key(|g| g.n);
-        let first = gs[0];
-        let label = format!(
-            "A[D_(n+1) − D_n] at {}, γ̇ = {} 1/s, P_w = {} N/m",
-            mu_text(first.friction),
-            first.shear_rate_per_s,
-            first.working_pressure_n_per_m
-        );
-        let Some(c) = training
-            .iter()
-            .find(|t| mu_key(t.friction) == mu)
-            .and_then(|t| t.c)
-        else {
-            notes.push(format!(
-                "{label}: no C for this μ (no training runs with X_n): no A"
-            ));
-            continue;
-        };
-        let last = gs[gs.len() - 1];
-        let (phi, d) = (last.phi_before, last.dilatancy);
-        let a_mean = phi.mean * c.mean / (1.0 + d.mean);
-        // Linear propagation of the relative errors.
-        let rel = ((c.se / c.mean).powi(2)
-            + (phi.se / phi.mean).powi(2)
-            + (d.se / (1.0 + d.mean)).powi(2))
-        .sqrt();
-        let a = Estimate {
-            mean: a_mean,
-            se: a_mean.abs() * rel,
-            count: c.count,
-        };
-        let points: Vec<Point> = gs
-            .windows(2)
-            .filter(|w| w[1].n == w[0].n + 1)
-            .map(|w| Point {
-                n: f64::from(w[0].n),
-                y: a.mean * (w[1].dilatancy.mean - w[0].dilatancy.mean),
-                sigma: a.mean.abs()
-                    * (w[1].dilatancy.se.powi(2) + w[0].dilatancy.se.powi(2)).sqrt(),
-            })
-            .collect();
-        if points.len() + 1 < gs.len() {
-            notes.push(format!(
-                "{label}: only consecutive n give a difference; {} of {} measured n used",
-                points.len() + 1,
-                gs.len()
-            ));
+    for (fi, family) in families.iter().enumerate() {
+        let training = &estimated.training[fi];
+        for (gi, key) in family.groups.iter().enumerate() {
+            let label = format!(
+                "A[D_(n+1) − D_n] at {}, γ̇ = {} 1/s, P_w = {} N/m",
+                mu_text(family.friction),
+                key.shear_rate_per_s,
+                key.working_pressure_n_per_m
+            );
+            let Some(c) = training.recursion else {
+                notes.push(format!(
+                    "{label}: no C for this μ (no training runs with X_n): no A"
+                ));
+                continue;
+            };
+            let Some((k, g)) = estimated.groups[fi]
+                .iter()
+                .enumerate()
+                .find(|(_, g)| g.group == gi)
+            else {
+                continue;
+            };
+            // The largest n's group gives Φ_∞ and D_∞ their standard errors.
+            let last = shear
+                .iter()
+                .filter(|s| {
+                    s.friction == family.friction
+                        && s.shear_rate_per_s == key.shear_rate_per_s
+                        && s.working_pressure_n_per_m == key.working_pressure_n_per_m
+                })
+                .max_by_key(|s| s.n);
+            let rel = last.map_or(0.0, |l| {
+                ((c.c_se / c.c).powi(2)
+                    + (l.phi_before.se / l.phi_before.mean).powi(2)
+                    + (l.dilatancy.se / (1.0 + l.dilatancy.mean)).powi(2))
+                .sqrt()
+            });
+            let measured = last.map_or(0, |l| l.n as usize);
+            if g.points.len() + 1 < measured {
+                notes.push(format!(
+                    "{label}: only consecutive n of one trajectory give a difference; {} differences from n = 1 … {measured}",
+                    g.points.len()
+                ));
+            }
+            let fit = fit::power_law(&g.points, &label)
+                .map_err(|e| notes.push(format!("no fit: {e}")))
+                .ok();
+            out.push(Scaling {
+                friction: family.friction,
+                shear_rate_per_s: key.shear_rate_per_s,
+                working_pressure_n_per_m: key.working_pressure_n_per_m,
+                a: Estimate {
+                    mean: g.a,
+                    se: g.a.abs() * rel,
+                    count: family.trajectories.len(),
+                },
+                a_interval: intervals.a[fi][k],
+                points: g.points.clone(),
+                point_intervals: intervals.points[fi][k].clone(),
+                fit,
+            });
         }
-        let fit = fit::power_law(&points, &label)
-            .map_err(|e| notes.push(format!("no fit: {e}")))
-            .ok();
-        all.extend(points.iter().copied());
-        out.push(Scaling {
-            friction: first.friction,
-            shear_rate_per_s: first.shear_rate_per_s,
-            working_pressure_n_per_m: first.working_pressure_n_per_m,
-            a,
-            points,
-            fit,
-        });
     }
-    let collapse = if out.len() > 1 {
-        fit::power_law(&all, "A[D_(n+1) − D_n], every group together")
-            .map_err(|e| notes.push(format!("no collapse fit: {e}")))
-            .ok()
-    } else {
-        None
-    };
+    let collapse = estimated.collapse.map(|fit| Collapse {
+        fit,
+        a_interval: intervals.collapse_a,
+        b_interval: intervals.collapse_b,
+    });
+    if intervals.collapse_failures > 0 {
+        notes.push(format!(
+            "the collapse could not be fitted in {} of {} bootstrap resamples (left out of its intervals)",
+            intervals.collapse_failures, intervals.options.resamples
+        ));
+    }
     (out, collapse)
 }

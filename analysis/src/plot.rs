@@ -594,17 +594,22 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
     axes(&mut chart, "n", "A[D_(n+1) − D_n]")?;
     for (k, s) in a.scaling.iter().enumerate() {
         let col = color(k);
-        let shown: Vec<&crate::fit::Point> = s.points.iter().filter(|p| p.y > 0.0).collect();
-        chart
-            .draw_series(shown.iter().map(|p| {
-                ErrorBar::new_vertical(
-                    p.n,
-                    (p.y - p.sigma).max(lo),
-                    p.y,
-                    p.y + p.sigma,
-                    col.filled(),
-                    8,
+        // Error bars: the bootstrap's 90% interval where there is one, else ± the s.e.
+        let shown: Vec<(&crate::fit::Point, (f64, f64))> = s
+            .points
+            .iter()
+            .zip(s.point_intervals.iter().chain(std::iter::repeat(&None)))
+            .filter(|(p, _)| p.y > 0.0)
+            .map(|(p, i)| {
+                (
+                    p,
+                    i.map_or((p.y - p.sigma, p.y + p.sigma), |i| (i.lo, i.hi)),
                 )
+            })
+            .collect();
+        chart
+            .draw_series(shown.iter().map(|(p, (l, h))| {
+                ErrorBar::new_vertical(p.n, l.max(lo), p.y, h.max(lo), col.filled(), 8)
             }))
             .map_err(err)?
             .label(format!(
@@ -617,7 +622,7 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
             .draw_series(
                 shown
                     .iter()
-                    .map(|p| Circle::new((p.n, p.y), 5, col.filled())),
+                    .map(|(p, _)| Circle::new((p.n, p.y), 5, col.filled())),
             )
             .map_err(err)?;
         if let Some(f) = &s.fit {
@@ -626,7 +631,7 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
                 .map_err(err)?;
         }
     }
-    if let Some(f) = &a.collapse {
+    if let Some(f) = a.collapse.as_ref().map(|c| &c.fit) {
         chart
             .draw_series(LineSeries::new(law_points(f, n_max), BLACK.stroke_width(3)))
             .map_err(err)?

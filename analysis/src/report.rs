@@ -4,6 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::bootstrap::Interval;
 use crate::fit::PowerLaw;
 use crate::pipeline::Analysis;
 use crate::stats::Estimate;
@@ -20,6 +21,14 @@ fn law(f: &Option<PowerLaw>) -> String {
             f.a, f.a_se, f.b, f.b_se, f.points, f.reduced_chi2
         ),
         None => "-".to_string(),
+    }
+}
+
+/// A bootstrap interval as `[lo, hi]`, or why there is none.
+fn interval(i: &Option<Interval>, scale: f64, digits: usize) -> String {
+    match i {
+        Some(i) => format!("[{:.digits$}, {:.digits$}]", i.lo * scale, i.hi * scale),
+        None => "[no interval]".to_string(),
     }
 }
 
@@ -55,14 +64,34 @@ pub fn table(a: &Analysis) -> String {
         }
         let _ = writeln!(o, "  X_n fit, b free: {}", law(&t.x_fit));
         let _ = writeln!(o, "  X_n fit, b = 1:  {}", law(&t.x_inverse_fit));
-        if let Some(c) = t.c {
-            let _ = writeln!(o, "  C = {}", pm(&c, 1.0, 1));
+        if let (Some(r), Some(c)) = (t.x_recursion_fit, t.c) {
+            let _ = writeln!(
+                o,
+                "  C from X_n = 1/(C (n + n₀)) (used for A): {}, 90% interval {}, n₀ = {:.2} ± {:.2} [χ²/dof {:.2}]",
+                pm(&c, 1.0, 1),
+                interval(&t.c_interval, 1.0, 1),
+                r.n0,
+                r.n0_se,
+                r.reduced_chi2
+            );
+        }
+        if let Some(c) = t.c_inverse {
+            let _ = writeln!(
+                o,
+                "  C from X_n = 1/(C n) (large-n law): {}, 90% interval {}",
+                pm(&c, 1.0, 1),
+                interval(&t.c_inverse_interval, 1.0, 1)
+            );
         }
         if let Some(p) = t.phi_inf_at_max {
             let _ = writeln!(
                 o,
-                "  Φ_∞(P_max) ≥ {} (largest n; not extrapolated)",
-                pm(&p, 1.0, 5)
+                "  Φ_∞(P_max) ≥ {} (largest n){}",
+                pm(&p, 1.0, 5),
+                t.phi_inf_extrapolated.map_or_else(
+                    || "; not extrapolated (the free exponent is ≤ 1: Σ X_n diverges)".to_string(),
+                    |x| format!("; {x:.5} extrapolated with the free fit (assumes it holds for every later n)")
+                )
             );
         }
     }
@@ -105,20 +134,39 @@ pub fn table(a: &Analysis) -> String {
     for s in &a.scaling {
         let _ = writeln!(
             o,
-            "\nA[D_(n+1) − D_n], μ = {}, γ̇ = {} 1/s, P_w = {} N/m: A = {}",
+            "\nA[D_(n+1) − D_n], μ = {}, γ̇ = {} 1/s, P_w = {} N/m: A = {}, 90% interval {}",
             mu(s.friction),
             s.shear_rate_per_s,
             s.working_pressure_n_per_m,
-            pm(&s.a, 1.0, 2)
+            pm(&s.a, 1.0, 2),
+            interval(&s.a_interval, 1.0, 2)
         );
-        for p in &s.points {
-            let _ = writeln!(o, "{:>4} {:>12.5} ± {:.5}", p.n, p.y, p.sigma);
+        for (k, p) in s.points.iter().enumerate() {
+            let _ = writeln!(
+                o,
+                "{:>4} {:>12.5} ± {:.5}   90% interval {}",
+                p.n,
+                p.y,
+                p.sigma,
+                interval(&s.point_intervals.get(k).copied().flatten(), 1.0, 5)
+            );
         }
         let _ = writeln!(o, "  fit: {}", law(&s.fit));
     }
-    if a.collapse.is_some() {
-        let _ = writeln!(o, "\nall groups together: {}", law(&a.collapse));
+    if let Some(c) = &a.collapse {
+        let _ = writeln!(
+            o,
+            "\nall groups together: {}\n  90% intervals over trajectories: amplitude {}, exponent {}",
+            law(&Some(c.fit)),
+            interval(&c.a_interval, 1.0, 3),
+            interval(&c.b_interval, 1.0, 3)
+        );
     }
+    let _ = writeln!(
+        o,
+        "(intervals: bootstrap over training trajectories, {} resamples, seed {}; ± are the fits' standard errors, which treat correlated points as independent)",
+        a.bootstrap.resamples, a.bootstrap.seed
+    );
     let _ = writeln!(o, "(paper: X_n ≈ 1/(C n); A[D_(n+1) − D_n] ≈ 1.18 n^−1.03 in simulation, 1.3 n^−1.08 in the experiment)");
     if !a.notes.is_empty() {
         let _ = writeln!(o, "\nnot computed:");
@@ -187,13 +235,21 @@ pub fn write_files(a: &Analysis, dir: &Path) -> std::io::Result<Vec<std::path::P
         );
     }
     write("shear.csv", s)?;
-    let mut c =
-        String::from("friction,shear_rate_per_s,working_pressure_n_per_m,a,a_se,n,a_dd,a_dd_se\n");
+    let mut c = String::from(
+        "friction,shear_rate_per_s,working_pressure_n_per_m,a,a_se,a_lo90,a_hi90,n,a_dd,a_dd_se,a_dd_lo90,a_dd_hi90\n",
+    );
+    let ends = |i: Option<Interval>| {
+        i.map_or((String::new(), String::new()), |i| {
+            (i.lo.to_string(), i.hi.to_string())
+        })
+    };
     for g in &a.scaling {
-        for p in &g.points {
+        let (a_lo, a_hi) = ends(g.a_interval);
+        for (k, p) in g.points.iter().enumerate() {
+            let (lo, hi) = ends(g.point_intervals.get(k).copied().flatten());
             let _ = writeln!(
                 c,
-                "{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{a_lo},{a_hi},{},{},{},{lo},{hi}",
                 mu(g.friction),
                 g.shear_rate_per_s,
                 g.working_pressure_n_per_m,

@@ -401,7 +401,12 @@ mod tests {
             damping: [0.0, 0.0],
         };
         let grid = CellGrid::new(&x, &y, &r, &geom);
-        assert!(grid.nx * grid.ny <= 1 << 16, "{} × {} cells", grid.nx, grid.ny);
+        assert!(
+            grid.nx * grid.ny <= 1 << 16,
+            "{} × {} cells",
+            grid.nx,
+            grid.ny
+        );
         let mut list = NeighborList::default();
         list.rebuild(&x, &y, &r, &[1.0; 4], 4, &geom);
         assert_eq!(&list.neighbors[..], &[1, 3]);

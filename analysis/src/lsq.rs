@@ -1,0 +1,190 @@
+//! Weighted least squares on nalgebra, each with the parameter covariance (JᵀWJ)⁻¹: linear
+//! (solved through the SVD of the weighted design, so a near-degenerate design is a clear
+//! refusal, not a wild answer) and nonlinear (Levenberg–Marquardt, whose weights may follow the
+//! current parameters, for fits that weigh relative errors). The fits of [`crate::fit`] are
+//! built on these two.
+
+use nalgebra::{DMatrix, DVector};
+
+/// A least-squares solution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// The parameters.
+    pub params: DVector<f64>,
+    /// Their covariance (JᵀWJ)⁻¹, unscaled: multiply by χ²/dof where the weights are relative.
+    pub covariance: DMatrix<f64>,
+    /// Σ w (y − model)².
+    pub chi2: f64,
+}
+
+/// Relative singular value below which a design is taken as degenerate.
+const RANK_TOLERANCE: f64 = 1e-12;
+
+/// (JᵀWJ)⁻¹ from the SVD of √W J; None if J does not determine every parameter.
+fn covariance(weighted_design: DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let svd = weighted_design.svd(false, true);
+    let v_t = svd.v_t?;
+    let s = &svd.singular_values;
+    let largest = s.iter().copied().fold(0.0, f64::max);
+    if !(largest.is_finite() && largest > 0.0) || s.iter().any(|&x| x <= RANK_TOLERANCE * largest) {
+        return None;
+    }
+    let inv_s2 = DMatrix::from_diagonal(&s.map(|x| 1.0 / (x * x)));
+    Some(v_t.transpose() * inv_s2 * v_t)
+}
+
+/// √w times each row of `m`.
+fn weigh_rows(mut m: DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
+    for (mut row, w) in m.row_iter_mut().zip(w.iter()) {
+        row *= w.sqrt();
+    }
+    m
+}
+
+/// Minimise Σ w_i (y_i − (X p)_i)² exactly. None if `design` (one row per point) does not
+/// determine every parameter.
+pub fn linear(design: &DMatrix<f64>, y: &DVector<f64>, w: &DVector<f64>) -> Option<Solution> {
+    let a = weigh_rows(design.clone(), w);
+    let b = y.zip_map(w, |y, w| y * w.sqrt());
+    let covariance = covariance(a.clone())?;
+    let params = &covariance * (a.transpose() * b);
+    let residual = y - design * &params;
+    let chi2 = residual.zip_map(w, |r, w| w * r * r).sum();
+    params.iter().all(|p| p.is_finite()).then_some(Solution {
+        params,
+        covariance,
+        chi2,
+    })
+}
+
+/// A model of one abscissa: its value and its gradient in the parameters at `x`.
+pub type Model<'a> = &'a dyn Fn(f64, &DVector<f64>) -> (f64, DVector<f64>);
+
+/// Minimise Σ w_i(p) (y_i − f(x_i; p))² by Levenberg–Marquardt from `start`; `weights` gives the
+/// weights at the current parameters (constant for known σ). Steps that leave the model
+/// non-finite are refused. None if it does not converge or the minimum does not determine
+/// every parameter.
+pub fn nonlinear(
+    x: &[f64],
+    y: &[f64],
+    model: Model<'_>,
+    weights: &dyn Fn(&DVector<f64>) -> DVector<f64>,
+    start: DVector<f64>,
+) -> Option<Solution> {
+    let k = start.len();
+    let eval = |p: &DVector<f64>| -> Option<(DVector<f64>, DMatrix<f64>)> {
+        let mut r = DVector::zeros(x.len());
+        let mut j = DMatrix::zeros(x.len(), k);
+        for (i, (&xi, &yi)) in x.iter().zip(y).enumerate() {
+            let (f, g) = model(xi, p);
+            if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
+                return None;
+            }
+            r[i] = yi - f;
+            j.set_row(i, &g.transpose());
+        }
+        Some((r, j))
+    };
+    let chi2 = |r: &DVector<f64>, w: &DVector<f64>| r.zip_map(w, |r, w| w * r * r).sum();
+    let mut p = start;
+    let mut w = weights(&p);
+    let (mut r, mut j) = eval(&p)?;
+    let mut current = chi2(&r, &w);
+    let mut lambda = 1e-3;
+    let mut converged = false;
+    for _ in 0..500 {
+        let jw = weigh_rows(j.clone(), &w);
+        let h = jw.transpose() * &jw;
+        let g = jw.transpose() * r.zip_map(&w, |r, w| r * w.sqrt());
+        let mut damped = h.clone();
+        for d in 0..k {
+            damped[(d, d)] *= 1.0 + lambda;
+        }
+        let Some(step) = damped.lu().solve(&g) else {
+            break;
+        };
+        let trial = &p + &step;
+        match eval(&trial) {
+            Some((tr, tj)) if chi2(&tr, &w) <= current => {
+                let trial_chi2 = chi2(&tr, &w);
+                let small = step
+                    .iter()
+                    .zip(p.iter())
+                    .all(|(s, p)| s.abs() <= 1e-12 * p.abs().max(1e-12));
+                let improvement = current - trial_chi2;
+                p = trial;
+                (r, j) = (tr, tj);
+                lambda = (lambda * 0.3).max(1e-12);
+                // Weights that follow the fit are renewed at each accepted step.
+                w = weights(&p);
+                let renewed = chi2(&r, &w);
+                let settled = improvement <= 1e-15 * trial_chi2.max(1e-300);
+                current = renewed;
+                if small || settled {
+                    converged = true;
+                    break;
+                }
+            }
+            _ => {
+                lambda *= 10.0;
+                if lambda > 1e12 {
+                    // No step lowers χ²: at the minimum to machine precision.
+                    converged = true;
+                    break;
+                }
+            }
+        }
+    }
+    if !converged {
+        return None;
+    }
+    let covariance = covariance(weigh_rows(j, &w))?;
+    Some(Solution {
+        params: p,
+        covariance,
+        chi2: current,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_straight_line_through_exact_points_and_its_covariance() {
+        // y = 2 + 3x at x = 0, 1, 2, 3, unit weights: exact, and (XᵀX)⁻¹ known in closed form.
+        let x = [0.0, 1.0, 2.0, 3.0];
+        let design = DMatrix::from_fn(4, 2, |i, c| if c == 0 { 1.0 } else { x[i] });
+        let y = DVector::from_iterator(4, x.iter().map(|x| 2.0 + 3.0 * x));
+        let s = linear(&design, &y, &DVector::from_element(4, 1.0)).unwrap();
+        assert!((s.params[0] - 2.0).abs() < 1e-12 && (s.params[1] - 3.0).abs() < 1e-12);
+        // XᵀX = [[4, 6], [6, 14]], det 20: inverse [[0.7, −0.3], [−0.3, 0.2]].
+        assert!((s.covariance[(0, 0)] - 0.7).abs() < 1e-12);
+        assert!((s.covariance[(0, 1)] + 0.3).abs() < 1e-12);
+        assert!((s.covariance[(1, 1)] - 0.2).abs() < 1e-12);
+        assert!(s.chi2 < 1e-20);
+    }
+
+    #[test]
+    fn a_degenerate_design_is_refused() {
+        let design = DMatrix::from_fn(3, 2, |_, _| 1.0);
+        let y = DVector::from_element(3, 1.0);
+        assert!(linear(&design, &y, &DVector::from_element(3, 1.0)).is_none());
+    }
+
+    #[test]
+    fn an_exponential_decay_is_found_from_afar() {
+        let x: Vec<f64> = (0..10).map(f64::from).collect();
+        let y: Vec<f64> = x.iter().map(|x| 5.0 * (-0.3 * x).exp()).collect();
+        let model = |x: f64, p: &DVector<f64>| {
+            let e = (-p[1] * x).exp();
+            (p[0] * e, DVector::from_vec(vec![e, -p[0] * x * e]))
+        };
+        let ones = |_: &DVector<f64>| DVector::from_element(10, 1.0);
+        let s = nonlinear(&x, &y, &model, &ones, DVector::from_vec(vec![1.0, 1.0])).unwrap();
+        assert!(
+            (s.params[0] - 5.0).abs() < 1e-9 && (s.params[1] - 0.3).abs() < 1e-9,
+            "{s:?}"
+        );
+    }
+}

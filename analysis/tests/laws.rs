@@ -1,0 +1,220 @@
+//! The estimators of the paper's laws on synthetic campaigns drawn from known laws, with the
+//! correlations real campaigns have: each trajectory's Φ_n carries measurement noise (so X_n and
+//! X_{n+1} share a Φ and are anti-correlated) and a trajectory offset; every measurement of a
+//! trajectory, at every n and both rates, shares that trajectory's offset in D; the two rates
+//! share their trajectories.
+//!
+//! The truth: X_n = 1/(C (n + n₀)); Φ_n(P_w) = Φ_n(P_max) − 0.02; D = Φ(P_w)/Φ*(γ̇) − 1 with Φ*
+//! independent of n (the memory-loss assumption of the paper's derivation), so that
+//! A = C Φ*(γ̇) and A[D_{n+1} − D_n] = C X_n = 1/(n + n₀) exactly, in expectation.
+//!
+//! Shown here: the recursion-form C is unbiased within its error and the a/n estimator is not
+//! (it reads n₀ as a smaller slope); the bootstrap's nominal 90% intervals of C, A, the points
+//! and the collapse cover the truth in 85–95% of 200 seeds (binomial spread at 200 seeds: 2.1%).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::collections::BTreeMap;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use shearcell_analysis::bootstrap::{bootstrap, Options};
+use shearcell_analysis::laws::{estimate_laws, Family, GroupKey, ShearValues, Trajectory};
+
+/// A standard normal deviate (Box–Muller).
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    let (u, v): (f64, f64) = (rng.gen(), rng.gen());
+    (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+/// The synthetic campaign's truth and size.
+#[derive(Clone, Copy)]
+struct Truth {
+    c: f64,
+    n0: f64,
+    /// Φ* of the two rates.
+    phi_star: [f64; 2],
+    trajectories: usize,
+    /// Training cycles measured: Φ_1 … Φ_{cycles+1}; shear at n = 1 … cycles + 1.
+    cycles: u32,
+    /// Noise of one Φ measurement at P_max.
+    phi_noise: f64,
+    /// Noise of one D measurement, and of a trajectory's offset shared by its measurements.
+    d_noise: f64,
+    d_offset: f64,
+}
+
+const TRUTH: Truth = Truth {
+    c: 400.0,
+    n0: 1.0,
+    phi_star: [0.83, 0.825],
+    trajectories: 12,
+    cycles: 6,
+    phi_noise: 5e-5,
+    d_noise: 2e-4,
+    d_offset: 1e-3,
+};
+
+fn x_true(t: &Truth, n: f64) -> f64 {
+    1.0 / (t.c * (n + t.n0))
+}
+
+fn campaign(t: &Truth, rng: &mut ChaCha8Rng) -> Family {
+    let groups = vec![
+        GroupKey {
+            shear_rate_per_s: 0.1,
+            working_pressure_n_per_m: 5.0,
+        },
+        GroupKey {
+            shear_rate_per_s: 0.4,
+            working_pressure_n_per_m: 5.0,
+        },
+    ];
+    let trajectories = (0..t.trajectories)
+        .map(|k| {
+            let offset = 1e-3 * normal(rng);
+            let mut phi_true = BTreeMap::new();
+            let mut phi = 0.84 + offset;
+            for n in 1..=t.cycles + 1 {
+                phi_true.insert(n, phi);
+                phi += x_true(t, f64::from(n));
+            }
+            let phi_at_max = phi_true
+                .iter()
+                .map(|(&n, &p)| (n, p + t.phi_noise * normal(rng)))
+                .collect();
+            let d_offset = t.d_offset * normal(rng);
+            let shear = (0..2)
+                .map(|g| {
+                    let by_n = phi_true
+                        .iter()
+                        .map(|(&n, &p)| {
+                            let phi_before = p - 0.02;
+                            let dilatancy =
+                                phi_before / t.phi_star[g] - 1.0 + d_offset + t.d_noise * normal(rng);
+                            (
+                                n,
+                                ShearValues {
+                                    phi_before,
+                                    dilatancy,
+                                },
+                            )
+                        })
+                        .collect();
+                    (g, by_n)
+                })
+                .collect();
+            Trajectory {
+                name: format!("r{k:02}"),
+                phi_at_max,
+                shear,
+            }
+        })
+        .collect();
+    Family {
+        friction: Some(0.5),
+        groups,
+        trajectories,
+    }
+}
+
+/// Two μ of the same truth (the collapse needs groups from more than one family to be the
+/// paper's; here it pools four groups).
+fn families(t: &Truth, rng: &mut ChaCha8Rng) -> Vec<Family> {
+    let mut a = campaign(t, rng);
+    let mut b = campaign(t, rng);
+    a.friction = Some(0.1);
+    b.friction = Some(1.0);
+    vec![a, b]
+}
+
+#[test]
+fn the_recursion_form_is_unbiased_and_the_inverse_law_is_not() {
+    // 200 seeds: the mean of C over seeds against the truth, in units of its standard error.
+    let seeds = 200;
+    let (mut rec, mut inv) = (Vec::new(), Vec::new());
+    for seed in 0..seeds {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let f = families(&TRUTH, &mut rng);
+        let laws = estimate_laws(&f, false, &mut Vec::new());
+        for t in &laws.training {
+            rec.push(t.c().unwrap());
+            inv.push(t.c_inverse().unwrap());
+        }
+    }
+    let stats = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let s = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
+        (m, s / (v.len() as f64).sqrt())
+    };
+    let (m, se) = stats(&rec);
+    assert!(
+        (m - TRUTH.c).abs() < 3.0 * se && (m - TRUTH.c).abs() < 0.02 * TRUTH.c,
+        "recursion C: {m} ± {se} against {}",
+        TRUTH.c
+    );
+    // The a/n estimator: C/a fitted to 1/(C (n + n₀)) over n = 1 … 6 comes out about
+    // (1 + n₀/n̄)-fold too large: far beyond its error.
+    let (m, se) = stats(&inv);
+    assert!(
+        m > 1.3 * TRUTH.c && (m - TRUTH.c) > 20.0 * se,
+        "1/(C n) C: {m} ± {se} against {}",
+        TRUTH.c
+    );
+}
+
+#[test]
+fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
+    let seeds = 200;
+    let options = |seed| Options {
+        resamples: 200,
+        seed,
+        level: 0.9,
+    };
+    // Coverage counts: C, A, the points, the collapse (with n₀ = 0 the collapse is 1/n exactly).
+    let (mut c_in, mut a_in, mut p_in, mut p_total) = (0, 0, 0, 0);
+    let (mut ca_in, mut cb_in) = (0, 0);
+    let collapse_truth = Truth { n0: 0.0, ..TRUTH };
+    for seed in 0..seeds {
+        let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
+        let f = families(&TRUTH, &mut rng);
+        let laws = estimate_laws(&f, false, &mut Vec::new());
+        let iv = bootstrap(&f, &laws, options(seed));
+        // One family is enough for the C and A counts (the second is independent and alike).
+        c_in += usize::from(iv.c[0].unwrap().contains(TRUTH.c));
+        a_in += usize::from(iv.a[0][0].unwrap().contains(TRUTH.c * TRUTH.phi_star[0]));
+        for (p, i) in laws.groups[0][0].points.iter().zip(&iv.points[0][0]) {
+            p_in += usize::from(i.unwrap().contains(1.0 / (p.n + TRUTH.n0)));
+            p_total += 1;
+        }
+        let f = families(&collapse_truth, &mut rng);
+        let laws = estimate_laws(&f, false, &mut Vec::new());
+        let iv = bootstrap(&f, &laws, options(seed));
+        ca_in += usize::from(iv.collapse_a.unwrap().contains(1.0));
+        cb_in += usize::from(iv.collapse_b.unwrap().contains(1.0));
+    }
+    let share = |k: usize, of: usize| k as f64 / of as f64;
+    for (what, k, of) in [
+        ("C", c_in, seeds as usize),
+        ("A", a_in, seeds as usize),
+        ("A[D_(n+1) − D_n]", p_in, p_total),
+        ("collapse amplitude", ca_in, seeds as usize),
+        ("collapse exponent", cb_in, seeds as usize),
+    ] {
+        eprintln!("{what}: covered in {:.1}%", 100.0 * share(k, of));
+        assert!(
+            (0.85..=0.95).contains(&share(k, of)),
+            "{what}: the 90% interval covered the truth in {:.1}% of seeds",
+            100.0 * share(k, of)
+        );
+    }
+}
+
+#[test]
+fn a_rerun_gives_the_same_intervals() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let f = families(&TRUTH, &mut rng);
+    let laws = estimate_laws(&f, false, &mut Vec::new());
+    let o = Options::default();
+    assert_eq!(bootstrap(&f, &laws, o), bootstrap(&f, &laws, o));
+}
