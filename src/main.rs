@@ -571,6 +571,8 @@ fn run_protocol(
         shear_duration_s: Some(protocol.spec.shear.duration_s),
         phi: None,
     };
+    // The serial rig's displacement samples, judged after the run.
+    let mut sensor = None;
     let (mut rig, mut log): (Box<dyn Rig>, _) = match choice.kind {
         RigKind::Sim => {
             let Some(scene_file) = choice.scene else {
@@ -622,6 +624,10 @@ fn run_protocol(
             }
             live_meta.phi = config.sample.map(|s| s.phi_geometry());
             let rig = SerialRig::connect(config.clone(), &protocol, &protocol_name)?;
+            for warning in rig.warnings() {
+                eprintln!("warning: {warning}");
+            }
+            sensor = Some(rig.sensor_tally());
             let log = shearcell_daq::serial::station::create_cell_log(
                 out,
                 &config,
@@ -649,6 +655,10 @@ fn run_protocol(
     }
     let run = result?;
     let summary = summary?;
+    // A sensor mostly out of range fails the run (exit 1), its log whole; a few are a warning.
+    if let Some(warning) = sensor.map_or(Ok(None), |s| s.verdict())? {
+        eprintln!("warning: {warning}");
+    }
     println!(
         "{}: {} phases, {} pressure steps ({} unsettled), shear from L_y(0) = {:.6} m, {:.3} s of rig time; {} messages",
         out.display(),
@@ -676,6 +686,8 @@ fn simrig(
         return Err(UsageError(format!("--pace {pace}: expected a number ≥ 0")).into());
     }
     let scene = Scene::load(scene_file)?;
+    // Announced to the station (`describe`), which compares it with rig.toml's [sample].
+    let sample = shearcell_daq::serial::config::SampleConfig::of_scene(&scene);
     let rig = shearcell_daq::rig::for_scene(scene, protocol::Sampling::default(), None)?;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
@@ -727,11 +739,18 @@ fn simrig(
             faults,
             stop,
             until_s,
+            sample: Some(sample),
         },
     )?;
     eprintln!(
-        "simrig: {} handshakes, {} commands, {} frames, {:.3} s of rig time",
-        summary.handshakes, summary.commands, summary.frames, summary.end_t_s
+        "simrig: {} handshakes, {} commands ({} e-stop or stop commands), {} motion stops, {} watchdog trips, {} frames, {:.3} s of rig time",
+        summary.handshakes,
+        summary.commands,
+        summary.stop_commands,
+        summary.motion_stops,
+        summary.watchdog_trips,
+        summary.frames,
+        summary.end_t_s
     );
     Ok(())
 }

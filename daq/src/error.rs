@@ -75,6 +75,13 @@ pub enum DaqError {
         /// Which port and what happened.
         message: String,
     },
+    /// The run finished, its log whole, but too many of its sensor's samples were outside the
+    /// sensor's range for its record to be trusted.
+    #[error("{message}")]
+    OutOfRange {
+        /// The counts, the range and the limit.
+        message: String,
+    },
     /// A topic was asked for that the log does not have.
     #[error("{path}: no topic {topic}; the log has {available}")]
     NoSuchTopic {

@@ -1,5 +1,6 @@
 //! The protocol executor: drives a [`Rig`] through a protocol's plan on the rig's clock,
-//! records every sample and a `/protocol/phase` event at each phase start, step and end.
+//! records every sample and a `/protocol/phase` event at each phase start, step and end (the
+//! end with its reason: `completed`, or whatever ended the run there).
 
 use crate::error::Result;
 use crate::log::LogWriter;
@@ -66,6 +67,9 @@ pub fn record(log: &mut LogWriter, sample: &Sample) -> Result<()> {
     }
 }
 
+/// What a phase's `end` event gives as its reason when the phase ran to its end.
+pub const COMPLETED: &str = "completed";
+
 /// Log a `/protocol/phase` event now.
 fn event(
     log: &mut LogWriter,
@@ -74,6 +78,7 @@ fn event(
     what: &str,
     target: f64,
     settled: bool,
+    reason: &str,
 ) -> Result<()> {
     log.log(&ProtocolPhase {
         t_s: rig.time_s(),
@@ -82,6 +87,7 @@ fn event(
         event: what.to_string(),
         target_pressure_n_per_m: target,
         settled,
+        reason: reason.to_string(),
     })
 }
 
@@ -95,8 +101,8 @@ pub fn execute(protocol: &Protocol, rig: &mut dyn Rig, log: &mut LogWriter) -> R
 }
 
 /// Run `protocol` as a whole run on `rig`: on any error (an interlock, an e-stop, a failed
-/// device) every motion is stopped and `/rig/state` records the cause before the error is
-/// returned; the caller then finishes the log.
+/// device) every motion is stopped, `/shear/drive` records the drive's stop (speed 0) and
+/// `/rig/state` the cause before the error is returned; the caller then finishes the log.
 pub fn execute_safely(
     protocol: &Protocol,
     rig: &mut dyn Rig,
@@ -107,8 +113,15 @@ pub fn execute_safely(
         let cause = e.to_string();
         // Best effort: the error being reported matters more than a failure to report it.
         let _ = rig.stop_all(&cause);
+        // What stop_all commanded, as the run's own commands are recorded.
+        let _ = log.log(&ShearDrive {
+            t_s: rig.time_s(),
+            speed_m_per_s: 0.0,
+        });
         let _ = log.log(&RigState {
             interlock: cause,
+            note: "every motion stopped: the drive at 0 m/s, the stage held where it is"
+                .to_string(),
             ..rig.rig_state()
         });
     }
@@ -124,67 +137,84 @@ pub fn execute_phases(
     log: &mut LogWriter,
     run: &mut Execution,
 ) -> Result<()> {
-    let eq = protocol.spec.equilibrium;
     for phase in phases {
-        event(log, rig, phase, "start", 0.0, false)?;
-        match phase.kind {
-            PhaseKind::Clamp => {
-                rig.set_clamp(true)?;
-                log.log(&RigState {
-                    compression_clamped: true,
-                    ..rig.rig_state()
-                })?;
-            }
-            PhaseKind::Shear => {
-                run.shear_gap_m = rig.gap_m();
-                run.shear_start_t_s = rig.time_s();
-                let speed = protocol.spec.shear.rate_per_s * run.shear_gap_m;
-                rig.set_shear_speed(speed)?;
-                log.log(&ShearDrive {
-                    t_s: rig.time_s(),
-                    speed_m_per_s: speed,
-                })?;
-                rig.advance(phase.duration_s.unwrap_or(0.0), &mut |s| record(log, s))?;
-                rig.set_shear_speed(0.0)?;
-                log.log(&ShearDrive {
-                    t_s: rig.time_s(),
-                    speed_m_per_s: 0.0,
-                })?;
-            }
-            PhaseKind::Prepare
-            | PhaseKind::Compress
-            | PhaseKind::Decompress
-            | PhaseKind::CompressToWorking => {
-                for &target in &phase.pressure_targets_n_per_m {
-                    rig.set_pressure_target(target)?;
-                    let started = rig.time_s();
-                    let settled = loop {
-                        rig.advance(eq.check_interval_s, &mut |s| record(log, s))?;
-                        if rig.at_equilibrium(&eq.criterion) {
-                            break true;
-                        }
-                        if rig.time_s() - started >= eq.timeout_s {
-                            break false;
-                        }
-                    };
-                    run.steps += 1;
-                    run.unsettled_steps += usize::from(!settled);
-                    run.step_records.push(StepRecord {
-                        kind: phase.kind,
-                        cycle: phase.cycle,
-                        target_n_per_m: target,
-                        gap_m: rig.gap_m(),
-                        packing_fraction: rig.packing_fraction(),
-                        settled,
-                    });
-                    event(log, rig, phase, "step", target, settled)?;
-                }
-            }
+        event(log, rig, phase, "start", 0.0, false, "")?;
+        if let Err(e) = execute_phase(protocol, phase, rig, log, run) {
+            // The phase ends with the run, saying why; best effort, as the error matters more.
+            let _ = rig.flush(&mut |s| record(log, s));
+            let _ = event(log, rig, phase, "end", 0.0, false, &e.to_string());
+            return Err(e);
         }
         rig.flush(&mut |s| record(log, s))?;
-        event(log, rig, phase, "end", 0.0, false)?;
+        event(log, rig, phase, "end", 0.0, false, COMPLETED)?;
         run.phases += 1;
     }
     run.end_t_s = rig.time_s();
+    Ok(())
+}
+
+/// One phase, from its start event to its end (not included).
+fn execute_phase(
+    protocol: &Protocol,
+    phase: &Phase,
+    rig: &mut dyn Rig,
+    log: &mut LogWriter,
+    run: &mut Execution,
+) -> Result<()> {
+    let eq = protocol.spec.equilibrium;
+    match phase.kind {
+        PhaseKind::Clamp => {
+            rig.set_clamp(true)?;
+            log.log(&RigState {
+                compression_clamped: true,
+                ..rig.rig_state()
+            })?;
+        }
+        PhaseKind::Shear => {
+            run.shear_gap_m = rig.gap_m();
+            run.shear_start_t_s = rig.time_s();
+            let speed = protocol.spec.shear.rate_per_s * run.shear_gap_m;
+            rig.set_shear_speed(speed)?;
+            log.log(&ShearDrive {
+                t_s: rig.time_s(),
+                speed_m_per_s: speed,
+            })?;
+            rig.advance(phase.duration_s.unwrap_or(0.0), &mut |s| record(log, s))?;
+            rig.set_shear_speed(0.0)?;
+            log.log(&ShearDrive {
+                t_s: rig.time_s(),
+                speed_m_per_s: 0.0,
+            })?;
+        }
+        PhaseKind::Prepare
+        | PhaseKind::Compress
+        | PhaseKind::Decompress
+        | PhaseKind::CompressToWorking => {
+            for &target in &phase.pressure_targets_n_per_m {
+                rig.set_pressure_target(target)?;
+                let started = rig.time_s();
+                let settled = loop {
+                    rig.advance(eq.check_interval_s, &mut |s| record(log, s))?;
+                    if rig.at_equilibrium(&eq.criterion) {
+                        break true;
+                    }
+                    if rig.time_s() - started >= eq.timeout_s {
+                        break false;
+                    }
+                };
+                run.steps += 1;
+                run.unsettled_steps += usize::from(!settled);
+                run.step_records.push(StepRecord {
+                    kind: phase.kind,
+                    cycle: phase.cycle,
+                    target_n_per_m: target,
+                    gap_m: rig.gap_m(),
+                    packing_fraction: rig.packing_fraction(),
+                    settled,
+                });
+                event(log, rig, phase, "step", target, settled, "")?;
+            }
+        }
+    }
     Ok(())
 }

@@ -78,6 +78,10 @@ pub struct ProtocolPhase {
     pub target_pressure_n_per_m: f64,
     /// For a step: whether the equilibrium criterion was met before the timeout.
     pub settled: bool,
+    /// For an `end`: why the phase ended, `completed` or the error that ended the run (an
+    /// interlock, ctrl-c, a lost device); empty otherwise, and in logs written before it.
+    #[serde(default)]
+    pub reason: String,
 }
 
 /// `/sensor/displacement`: `displacement_m[k]` was sampled at `t_s + k / sample_rate_hz`.
@@ -234,7 +238,7 @@ topic!(
     ProtocolPhase,
     PROTOCOL_PHASE,
     "shearcell.ProtocolPhase",
-    r#"{"type":"object","properties":{"t_s":{"type":"number"},"cycle":{"type":"integer"},"phase":{"type":"string"},"event":{"type":"string"},"target_pressure_n_per_m":{"type":"number"},"settled":{"type":"boolean"}},"required":["t_s","cycle","phase","event"]}"#,
+    r#"{"type":"object","properties":{"t_s":{"type":"number"},"cycle":{"type":"integer"},"phase":{"type":"string"},"event":{"type":"string"},"target_pressure_n_per_m":{"type":"number"},"settled":{"type":"boolean"},"reason":{"type":"string"}},"required":["t_s","cycle","phase","event"]}"#,
     |m| m.t_s.is_finite() && m.target_pressure_n_per_m.is_finite()
 );
 topic!(

@@ -21,11 +21,12 @@ use shearcell_daq::log::{read_log, Log};
 use shearcell_daq::protocol::{self, Protocol, Sampling};
 use shearcell_daq::rig::{self, Rig};
 use shearcell_daq::schema::{
-    DisplacementBatch, ProtocolPhase, RigState, DISPLACEMENT, PROTOCOL_PHASE, RIG_STATE,
+    DisplacementBatch, ProtocolPhase, RigState, ShearDrive, DISPLACEMENT, PROTOCOL_PHASE,
+    RIG_STATE, SHEAR_DRIVE,
 };
-use shearcell_daq::serial::config::RigConfig;
+use shearcell_daq::serial::config::{RigConfig, SampleConfig};
 use shearcell_daq::serial::simrig::{self, ServeOptions, ServeSummary};
-use shearcell_daq::serial::station::{create_cell_log, LinkReport, SerialRig};
+use shearcell_daq::serial::station::{create_cell_log, LinkReport, SensorTally, SerialRig};
 use shearcell_daq::sim_record::ProtocolSource;
 use shearcell_daq::{DaqError, Result};
 use shearcell_sim::Scene;
@@ -38,7 +39,13 @@ struct Served {
 
 impl Served {
     fn start(scene: &str, link: &Path, faults: &str, pace: f64) -> Served {
+        Served::announcing(scene, link, faults, pace, false)
+    }
+
+    /// With `announce`, the simulated rig answers `describe` with its scene's sample.
+    fn announcing(scene: &str, link: &Path, faults: &str, pace: f64, announce: bool) -> Served {
         let scene = Scene::load(&data(scene)).unwrap();
+        let sample = announce.then(|| SampleConfig::of_scene(&scene));
         let rig = rig::for_scene(scene, Sampling::default(), None).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let options = ServeOptions {
@@ -46,6 +53,7 @@ impl Served {
             faults: simrig::parse_faults(faults).unwrap(),
             stop: stop.clone(),
             until_s: None,
+            sample,
         };
         let at = link.to_path_buf();
         let thread = std::thread::spawn(move || simrig::serve(rig, &at, options));
@@ -71,6 +79,7 @@ impl Served {
 struct Outcome {
     result: Result<Execution>,
     report: LinkReport,
+    sensor: Arc<SensorTally>,
     log: Log,
     controller: ServeSummary,
 }
@@ -105,6 +114,7 @@ fn run_over_serial(
     let result = execute_safely(protocol, &mut rig, &mut log);
     log.finish().unwrap();
     let report = rig.report();
+    let sensor = rig.sensor_tally();
     drop(rig);
     // A controller that was frozen reads the station's last commands when it wakes.
     std::thread::sleep(Duration::from_millis(300));
@@ -112,6 +122,7 @@ fn run_over_serial(
     Outcome {
         result,
         report,
+        sensor,
         log: read_log(&path).unwrap(),
         controller,
     }
@@ -188,6 +199,8 @@ fn the_kinematic_rig_runs_the_protocol_over_a_pty_like_in_process() {
         (c.crc_errors, c.sequence_gaps, c.resyncs, c.reconnects),
         (0, 0, 0, 0)
     );
+    assert_completed(&o.log);
+    assert_eq!(o.controller.stop_commands, 0);
     // The kinematic rig's dilation (up to 10 µm while shearing) arrives at the wire's 1 nm.
     let batches: Vec<DisplacementBatch> = decode(&o.log, DISPLACEMENT);
     let peak = batches
@@ -220,6 +233,7 @@ fn one_port_per_device_runs_like_one_controller() {
         faults: Vec::new(),
         stop: stop.clone(),
         until_s: None,
+        sample: None,
     };
     let served_plans = plans.clone();
     let thread = std::thread::spawn(move || simrig::serve_links(rig, &served_plans, options));
@@ -244,9 +258,13 @@ fn one_port_per_device_runs_like_one_controller() {
     assert_eq!(rig.report().devices.len(), 5);
     let c = rig.report().counters;
     assert_eq!((c.crc_errors, c.sequence_gaps, c.resyncs), (0, 0, 0));
+    // The e-stop goes to every port; the controller carries it out once.
+    rig.stop_all("the test is over").unwrap();
     drop(rig);
     stop.store(true, Ordering::SeqCst);
-    thread.join().unwrap().unwrap();
+    let controller = thread.join().unwrap().unwrap();
+    assert_eq!(controller.stop_commands, 1, "{controller:?}");
+    assert_eq!(controller.motion_stops, 1, "{controller:?}");
     let log = read_log(&path).unwrap();
     assert!(displacement_samples(&log) > 9000);
 }
@@ -322,7 +340,9 @@ fn an_unplugged_port_is_reopened_and_the_run_finishes() {
 }
 
 /// Ends the run with an interlock naming `cause`, the log finished with the trip recorded and
-/// every sample received in it, and the controller told to stop every motion.
+/// every sample received in it, and the controller told to stop every motion: the e-stop
+/// arrived once (resends of its id carried out once), the drive's stop is on `/shear/drive`,
+/// and the phase the trip came in ended with it as its reason.
 fn assert_tripped(o: &Outcome, cause: &str) {
     match &o.result {
         Err(DaqError::Interlock { cause: c }) => assert!(c.contains(cause), "{c}"),
@@ -331,8 +351,76 @@ fn assert_tripped(o: &Outcome, cause: &str) {
     assert!(o.log.truncated.is_none());
     let state = last_state(&o.log);
     assert!(state.interlock.contains(cause), "{state:?}");
+    assert!(state.note.contains("every motion stopped"), "{state:?}");
     assert_eq!(displacement_samples(&o.log), o.report.displacement_samples);
     assert!(o.controller.motion_stops >= 1, "{:?}", o.controller);
+    assert_eq!(o.controller.stop_commands, 1, "{:?}", o.controller);
+    let drive: Vec<ShearDrive> = decode(&o.log, SHEAR_DRIVE);
+    assert_eq!(
+        drive.last().map(|d| d.speed_m_per_s),
+        Some(0.0),
+        "{drive:?}"
+    );
+    let last = decode::<ProtocolPhase>(&o.log, PROTOCOL_PHASE)
+        .pop()
+        .unwrap();
+    assert_eq!(last.event, "end", "{last:?}");
+    assert!(
+        last.reason.starts_with("interlock: ") && last.reason.contains(cause),
+        "{last:?}"
+    );
+}
+
+/// The serial protocol with a shear of `duration_s`.
+fn long_shear_protocol(duration_s: f64) -> Protocol {
+    let text = std::fs::read_to_string(data("serial-protocol.toml"))
+        .unwrap()
+        .replace("duration_s = 0.5", &format!("duration_s = {duration_s:?}"))
+        .replace(
+            "averaging_window_s = [0.1, 0.5]",
+            &format!("averaging_window_s = [0.1, {duration_s:?}]"),
+        );
+    protocol::parse(&text, "serial-protocol.toml").unwrap()
+}
+
+/// A drive that stops answering during the shear (its commands carried out, the answers
+/// lost) is a lost device within a check interval and two command timeouts, not at the end of
+/// the shear: the station commands the moving drive's speed again every 0.1 s of the rig's
+/// clock. The drive's stop is recorded and the shear phase ends with the cause.
+#[test]
+fn a_drive_that_stops_answering_during_the_shear_is_a_lost_device() {
+    let protocol = long_shear_protocol(30.0);
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &protocol,
+        "mute@2.0",
+        PACE,
+        |_| {},
+    );
+    assert_tripped(&o, "lost device: the drive did not answer set_speed (");
+    let phases: Vec<ProtocolPhase> = decode(&o.log, PROTOCOL_PHASE);
+    let shear = phases
+        .iter()
+        .find(|p| p.phase == "shear" && p.event == "start")
+        .unwrap_or_else(|| panic!("the mute came before the shear: {phases:?}"));
+    assert!(shear.t_s < 2.0, "{phases:?}");
+    let end = phases.last().unwrap();
+    assert_eq!(end.phase, "shear");
+    // Noticed within 0.1 s of the rig's clock (and the 2 × 100 ms of wall time, 1 s of the
+    // rig's at 5× real time): long before the shear's 30 s were over.
+    assert!(end.t_s < 2.0 + 0.1 + 1.5, "{end:?}");
+}
+
+/// A run to its end: every phase ends `completed`, the drive's last speed is 0.
+fn assert_completed(log: &Log) {
+    let phases: Vec<ProtocolPhase> = decode(log, PROTOCOL_PHASE);
+    let ends: Vec<&ProtocolPhase> = phases.iter().filter(|p| p.event == "end").collect();
+    assert!(!ends.is_empty());
+    assert!(ends.iter().all(|p| p.reason == "completed"), "{ends:?}");
+    assert!(phases
+        .iter()
+        .filter(|p| p.event != "end")
+        .all(|p| p.reason.is_empty()));
 }
 
 #[test]
@@ -358,7 +446,10 @@ fn an_unanswered_command_is_a_lost_device() {
         PACE,
         |_| {},
     );
-    assert_tripped(&o, "lost device: the stage did not answer HoldForce");
+    assert_tripped(
+        &o,
+        "lost device: the stage did not answer hold_force (target",
+    );
 }
 
 #[test]
@@ -413,6 +504,166 @@ fn an_out_of_range_reading_is_recorded_and_counted() {
     assert!(decode::<RigState>(&o.log, RIG_STATE)
         .iter()
         .any(|s| s.note.contains("outside the sensor's range")));
+    // One sample in thousands: a warning naming the counts and the range, not a failure.
+    let tally = o.report.displacement_out_of_range;
+    assert_eq!(tally, 1);
+    let samples = o.report.displacement_samples;
+    let verdict = o.sensor.verdict();
+    assert!(
+        verdict.as_ref().is_ok_and(|w| w.as_deref().is_some_and(|w| w.starts_with(&format!(
+            "1 of {samples} displacement samples (0.01 %) were outside the sensor's range [-0.005, 0.005] m"
+        )))),
+        "{verdict:?}"
+    );
+}
+
+/// A sensor mostly out of range (rig.toml's range against what arrives): the run ends
+/// normally, its log whole, and its verdict is an error naming the counts and the range.
+#[test]
+fn a_sensor_mostly_out_of_range_fails_the_run() {
+    let o = run_over_serial(
+        "../../scenes/kinematic-rig.toml",
+        &serial_protocol(),
+        "",
+        PACE,
+        |c| c.safety.displacement_range_m = Some([1.0, 2.0]),
+    );
+    o.result.unwrap();
+    assert!(o.log.truncated.is_none());
+    let samples = o.report.displacement_samples;
+    assert_eq!(o.report.displacement_out_of_range, samples);
+    let text = o.sensor.verdict().unwrap_err().to_string();
+    assert!(
+        text.starts_with(&format!(
+            "{samples} of {samples} displacement samples (100.00 %) were outside the sensor's range [1, 2] m (rig.toml safety.displacement_range_m): more than 1 % out of range"
+        )),
+        "{text}"
+    );
+}
+
+/// The controller's refusal says which interlock holds, in its words (the reason byte), with
+/// the station's values: the e-stop button pressed on the cell, then a target asked for.
+#[test]
+fn a_controller_refusal_says_which_interlock_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig.link");
+    let served = Served::start(
+        "../../scenes/kinematic-rig.toml",
+        &link,
+        "button@0.05",
+        PACE,
+    );
+    let mut rig = SerialRig::connect(config(&link), &serial_protocol(), "p").unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let err = rig.set_pressure_target(1.0).unwrap_err().to_string();
+    assert_eq!(
+        err,
+        "interlock: the stage refused hold_force (target 1.000 N/m, band ±0.125 N/m, steps of 1.000 µm at 100.000 µm/s): the e-stop button on the cell holds every motion stopped"
+    );
+    drop(rig);
+    served.stop();
+}
+
+/// The controller's own soft limit stopped the stage: its refusal names the limits and the
+/// gap the station read last.
+#[test]
+fn a_refusal_at_the_soft_limits_names_the_gap_and_the_limits() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig.link");
+    let served = Served::start("../../scenes/kinematic-rig.toml", &link, "", PACE);
+    let mut c = config(&link);
+    c.safety.soft_limits_m = Some([0.99996, 1.1]);
+    let mut rig = SerialRig::connect(c, &serial_protocol(), "p").unwrap();
+    // 5 N/m takes the kinematic gap to 0.99995 m: the controller stops it at its limit.
+    rig.set_pressure_target(5.0).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let err = rig.set_pressure_target(2.5).unwrap_err().to_string();
+    assert!(
+        err.starts_with("interlock: the stage refused hold_force (target 2.500 N/m")
+            && err.ends_with("the stage stopped at its soft travel limits and holds every motion stopped (the last gap read 1.00000 m, the soft travel limits [0.99996, 1.10000] m (rig.toml safety.soft_limits_m))"),
+        "{err}"
+    );
+    drop(rig);
+    served.stop();
+}
+
+/// A gap already outside the soft limits when the station connects: refused at once, naming
+/// the interlock, the gap and the limits in metres, and the controller told to stop.
+#[test]
+fn a_gap_outside_the_soft_limits_is_refused_before_anything_moves() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig.link");
+    let served = Served::start("../../scenes/kinematic-rig.toml", &link, "", PACE);
+    let mut c = config(&link);
+    c.safety.soft_limits_m = Some([0.40, 0.55]);
+    let err = SerialRig::connect(c, &serial_protocol(), "p")
+        .err()
+        .unwrap()
+        .to_string();
+    assert_eq!(
+        err,
+        "interlock: soft travel limits: the gap 1.000 m is outside [0.400, 0.550] m (rig.toml safety.soft_limits_m)"
+    );
+    assert_eq!(served.stop().stop_commands, 1);
+}
+
+/// The simulated rig announces its scene's sample; the station compares it with rig.toml's
+/// `[sample]` and warns of every field that disagrees, with both values (stderr through
+/// `shearcell run`, and the first `/rig/state`'s note); one that agrees is silent.
+#[test]
+fn an_announced_sample_that_disagrees_with_rig_toml_is_warned_of() {
+    let scene = "../../scenes/kinematic-rig.toml";
+    let twin = SampleConfig::of_scene(&Scene::load(&data(scene)).unwrap());
+    for (ours, warned) in [
+        (twin, false),
+        (
+            SampleConfig {
+                grain_area_m2: 2.0 * twin.grain_area_m2,
+                gap_offset_m: twin.gap_offset_m + 0.005,
+                ..twin
+            },
+            true,
+        ),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let link = dir.path().join("rig.link");
+        let served = Served::announcing(scene, &link, "", PACE, true);
+        let mut c = config(&link);
+        c.sample = Some(ours);
+        let mut rig = SerialRig::connect(c.clone(), &serial_protocol(), "p").unwrap();
+        assert_eq!(rig.report().announced_sample, twin.fields());
+        let warnings = rig.warnings().to_vec();
+        if !warned {
+            assert!(warnings.is_empty(), "{warnings:?}");
+        } else {
+            assert_eq!(warnings.len(), 1, "{warnings:?}");
+            let w = &warnings[0];
+            for said in [
+                format!(
+                    "grain_area_m2: rig.toml {}, the controller {}",
+                    ours.grain_area_m2, twin.grain_area_m2
+                ),
+                format!(
+                    "gap_offset_m: rig.toml {}, the controller {}",
+                    ours.gap_offset_m, twin.gap_offset_m
+                ),
+            ] {
+                assert!(w.contains(&said), "{w}");
+            }
+            assert!(!w.contains("free_width_m"), "{w}");
+            let (path, mut log) = cell_log(dir.path(), &c);
+            rig.advance(0.05, &mut |s| shearcell_daq::executor::record(&mut log, s))
+                .unwrap();
+            log.finish().unwrap();
+            let first = decode::<RigState>(&read_log(&path).unwrap(), RIG_STATE)
+                .into_iter()
+                .next()
+                .unwrap();
+            assert_eq!(&first.note, w);
+        }
+        drop(rig);
+        served.stop();
+    }
 }
 
 /// An e-stop from the live view (the recorder's tap refusing) stops the run and the cell.
@@ -447,6 +698,11 @@ fn the_e_stop_stops_every_motion() {
     assert!(last_state(&log)
         .interlock
         .contains("e-stop from the dashboard"));
+    let last = decode::<ProtocolPhase>(&log, PROTOCOL_PHASE).pop().unwrap();
+    assert_eq!(
+        (last.event.as_str(), last.reason.as_str()),
+        ("end", "stopped: e-stop from the dashboard")
+    );
 }
 
 /// A controller that never answers the handshake is a refused connection, quickly, with the

@@ -11,6 +11,8 @@ use super::config::SafetyConfig;
 pub struct Interlocks {
     /// The gauge above this stops the stage, N/m: P_max plus the margin.
     pub over_pressure_n_per_m: f64,
+    /// The protocol's P_max, N/m (for the trip's message).
+    pub max_pressure_n_per_m: f64,
     /// The gap's soft travel limits, m.
     pub soft_limits_m: Option<[f64; 2]>,
     /// No displacement frame for this long stops all motion.
@@ -22,6 +24,7 @@ impl Interlocks {
     pub fn new(safety: &SafetyConfig, max_pressure_n_per_m: f64) -> Interlocks {
         Interlocks {
             over_pressure_n_per_m: max_pressure_n_per_m + safety.over_pressure_margin_n_per_m,
+            max_pressure_n_per_m,
             soft_limits_m: safety.soft_limits_m,
             watchdog: Duration::from_millis(safety.watchdog_ms),
         }
@@ -31,8 +34,10 @@ impl Interlocks {
     pub fn gauge(&self, pressure_n_per_m: f64) -> Option<String> {
         (pressure_n_per_m > self.over_pressure_n_per_m).then(|| {
             format!(
-                "over-pressure: the gauge read {pressure_n_per_m:.3} N/m, above P_max plus the margin ({:.3} N/m)",
-                self.over_pressure_n_per_m
+                "over-pressure: the gauge read {pressure_n_per_m:.3} N/m, above {:.3} N/m (the protocol's P_max {:.3} N/m + rig.toml safety.over_pressure_margin_n_per_m {:.3} N/m)",
+                self.over_pressure_n_per_m,
+                self.max_pressure_n_per_m,
+                self.over_pressure_n_per_m - self.max_pressure_n_per_m
             )
         })
     }
@@ -40,8 +45,12 @@ impl Interlocks {
     /// A stage reading (the gap): the cause of a trip, if it trips.
     pub fn gap(&self, gap_m: f64) -> Option<String> {
         let [lo, hi] = self.soft_limits_m?;
-        (!(lo..=hi).contains(&gap_m))
-            .then(|| format!("soft travel limit: the gap is {gap_m:.6} m, outside [{lo}, {hi}] m"))
+        (!(lo..=hi).contains(&gap_m)).then(|| {
+            let d = digits_for(gap_m, [lo, hi]);
+            format!(
+                "soft travel limits: the gap {gap_m:.d$} m is outside [{lo:.d$}, {hi:.d$}] m (rig.toml safety.soft_limits_m)"
+            )
+        })
     }
 
     /// The watchdog at `now`, the last displacement frame having come at `last`.
@@ -49,12 +58,27 @@ impl Interlocks {
         let quiet = now.saturating_duration_since(last);
         (quiet > self.watchdog).then(|| {
             format!(
-                "watchdog: no displacement frame for {} ms (limit {} ms)",
+                "watchdog: no displacement frame for {} ms (limit {} ms, rig.toml safety.watchdog_ms)",
                 quiet.as_millis(),
                 self.watchdog.as_millis()
             )
         })
     }
+}
+
+/// The decimals (3 to 9) that tell `a` from `b` in a message: mm where they differ by more,
+/// down to the nm where a reading passed its limit by a hair.
+fn digits_apart(a: f64, b: f64) -> usize {
+    (3..=9)
+        .find(|&d| format!("{a:.d$}") != format!("{b:.d$}"))
+        .unwrap_or(9)
+}
+
+/// The decimals that tell a reading and the two limits of a range apart from each other.
+pub fn digits_for(value: f64, [lo, hi]: [f64; 2]) -> usize {
+    digits_apart(value, lo)
+        .max(digits_apart(value, hi))
+        .max(digits_apart(lo, hi))
 }
 
 #[cfg(test)]
@@ -77,7 +101,7 @@ mod tests {
         assert_eq!(l.gauge(129.9), None);
         assert!(l
             .gauge(130.1)
-            .is_some_and(|c| c.starts_with("over-pressure") && c.contains("130.000")));
+            .is_some_and(|c| c.starts_with("over-pressure: the gauge read 130.100 N/m, above 130.000 N/m (the protocol's P_max 100.000 N/m + rig.toml safety.over_pressure_margin_n_per_m 30.000 N/m)")));
     }
 
     #[test]
@@ -86,7 +110,16 @@ mod tests {
         assert_eq!(l.gap(0.01), None);
         assert_eq!(l.gap(0.2), None);
         assert!(l.gap(0.009).is_some());
-        assert!(l.gap(0.21).is_some_and(|c| c.contains("soft travel limit")));
+        assert_eq!(
+            l.gap(0.93).as_deref(),
+            Some("soft travel limits: the gap 0.930 m is outside [0.010, 0.200] m (rig.toml safety.soft_limits_m)")
+        );
+        // A hair beyond the limit is told from it.
+        assert!(
+            l.gap(0.2000004).is_some_and(
+                |c| c.contains("the gap 0.2000004 m is outside [0.0100000, 0.2000000] m")
+            )
+        );
         assert_eq!(
             Interlocks {
                 soft_limits_m: None,

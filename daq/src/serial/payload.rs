@@ -40,6 +40,108 @@ pub mod device {
     }
 }
 
+/// Why a device refused a command: the optional byte after a refusal's status (protocol 1.1), so
+/// that the station can say which interlock holds instead of a bare status.
+pub mod reason {
+    /// The station's e-stop command holds every motion stopped (until `release`).
+    pub const ESTOP_COMMAND: u8 = 1;
+    /// The e-stop button on the cell holds every motion stopped.
+    pub const ESTOP_BUTTON: u8 = 2;
+    /// The stage stopped at its soft travel limits and holds every motion stopped.
+    pub const SOFT_LIMIT: u8 = 3;
+    /// A hard limit switch holds every motion stopped.
+    pub const HARD_LIMIT: u8 = 4;
+    /// The controller's watchdog (the station went quiet) holds every motion stopped.
+    pub const WATCHDOG: u8 = 5;
+    /// An argument is outside what the device can do.
+    pub const ARGUMENT: u8 = 6;
+
+    /// The reason in words.
+    pub fn words(code: u8) -> String {
+        match code {
+            ESTOP_COMMAND => "the station's e-stop holds every motion stopped".to_string(),
+            ESTOP_BUTTON => "the e-stop button on the cell holds every motion stopped".to_string(),
+            SOFT_LIMIT => {
+                "the stage stopped at its soft travel limits and holds every motion stopped"
+                    .to_string()
+            }
+            HARD_LIMIT => "a hard limit switch holds every motion stopped".to_string(),
+            WATCHDOG => {
+                "the controller's watchdog tripped (no frame from the station) and holds every motion stopped"
+                    .to_string()
+            }
+            ARGUMENT => "an argument is outside what the device can do".to_string(),
+            other => format!("reason code {other}, which this station does not know"),
+        }
+    }
+}
+
+/// The sample geometry a controller may announce in answer to `describe` (protocol 1.1): a
+/// simulated rig knows its pack; a real controller answers none. Field codes are 1-based
+/// indices into [`sample::FIELDS`], rig.toml's `[sample]` names.
+pub mod sample {
+    use super::PayloadError;
+
+    /// The fields, as rig.toml's `[sample]` spells them, in SI units.
+    pub const FIELDS: [&str; 4] = [
+        "grain_area_m2",
+        "free_width_m",
+        "gap_offset_m",
+        "friction_coefficient",
+    ];
+
+    /// `u8 n, n × { u8 field, f64 value }`.
+    pub fn encode(fields: &[(u8, f64)]) -> Vec<u8> {
+        let mut out = vec![fields.len().min(255) as u8];
+        for (code, value) in fields.iter().take(255) {
+            out.push(*code);
+            out.extend_from_slice(&value.to_le_bytes());
+        }
+        out
+    }
+
+    /// The announced fields (an empty answer announces none); codes this station does not know
+    /// are dropped.
+    pub fn decode(results: &[u8]) -> Result<Vec<(u8, f64)>, PayloadError> {
+        let Some((&n, mut rest)) = results.split_first() else {
+            return Ok(Vec::new());
+        };
+        let mut fields = Vec::new();
+        for _ in 0..n {
+            let Some((&code, tail)) = rest.split_first() else {
+                return Err(PayloadError(
+                    "describe: the sample geometry ends short".into(),
+                ));
+            };
+            let Some((value, tail)) = tail.split_first_chunk::<8>() else {
+                return Err(PayloadError(
+                    "describe: the sample geometry ends short".into(),
+                ));
+            };
+            rest = tail;
+            if (1..=FIELDS.len()).contains(&usize::from(code)) {
+                fields.push((code, f64::from_le_bytes(*value)));
+            }
+        }
+        if !rest.is_empty() {
+            return Err(PayloadError(format!(
+                "describe: {} bytes after the sample geometry",
+                rest.len()
+            )));
+        }
+        Ok(fields)
+    }
+
+    /// The name of a field code.
+    pub fn name(code: u8) -> &'static str {
+        usize::from(code)
+            .checked_sub(1)
+            .and_then(|i| FIELDS.get(i))
+            .copied()
+            .unwrap_or("unknown field")
+    }
+}
+
 /// A payload that does not decode.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{0}")]
@@ -117,6 +219,9 @@ pub enum Op {
     },
     /// Controller: nothing but a frame from the station, for the controller's watchdog.
     Heartbeat,
+    /// Controller: answer with what it knows of the sample (protocol 1.1; a 1.0 controller
+    /// answers unknown opcode).
+    Describe,
 }
 
 impl Op {
@@ -130,7 +235,9 @@ impl Op {
             | Op::HoldForce { .. } => device::STAGE,
             Op::SetClamps { .. } => device::CLAMPS,
             Op::SetSpeed { .. } => device::DRIVE,
-            Op::EStop | Op::Release | Op::Watchdog { .. } | Op::Heartbeat => device::CONTROLLER,
+            Op::EStop | Op::Release | Op::Watchdog { .. } | Op::Heartbeat | Op::Describe => {
+                device::CONTROLLER
+            }
         }
     }
 
@@ -140,7 +247,54 @@ impl Op {
             Op::Step { .. } | Op::Release => 2,
             Op::Stop | Op::Watchdog { .. } => 3,
             Op::SoftLimits { .. } | Op::Heartbeat => 4,
-            Op::HoldForce { .. } => 5,
+            Op::HoldForce { .. } | Op::Describe => 5,
+        }
+    }
+
+    /// The command in words and SI units, for messages (`hold_force (target 1.000 N/m, …)`).
+    pub fn describe(&self) -> String {
+        let um = |nm: f64| nm * 1e-3;
+        match *self {
+            Op::MoveTo {
+                position_nm,
+                speed_nm_per_s,
+            } => format!(
+                "move_to ({:.6} m at {:.3} µm/s)",
+                position_nm as f64 * 1e-9,
+                um(f64::from(speed_nm_per_s))
+            ),
+            Op::Step { step_nm } => format!("step ({:.3} µm)", um(f64::from(step_nm))),
+            Op::Stop => "stop".to_string(),
+            Op::SoftLimits { min_nm, max_nm } => format!(
+                "set_soft_limits ([{:.6}, {:.6}] m)",
+                min_nm as f64 * 1e-9,
+                max_nm as f64 * 1e-9
+            ),
+            Op::HoldForce {
+                target_un_per_m,
+                band_un_per_m,
+                step_nm,
+                speed_nm_per_s,
+            } => format!(
+                "hold_force (target {:.3} N/m, band ±{:.3} N/m, steps of {:.3} µm at {:.3} µm/s)",
+                f64::from(target_un_per_m) * 1e-6,
+                f64::from(band_un_per_m) * 1e-6,
+                um(f64::from(step_nm)),
+                um(f64::from(speed_nm_per_s))
+            ),
+            Op::SetClamps { bits } => format!(
+                "set clamps (compression boundary {}, shear boundary {})",
+                if bits & 1 == 1 { "clamped" } else { "released" },
+                if bits & 2 == 2 { "clamped" } else { "released" }
+            ),
+            Op::SetSpeed { speed_nm_per_s } => {
+                format!("set_speed ({:.6} m/s)", f64::from(speed_nm_per_s) * 1e-9)
+            }
+            Op::EStop => "e_stop".to_string(),
+            Op::Release => "release".to_string(),
+            Op::Watchdog { timeout_ms } => format!("watchdog ({timeout_ms} ms)"),
+            Op::Heartbeat => "heartbeat".to_string(),
+            Op::Describe => "describe".to_string(),
         }
     }
 
@@ -171,7 +325,7 @@ impl Op {
             Op::SetClamps { bits } => out.push(bits),
             Op::SetSpeed { speed_nm_per_s } => out.extend_from_slice(&speed_nm_per_s.to_le_bytes()),
             Op::Watchdog { timeout_ms } => out.extend_from_slice(&timeout_ms.to_le_bytes()),
-            Op::Stop | Op::EStop | Op::Release | Op::Heartbeat => {}
+            Op::Stop | Op::EStop | Op::Release | Op::Heartbeat | Op::Describe => {}
         }
     }
 
@@ -205,6 +359,7 @@ impl Op {
                 timeout_ms: r.u16()?,
             },
             (CONTROLLER, 4) => Op::Heartbeat,
+            (CONTROLLER, 5) => Op::Describe,
             _ => return Ok(None),
         }))
     }
@@ -247,6 +402,20 @@ impl Status {
     /// Whether the command was carried out (or is being).
     pub fn ok(self) -> bool {
         matches!(self, Status::Done | Status::Accepted)
+    }
+
+    /// The status in words, as docs/rig-protocol.md defines it.
+    pub fn words(self) -> &'static str {
+        match self {
+            Status::Done => "done",
+            Status::Accepted => "accepted and running",
+            Status::OutOfRange => "refused: an argument out of range",
+            Status::Interlock => {
+                "refused: an interlock (an e-stop or a limit) holds every motion stopped"
+            }
+            Status::UnknownOpcode => "refused: unknown opcode",
+            Status::Busy => "refused: busy",
+        }
     }
 }
 
@@ -302,6 +471,9 @@ pub enum Message {
         id: u16,
         /// What became of it.
         status: Status,
+        /// What follows the status (protocol 1.1, optional): a refusal's [`reason`] byte, or
+        /// `describe`'s [`sample`] geometry; empty from a 1.0 controller.
+        results: Vec<u8>,
     },
     /// The station's handshake: the protocol version and the devices it expects.
     Hello {
@@ -348,9 +520,14 @@ impl Message {
                 op.encode_args(&mut payload);
                 Kind::Command
             }
-            Message::Response { id, status } => {
+            Message::Response {
+                id,
+                status,
+                results,
+            } => {
                 payload.extend_from_slice(&id.to_le_bytes());
                 payload.push(*status as u8);
+                payload.extend_from_slice(results);
                 Kind::Response
             }
             Message::Hello { version, devices } => {
@@ -425,6 +602,7 @@ impl Message {
             Kind::Response => Message::Response {
                 id: r.u16()?,
                 status: Status::from_u8(r.u8()?)?,
+                results: r.rest(),
             },
             Kind::Hello => {
                 let version = r.u8()?;
@@ -503,6 +681,10 @@ impl Reader<'_> {
     fn i64(&mut self) -> Result<i64, PayloadError> {
         Ok(i64::from_le_bytes(self.take()?))
     }
+    /// Whatever is left.
+    fn rest(&mut self) -> Vec<u8> {
+        std::mem::take(&mut self.bytes).to_vec()
+    }
     fn end(&self) -> Result<(), PayloadError> {
         if self.bytes.is_empty() {
             Ok(())
@@ -565,6 +747,7 @@ mod tests {
             Op::Release,
             Op::Watchdog { timeout_ms: 500 },
             Op::Heartbeat,
+            Op::Describe,
         ] {
             round_trip(op.device(), Message::Command { id: 42, op });
         }
@@ -573,6 +756,15 @@ mod tests {
             Message::Response {
                 id: 3,
                 status: Status::Busy,
+                results: vec![],
+            },
+        );
+        round_trip(
+            STAGE,
+            Message::Response {
+                id: 4,
+                status: Status::Interlock,
+                results: vec![reason::SOFT_LIMIT],
             },
         );
         round_trip(
@@ -603,6 +795,44 @@ mod tests {
         ] {
             round_trip(CONTROLLER, Message::Event(e));
         }
+    }
+
+    #[test]
+    fn the_sample_geometry_round_trips_and_bad_ones_are_errors() {
+        let fields = [(1, 0.46), (2, 0.6), (3, 0.0), (4, 0.5)];
+        assert_eq!(
+            sample::decode(&sample::encode(&fields)),
+            Ok(fields.to_vec())
+        );
+        assert_eq!(
+            sample::decode(&[]),
+            Ok(vec![]),
+            "a controller that announces none"
+        );
+        // An unknown field is dropped, a short one is an error.
+        assert_eq!(sample::decode(&sample::encode(&[(9, 1.0)])), Ok(vec![]));
+        let mut short = sample::encode(&fields);
+        short.pop();
+        assert!(sample::decode(&short).is_err_and(|e| e.0.contains("short")));
+        assert_eq!(sample::name(3), "gap_offset_m");
+        assert_eq!(sample::name(0), "unknown field");
+    }
+
+    #[test]
+    fn commands_and_refusals_read_in_words() {
+        let op = Op::HoldForce {
+            target_un_per_m: 1_000_000,
+            band_un_per_m: 500_000,
+            step_nm: 1000,
+            speed_nm_per_s: 10_000,
+        };
+        assert_eq!(
+            op.describe(),
+            "hold_force (target 1.000 N/m, band ±0.500 N/m, steps of 1.000 µm at 10.000 µm/s)"
+        );
+        assert!(reason::words(reason::SOFT_LIMIT).contains("soft travel limits"));
+        assert!(reason::words(77).contains("77"));
+        assert!(Status::Interlock.words().contains("interlock"));
     }
 
     #[test]

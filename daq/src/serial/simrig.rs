@@ -14,9 +14,9 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use serialport::{SerialPort, TTYPort};
 
-use super::config::PortPlan;
+use super::config::{PortPlan, SampleConfig};
 use super::frame::{Decoded, Decoder, Frame, Kind, VERSION};
-use super::payload::{device, DeviceInfo, Event, Message, Op, Reading, Status};
+use super::payload::{device, reason, sample, DeviceInfo, Event, Message, Op, Reading, Status};
 use crate::error::{DaqError, Result};
 use crate::rig::{Rig, Sample};
 
@@ -57,6 +57,8 @@ pub enum Fault {
     Mute,
     /// The handshake is never answered (at any time: the controller is mute from the start).
     Silent,
+    /// The e-stop button on the cell is pressed: every motion stopped, the event sent.
+    Button,
 }
 
 /// Parse a fault schedule: `KIND@T[:ARG],…` with T in s of the rig's clock, e.g.
@@ -106,9 +108,10 @@ pub fn parse_faults(spec: &str) -> std::result::Result<Vec<ScheduledFault>, Stri
             "range" => Fault::Range,
             "overpressure" => Fault::OverPressure,
             "mute" => Fault::Mute,
+            "button" => Fault::Button,
             _ => {
                 return Err(format!(
-                    "'{item}': unknown fault '{kind}'; expected garbage, corrupt, drop, freeze, hangup, range, overpressure, mute or silent"
+                    "'{item}': unknown fault '{kind}'; expected garbage, corrupt, drop, freeze, hangup, range, overpressure, mute, button or silent"
                 ))
             }
         };
@@ -129,6 +132,9 @@ pub struct ServeOptions {
     pub stop: Arc<AtomicBool>,
     /// Stop once the rig's clock reaches this, s (default: serve until stopped).
     pub until_s: Option<f64>,
+    /// The sample the simulated rig holds, announced in answer to `describe` (protocol 1.1):
+    /// the scene's ([`SampleConfig::of_scene`]); `None` announces none.
+    pub sample: Option<SampleConfig>,
 }
 
 /// What a serving did.
@@ -142,6 +148,8 @@ pub struct ServeSummary {
     pub commands: u64,
     /// Times every motion was stopped (e-stop commands, the watchdog, the soft limits).
     pub motion_stops: u64,
+    /// E-stop and stage stop commands carried out (each id once, whatever the links it came on).
+    pub stop_commands: u64,
     /// Times the controller's watchdog tripped (the station went quiet).
     pub watchdog_trips: u64,
     /// The rig's clock at the end, s.
@@ -234,10 +242,16 @@ struct Controller {
     reply_to: usize,
     options: ServeOptions,
     next_fault: usize,
-    sequence: [u16; 256],
+    /// Each link's sequence numbers per device: a controller split over several links numbers
+    /// its frames on each, as the station checks them on each.
+    sequence: Vec<[u16; 256]>,
     /// Answering the handshake and streaming (after a hello, until the watchdog trips).
     connected: bool,
-    estopped: bool,
+    /// Why every motion is held stopped (a [`reason`] code), if it is.
+    stopped_by: Option<u8>,
+    /// Each device's last command id and its answer: a resend (or a controller command that
+    /// came on every link) is answered again, not carried out again.
+    executed: std::collections::HashMap<u8, (u16, Status, Vec<u8>)>,
     clamps: u8,
     drive_nm_per_s: i32,
     watchdog: Option<Duration>,
@@ -287,9 +301,10 @@ pub fn serve_links(
         reply_to: 0,
         options,
         next_fault: 0,
-        sequence: [0; 256],
+        sequence: vec![[0; 256]; links.len()],
         connected: false,
-        estopped: false,
+        stopped_by: None,
+        executed: std::collections::HashMap::new(),
         clamps: 0,
         drive_nm_per_s: 0,
         watchdog: None,
@@ -341,7 +356,7 @@ impl Controller {
             if let Some(timeout) = self.watchdog {
                 if self.last_heard.elapsed() > timeout {
                     // The station is gone: stop, say so, and wait for the next hello.
-                    self.stop_motion()?;
+                    self.stop_motion(reason::WATCHDOG)?;
                     self.summary.watchdog_trips += 1;
                     self.send(device::CONTROLLER, &Message::Event(Event::Watchdog));
                     self.watchdog = None;
@@ -391,6 +406,8 @@ impl Controller {
         self.send(device::CONTROLLER, &ack);
         self.summary.handshakes += 1;
         if !self.connected {
+            // A new station: its command ids start again.
+            self.executed.clear();
             self.connected = true;
             self.anchor = (Instant::now(), self.rig.time_s());
         }
@@ -401,101 +418,127 @@ impl Controller {
             Some(b) => u16::from_le_bytes([b[0], b[1]]),
             None => return Ok(()),
         };
-        let status = match Message::decode(frame) {
-            Ok(Some(Message::Command {
-                op: Op::Heartbeat, ..
-            })) => return Ok(()),
-            Ok(Some(Message::Command { op, .. })) => self.execute(op)?,
-            Ok(_) => Status::UnknownOpcode,
-            Err(_) => Status::OutOfRange,
+        let (status, results) = match self.executed.get(&frame.device) {
+            Some((last, status, results)) if *last == id => (*status, results.clone()),
+            _ => {
+                let answer = match Message::decode(frame) {
+                    Ok(Some(Message::Command {
+                        op: Op::Heartbeat, ..
+                    })) => return Ok(()),
+                    Ok(Some(Message::Command { op, .. })) => self.execute(op)?,
+                    Ok(_) => (Status::UnknownOpcode, Vec::new()),
+                    Err(_) => (Status::OutOfRange, vec![reason::ARGUMENT]),
+                };
+                self.summary.commands += 1;
+                self.executed
+                    .insert(frame.device, (id, answer.0, answer.1.clone()));
+                answer
+            }
         };
-        self.summary.commands += 1;
         if !self.muted {
-            self.send(frame.device, &Message::Response { id, status });
+            self.send(
+                frame.device,
+                &Message::Response {
+                    id,
+                    status,
+                    results,
+                },
+            );
         }
         Ok(())
     }
 
-    fn execute(&mut self, op: Op) -> Result<Status> {
+    /// Carry out a command: its status and results (a refusal's reason, describe's sample).
+    fn execute(&mut self, op: Op) -> Result<(Status, Vec<u8>)> {
         let moves = match op {
             Op::HoldForce { .. } | Op::MoveTo { .. } | Op::Step { .. } => true,
             Op::SetSpeed { speed_nm_per_s } => speed_nm_per_s != 0,
             Op::SetClamps { bits } => bits & 1 == 0 && self.clamps & 1 == 1,
             _ => false,
         };
-        if self.estopped && moves {
-            return Ok(Status::Interlock);
+        if let (Some(why), true) = (self.stopped_by, moves) {
+            return Ok((Status::Interlock, vec![why]));
         }
-        Ok(match op {
-            Op::HoldForce {
-                target_un_per_m,
-                band_un_per_m,
-                step_nm,
-                speed_nm_per_s,
-            } => {
-                let set = self
-                    .rig
-                    .configure_stage(
-                        f64::from(step_nm) * 1e-9,
-                        f64::from(band_un_per_m) * 1e-6,
-                        f64::from(speed_nm_per_s) * 1e-9,
-                    )
-                    .and_then(|()| {
-                        self.rig
-                            .set_pressure_target(f64::from(target_un_per_m) * 1e-6)
-                    });
-                if set.is_ok() {
+        Ok((
+            match op {
+                Op::HoldForce {
+                    target_un_per_m,
+                    band_un_per_m,
+                    step_nm,
+                    speed_nm_per_s,
+                } => {
+                    let set = self
+                        .rig
+                        .configure_stage(
+                            f64::from(step_nm) * 1e-9,
+                            f64::from(band_un_per_m) * 1e-6,
+                            f64::from(speed_nm_per_s) * 1e-9,
+                        )
+                        .and_then(|()| {
+                            self.rig
+                                .set_pressure_target(f64::from(target_un_per_m) * 1e-6)
+                        });
+                    if set.is_err() {
+                        return Ok((Status::OutOfRange, vec![reason::ARGUMENT]));
+                    }
                     Status::Done
-                } else {
-                    Status::OutOfRange
                 }
-            }
-            // The simulated stage moves under force feedback only.
-            Op::MoveTo { .. } | Op::Step { .. } => Status::UnknownOpcode,
-            Op::Stop => {
-                self.rig.set_clamp(true)?;
-                Status::Done
-            }
-            Op::SoftLimits { min_nm, max_nm } => {
-                self.soft_limits_m = Some([min_nm as f64 * 1e-9, max_nm as f64 * 1e-9]);
-                Status::Done
-            }
-            Op::SetClamps { bits } => {
-                self.rig.set_clamp(bits & 1 == 1)?;
-                self.clamps = bits;
-                self.send_reading(device::CLAMPS, Reading::Clamps(bits));
-                Status::Done
-            }
-            Op::SetSpeed { speed_nm_per_s } => {
-                self.rig.set_shear_speed(f64::from(speed_nm_per_s) * 1e-9)?;
-                self.drive_nm_per_s = speed_nm_per_s;
-                self.send_reading(device::DRIVE, Reading::DriveNmPerS(speed_nm_per_s));
-                Status::Done
-            }
-            Op::EStop => {
-                self.stop_motion()?;
-                self.send(
-                    device::CONTROLLER,
-                    &Message::Event(Event::EStop { source: 0 }),
-                );
-                Status::Done
-            }
-            Op::Release => {
-                self.estopped = false;
-                self.rig.set_clamp(self.clamps & 1 == 1)?;
-                Status::Done
-            }
-            Op::Watchdog { timeout_ms } => {
-                self.watchdog = (timeout_ms > 0).then(|| Duration::from_millis(timeout_ms.into()));
-                Status::Done
-            }
-            Op::Heartbeat => Status::Done,
-        })
+                // The simulated stage moves under force feedback only.
+                Op::MoveTo { .. } | Op::Step { .. } => Status::UnknownOpcode,
+                Op::Stop => {
+                    self.summary.stop_commands += 1;
+                    self.rig.set_clamp(true)?;
+                    Status::Done
+                }
+                Op::SoftLimits { min_nm, max_nm } => {
+                    self.soft_limits_m = Some([min_nm as f64 * 1e-9, max_nm as f64 * 1e-9]);
+                    Status::Done
+                }
+                Op::SetClamps { bits } => {
+                    self.rig.set_clamp(bits & 1 == 1)?;
+                    self.clamps = bits;
+                    self.send_reading(device::CLAMPS, Reading::Clamps(bits));
+                    Status::Done
+                }
+                Op::SetSpeed { speed_nm_per_s } => {
+                    self.rig.set_shear_speed(f64::from(speed_nm_per_s) * 1e-9)?;
+                    self.drive_nm_per_s = speed_nm_per_s;
+                    self.send_reading(device::DRIVE, Reading::DriveNmPerS(speed_nm_per_s));
+                    Status::Done
+                }
+                Op::EStop => {
+                    self.summary.stop_commands += 1;
+                    self.stop_motion(reason::ESTOP_COMMAND)?;
+                    self.send(
+                        device::CONTROLLER,
+                        &Message::Event(Event::EStop { source: 0 }),
+                    );
+                    Status::Done
+                }
+                Op::Release => {
+                    self.stopped_by = None;
+                    self.rig.set_clamp(self.clamps & 1 == 1)?;
+                    Status::Done
+                }
+                Op::Watchdog { timeout_ms } => {
+                    self.watchdog =
+                        (timeout_ms > 0).then(|| Duration::from_millis(timeout_ms.into()));
+                    Status::Done
+                }
+                Op::Heartbeat => Status::Done,
+                Op::Describe => {
+                    let fields = self.options.sample.map(|s| s.fields()).unwrap_or_default();
+                    return Ok((Status::Done, sample::encode(&fields)));
+                }
+            },
+            Vec::new(),
+        ))
     }
 
-    /// Stop every motion: the drive to 0, the stage held where it is.
-    fn stop_motion(&mut self) -> Result<()> {
-        self.estopped = true;
+    /// Stop every motion, because of `why` (a [`reason`] code): the drive to 0, the stage
+    /// held where it is, until the station's release.
+    fn stop_motion(&mut self, why: u8) -> Result<()> {
+        self.stopped_by = Some(why);
         self.summary.motion_stops += 1;
         self.rig.set_shear_speed(0.0)?;
         self.drive_nm_per_s = 0;
@@ -533,6 +576,13 @@ impl Controller {
                 Fault::Range => self.range = true,
                 Fault::OverPressure => self.overpressure = true,
                 Fault::Mute => self.muted = true,
+                Fault::Button => {
+                    self.stop_motion(reason::ESTOP_BUTTON)?;
+                    self.send(
+                        device::CONTROLLER,
+                        &Message::Event(Event::EStop { source: 1 }),
+                    );
+                }
                 Fault::Silent => {}
             }
         }
@@ -571,8 +621,10 @@ impl Controller {
                     }
                     if self.drop > 0 {
                         self.drop -= 1;
-                        self.sequence[usize::from(device::SENSOR)] =
-                            self.sequence[usize::from(device::SENSOR)].wrapping_add(1);
+                        for seq in &mut self.sequence {
+                            let s = &mut seq[usize::from(device::SENSOR)];
+                            *s = s.wrapping_add(1);
+                        }
                         continue;
                     }
                     self.send_at(
@@ -603,8 +655,8 @@ impl Controller {
                     let nm = (s.position_m * 1e9).round() as i64;
                     self.send_at(device::STAGE, &Message::Sample(Reading::StageNm(nm)), t_us);
                     if let Some([lo, hi]) = self.soft_limits_m {
-                        if !(lo..=hi).contains(&s.position_m) && !self.estopped {
-                            self.stop_motion()?;
+                        if !(lo..=hi).contains(&s.position_m) && self.stopped_by.is_none() {
+                            self.stop_motion(reason::SOFT_LIMIT)?;
                             self.send(device::STAGE, &Message::Event(Event::SoftLimit));
                         }
                     }
@@ -650,15 +702,8 @@ impl Controller {
     }
 
     fn send_at(&mut self, d: u8, message: &Message, time_us: u64) {
-        let seq = &mut self.sequence[usize::from(d)];
-        let frame = message.frame(d, *seq, time_us);
-        *seq = seq.wrapping_add(1);
-        let mut bytes = frame.encode();
-        if self.corrupt > 0 {
-            self.corrupt -= 1;
-            let i = bytes.len() / 2;
-            bytes[i] ^= 0x10;
-        }
+        let corrupt = self.corrupt > 0;
+        self.corrupt = self.corrupt.saturating_sub(1);
         // A device's frames go on its link; the controller's answers go back where the
         // question came from, its events everywhere.
         let links: Vec<usize> = match (d, message) {
@@ -669,6 +714,17 @@ impl Controller {
                 .collect(),
         };
         for link in links {
+            let Some(seq) = self.sequence.get_mut(link) else {
+                continue;
+            };
+            let seq = &mut seq[usize::from(d)];
+            let frame = message.frame(d, *seq, time_us);
+            *seq = seq.wrapping_add(1);
+            let mut bytes = frame.encode();
+            if corrupt {
+                let i = bytes.len() / 2;
+                bytes[i] ^= 0x10;
+            }
             self.write(link, &bytes);
         }
         self.summary.frames += 1;

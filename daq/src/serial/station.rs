@@ -6,12 +6,14 @@
 //! [`DaqError::Interlock`] naming its cause.
 
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::config::RigConfig;
-use super::interlock::Interlocks;
+use super::interlock::{digits_for, Interlocks};
 use super::link::{Inbound, Link, LinkCounters};
-use super::payload::{device, DeviceInfo, Event, Message, Op, Reading, Status};
+use super::payload::{device, reason, sample, DeviceInfo, Event, Message, Op, Reading, Status};
 use crate::error::{DaqError, Result};
 use crate::protocol::{Control, Criterion, Protocol};
 use crate::rig::{GaugeHistory, Rig, Sample, STAGE_BAND};
@@ -22,6 +24,60 @@ const STATE_INTERVAL_S: f64 = 1.0;
 
 /// The latencies kept for the report (an hour of displacement frames at 100 per second).
 const LATENCIES_KEPT: usize = 360_000;
+
+/// While the drive moves, its speed is commanded again this often, s of the rig's clock: a
+/// drive that stops answering is a lost device within this and two command timeouts, as the
+/// stage is at its next target (nothing else asks the drive for an answer during a shear).
+const DRIVE_CHECK_INTERVAL_S: f64 = 0.1;
+
+/// More than this fraction of the displacement samples outside the sensor's range fails the
+/// run (exit status 1): its displacement record, and the analysis of it, cannot be trusted.
+pub const OUT_OF_RANGE_LIMIT: f64 = 0.01;
+
+/// The displacement samples and how many of them were outside the sensor's range: shared, so
+/// that the caller can judge the run after handing the rig to the executor.
+#[derive(Debug, Default)]
+pub struct SensorTally {
+    range_m: Option<[f64; 2]>,
+    samples: AtomicU64,
+    outside: AtomicU64,
+}
+
+impl SensorTally {
+    /// Samples received.
+    pub fn samples(&self) -> u64 {
+        self.samples.load(Ordering::Relaxed)
+    }
+
+    /// Samples outside the sensor's range.
+    pub fn outside(&self) -> u64 {
+        self.outside.load(Ordering::Relaxed)
+    }
+
+    /// The run's verdict on its sensor: `Ok(None)` every sample in range, `Ok(Some(warning))`
+    /// some outside but at most [`OUT_OF_RANGE_LIMIT`], an error beyond it.
+    pub fn verdict(&self) -> Result<Option<String>> {
+        let (outside, samples) = (self.outside(), self.samples());
+        let Some([lo, hi]) = self.range_m.filter(|_| outside > 0) else {
+            return Ok(None);
+        };
+        let fraction = outside as f64 / samples.max(1) as f64;
+        let counts = format!(
+            "{outside} of {samples} displacement samples ({:.2} %) were outside the sensor's range [{lo}, {hi}] m (rig.toml safety.displacement_range_m)",
+            100.0 * fraction
+        );
+        if fraction > OUT_OF_RANGE_LIMIT {
+            Err(DaqError::OutOfRange {
+                message: format!(
+                    "{counts}: more than {} % out of range, the displacement record and its analysis are not to be trusted (the log is whole)",
+                    100.0 * OUT_OF_RANGE_LIMIT
+                ),
+            })
+        } else {
+            Ok(Some(counts))
+        }
+    }
+}
 
 /// The stage's force feedback as the protocol gives it, on the wire's scale.
 #[derive(Debug, Clone, Copy)]
@@ -41,6 +97,8 @@ pub struct LinkReport {
     pub displacement_samples: u64,
     /// Readings out of their device's range.
     pub out_of_range: u64,
+    /// Displacement samples out of the sensor's range (of `displacement_samples`).
+    pub displacement_out_of_range: u64,
     /// Frame decoded → its record written (and handed to the live view), median, µs.
     pub latency_median_us: f64,
     /// The same, 99th percentile, µs.
@@ -49,6 +107,9 @@ pub struct LinkReport {
     pub latency_max_us: f64,
     /// The controller's devices and firmware.
     pub devices: Vec<DeviceInfo>,
+    /// The sample geometry the controller announced (`describe`; empty from a real one),
+    /// as wire field codes and SI values.
+    pub announced_sample: Vec<(u8, f64)>,
 }
 
 /// The cell over serial ports.
@@ -72,11 +133,17 @@ pub struct SerialRig {
     last_displacement: Instant,
     next_state_t_s: f64,
     out_of_range: u64,
-    displacement_samples: u64,
+    sensor: Arc<SensorTally>,
     note: String,
     stopped: bool,
     latencies_us: Vec<u32>,
     devices: Vec<DeviceInfo>,
+    announced_sample: Vec<(u8, f64)>,
+    /// What the operator should hear of before the run (a sample that disagrees).
+    warnings: Vec<String>,
+    /// The drive's speed as last commanded, nm/s, and when it is next commanded again.
+    drive_nm_per_s: i32,
+    next_drive_check_t_s: f64,
 }
 
 fn link_error(message: String) -> DaqError {
@@ -113,6 +180,17 @@ impl SerialRig {
             ));
         }
         let interlocks = Interlocks::new(&config.safety, spec.training.max_pressure_n_per_m);
+        let gauge_range = config.safety.gauge_range_n_per_m;
+        if interlocks.over_pressure_n_per_m > gauge_range {
+            return Err(DaqError::invalid(
+                protocol_file,
+                "training.max_pressure_n_per_m",
+                format!(
+                    "the over-pressure interlock at P_max + margin = {:.3} N/m could never trip: the gauge reads up to {gauge_range:.3} N/m (rig.toml safety.gauge_range_n_per_m)",
+                    interlocks.over_pressure_n_per_m
+                ),
+            ));
+        }
         let link = Link::open(&config)?;
         let ports = link.plans().len();
         let mut rig = SerialRig {
@@ -126,7 +204,6 @@ impl SerialRig {
             displacement_hz: spec.sampling.displacement_hz,
             command_timeout: Duration::from_millis(config.link.command_timeout_ms),
             clock_origin_us: vec![0; ports],
-            config,
             t_s: 0.0,
             gap_m: None,
             gauge: GaugeHistory::default(),
@@ -137,16 +214,26 @@ impl SerialRig {
             last_displacement: Instant::now(),
             next_state_t_s: 0.0,
             out_of_range: 0,
-            displacement_samples: 0,
+            sensor: Arc::new(SensorTally {
+                range_m: config.safety.displacement_range_m,
+                ..SensorTally::default()
+            }),
             note: String::new(),
             stopped: false,
             latencies_us: Vec::new(),
             devices: Vec::new(),
+            announced_sample: Vec::new(),
+            warnings: Vec::new(),
+            drive_nm_per_s: 0,
+            next_drive_check_t_s: 0.0,
+            config,
         };
         rig.handshakes(ports)?;
+        rig.compare_sample()?;
+        // rig.toml's limit (10 s) fits the command's u16 ms.
         let watchdog_ms = rig.config.safety.watchdog_ms;
         rig.command(Op::Watchdog {
-            timeout_ms: watchdog_ms.min(u64::from(u16::MAX)) as u16,
+            timeout_ms: u16::try_from(watchdog_ms).unwrap_or(u16::MAX),
         })?;
         rig.link
             .start_heartbeat(Duration::from_millis((watchdog_ms / 4).max(1)));
@@ -157,7 +244,62 @@ impl SerialRig {
             })?;
         }
         rig.first_readings()?;
+        // A gap already outside the soft limits: the controller holds the stage, and every
+        // command would be refused; say why before anything is asked of it.
+        if let Some(cause) = rig.gap_m.and_then(|gap| rig.interlocks.gap(gap)) {
+            rig.stop_all(&cause)?;
+            return Err(DaqError::Interlock { cause });
+        }
         Ok(rig)
+    }
+
+    /// Ask the controller what it knows of the sample (`describe`, protocol 1.1) and compare it
+    /// with rig.toml's `[sample]`: a disagreement is warned of (stderr and `/rig/state`'s note),
+    /// not refused: the run's measurements stand whatever the sample, only Φ depends on it.
+    fn compare_sample(&mut self) -> Result<()> {
+        let (status, results) = self.command_with_results(Op::Describe)?;
+        if !status.ok() {
+            // A 1.0 controller (the cell's) knows no describe.
+            return Ok(());
+        }
+        let announced = sample::decode(&results).map_err(|e| link_error(e.0))?;
+        let disagreements = match self.config.sample {
+            Some(ours) => ours.disagreements(&announced),
+            None if !announced.is_empty() => {
+                self.note = format!(
+                    "the controller announces a sample ({}); rig.toml has no [sample], so the analysis has no Φ",
+                    announced
+                        .iter()
+                        .map(|&(code, v)| format!("{} = {v}", sample::name(code)))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+                Vec::new()
+            }
+            None => Vec::new(),
+        };
+        if !disagreements.is_empty() {
+            let warning = format!(
+                "the controller's sample disagrees with {} [sample]: {} (Φ is counted from rig.toml's)",
+                self.config.source,
+                disagreements.join("; ")
+            );
+            self.note.clone_from(&warning);
+            self.warnings.push(warning);
+        }
+        self.announced_sample = announced;
+        Ok(())
+    }
+
+    /// What the operator should hear of before the run starts (printed by `shearcell run`).
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
+    /// The displacement samples and how many were out of range, as they are counted; it
+    /// outlives the rig, so that the run can be judged after the executor is done with it.
+    pub fn sensor_tally(&self) -> Arc<SensorTally> {
+        self.sensor.clone()
     }
 
     /// Wait for every port's handshake.
@@ -235,6 +377,11 @@ impl SerialRig {
     /// Send a command and wait for its response; resent once with the same id. No answer is
     /// a lost device.
     fn command(&mut self, op: Op) -> Result<Status> {
+        self.command_with_results(op).map(|(status, _)| status)
+    }
+
+    /// [`Self::command`], with what follows the response's status.
+    fn command_with_results(&mut self, op: Op) -> Result<(Status, Vec<u8>)> {
         self.next_id = self.next_id.wrapping_add(1).max(1);
         let id = self.next_id;
         for _ in 0..2 {
@@ -244,9 +391,14 @@ impl SerialRig {
                 let left = deadline.saturating_duration_since(Instant::now());
                 match self.link.recv(left) {
                     Some(Inbound::Frame {
-                        message: Message::Response { id: got, status },
+                        message:
+                            Message::Response {
+                                id: got,
+                                status,
+                                results,
+                            },
                         ..
-                    }) if got == id => return Ok(status),
+                    }) if got == id => return Ok((status, results)),
                     Some(other) => self.pending.push_back(other),
                     None => break,
                 }
@@ -254,26 +406,43 @@ impl SerialRig {
         }
         Err(DaqError::Interlock {
             cause: format!(
-                "lost device: the {} did not answer {op:?} (2 tries of {} ms)",
+                "lost device: the {} did not answer {} (2 tries of {} ms, rig.toml link.command_timeout_ms)",
                 device::name(op.device()),
+                op.describe(),
                 self.command_timeout.as_millis()
             ),
         })
     }
 
-    /// Send a command that must be carried out.
+    /// Send a command that must be carried out; a refusal says why, in the controller's words
+    /// where it gives a reason, and with the readings and limits the station knows.
     fn require(&mut self, op: Op) -> Result<()> {
-        let status = self.command(op)?;
+        let (status, results) = self.command_with_results(op)?;
         if status.ok() {
-            Ok(())
-        } else {
-            Err(DaqError::Interlock {
-                cause: format!(
-                    "the {} refused {op:?}: {status:?}",
-                    device::name(op.device())
-                ),
-            })
+            return Ok(());
         }
+        let code = results.first().copied();
+        let why = code.map_or_else(|| status.words().to_string(), reason::words);
+        let mut cause = format!(
+            "the {} refused {}: {why}",
+            device::name(op.device()),
+            op.describe()
+        );
+        let travel = code.map_or(status == Status::Interlock, |c| c == reason::SOFT_LIMIT);
+        if let (true, Some(limits)) = (travel, self.soft_limits_words()) {
+            cause = format!("{cause} ({limits})");
+        }
+        Err(DaqError::Interlock { cause })
+    }
+
+    /// The last gap against the soft travel limits, in words, where both are known.
+    fn soft_limits_words(&self) -> Option<String> {
+        let [lo, hi] = self.config.safety.soft_limits_m?;
+        let gap = self.gap_m?;
+        let d = digits_for(gap, [lo, hi]);
+        Some(format!(
+            "the last gap read {gap:.d$} m, the soft travel limits [{lo:.d$}, {hi:.d$}] m (rig.toml safety.soft_limits_m)"
+        ))
     }
 
     /// How the link did so far.
@@ -287,8 +456,10 @@ impl SerialRig {
         };
         LinkReport {
             counters: self.link.counters(),
-            displacement_samples: self.displacement_samples,
+            displacement_samples: self.sensor.samples(),
             out_of_range: self.out_of_range,
+            displacement_out_of_range: self.sensor.outside(),
+            announced_sample: self.announced_sample.clone(),
             latency_median_us: at(0.5),
             latency_p99_us: at(0.99),
             latency_max_us: at(1.0),
@@ -349,7 +520,9 @@ impl SerialRig {
                     .iter()
                     .filter(|v| !(lo..=hi).contains(*v))
                     .count();
-                self.displacement_samples += displacement_m.len() as u64;
+                self.sensor
+                    .samples
+                    .fetch_add(displacement_m.len() as u64, Ordering::Relaxed);
                 sink(&Sample::Displacement(DisplacementBatch {
                     t_s,
                     sample_rate_hz: self.displacement_hz,
@@ -362,6 +535,9 @@ impl SerialRig {
                 self.last_displacement = Instant::now();
                 if outside > 0 {
                     self.out_of_range += outside as u64;
+                    self.sensor
+                        .outside
+                        .fetch_add(outside as u64, Ordering::Relaxed);
                     self.note = format!(
                         "{outside} displacement samples outside the sensor's range [{lo}, {hi}] m at t = {t_s:.4} s"
                     );
@@ -409,11 +585,20 @@ impl SerialRig {
                             format!("the {} reported a value out of range", device::name(d));
                         return sink(&Sample::State(self.rig_state()));
                     }
-                    Event::SoftLimit => "the controller's soft travel limit stopped the stage",
-                    Event::HardLimit => "a hard limit switch stopped the stage",
-                    Event::EStop { source: 1 } => "the e-stop button on the cell",
-                    Event::EStop { .. } => "the controller's e-stop",
-                    Event::Watchdog => "the controller's watchdog (no frame from the station)",
+                    Event::SoftLimit => format!(
+                        "soft travel limits: the controller stopped the stage at its limit{}",
+                        self.soft_limits_words()
+                            .map_or_else(String::new, |w| format!(" ({w})"))
+                    ),
+                    Event::HardLimit => "hard limit: a limit switch stopped the stage".to_string(),
+                    Event::EStop { source: 1 } => {
+                        "e-stop: the e-stop button on the cell was pressed".to_string()
+                    }
+                    Event::EStop { .. } => "e-stop: the controller's e-stop engaged".to_string(),
+                    Event::Watchdog => format!(
+                        "the controller's watchdog: no frame from the station for {} ms (rig.toml safety.watchdog_ms)",
+                        self.interlocks.watchdog.as_millis()
+                    ),
                 };
                 return self.trip(format!("{cause} (reported by the {})", device::name(from)));
             }
@@ -427,6 +612,20 @@ impl SerialRig {
     fn trip(&mut self, cause: String) -> Result<()> {
         self.stop_all(&cause)?;
         Err(DaqError::Interlock { cause })
+    }
+}
+
+impl SerialRig {
+    /// While the drive moves, command its speed again every [`DRIVE_CHECK_INTERVAL_S`]: its
+    /// answer is the only sign that it still hears the station.
+    fn check_drive(&mut self) -> Result<()> {
+        if self.drive_nm_per_s == 0 || self.t_s < self.next_drive_check_t_s {
+            return Ok(());
+        }
+        self.next_drive_check_t_s = self.t_s + DRIVE_CHECK_INTERVAL_S;
+        self.require(Op::SetSpeed {
+            speed_nm_per_s: self.drive_nm_per_s,
+        })
     }
 }
 
@@ -459,9 +658,11 @@ impl Rig for SerialRig {
     }
 
     fn set_shear_speed(&mut self, speed_m_per_s: f64) -> Result<()> {
-        self.require(Op::SetSpeed {
-            speed_nm_per_s: (speed_m_per_s * 1e9).round() as i32,
-        })
+        let speed_nm_per_s = (speed_m_per_s * 1e9).round() as i32;
+        self.require(Op::SetSpeed { speed_nm_per_s })?;
+        self.drive_nm_per_s = speed_nm_per_s;
+        self.next_drive_check_t_s = self.t_s + DRIVE_CHECK_INTERVAL_S;
+        Ok(())
     }
 
     fn advance(
@@ -480,12 +681,11 @@ impl Rig for SerialRig {
                     )
                 }
             };
-            if let Some(item) = item {
-                if let Err(e) = self.take(item, sink) {
-                    // Whatever ends the run stops the cell first.
-                    self.stop_all(&e.to_string())?;
-                    return Err(e);
-                }
+            let taken = item.map_or(Ok(()), |item| self.take(item, sink));
+            if let Err(e) = taken.and_then(|()| self.check_drive()) {
+                // Whatever ends the run stops the cell first.
+                self.stop_all(&e.to_string())?;
+                return Err(e);
             }
             if self.link.interrupted() {
                 self.stop_all("ctrl-c")?;
