@@ -207,8 +207,8 @@ fn ctrl_c_stops_the_run_and_the_cell_and_finishes_the_log() {
     let status = run.wait().unwrap();
     let said = simrig.stop();
     assert_eq!(status.code(), Some(1));
-    // The controller got the e-stop, and the log is whole with the cause on /rig/state.
-    assert!(said.contains("simrig:"), "{said}");
+    // The controller got the e-stop (once), and the log is whole with the cause on /rig/state.
+    assert!(said.contains("(1 e-stop or stop commands)"), "{said}");
     let csv = shearcell(&["export", out.to_str().unwrap(), "--topic", "/rig/state"]);
     assert!(csv.status.success(), "{}", text(&csv.stderr));
     let last = text(&csv.stdout).lines().last().unwrap().to_string();
@@ -224,6 +224,119 @@ fn ctrl_c_stops_the_run_and_the_cell_and_finishes_the_log() {
         "no truncation: {}",
         text(&recovered.stderr)
     );
+}
+
+/// The digital twin end to end, as a lab rehearsal runs it: `simrig --per-device` serving the
+/// analytic pack, `run` with rigs/twin.toml (its ports rewritten to where simrig serves them)
+/// and the lab's protocol in short, then `analyze`: no sample out of range, no disagreement
+/// over the sample, and a physical Φ and X_n. Paced at 5× real time: unpaced, the slow devices'
+/// ports would buffer seconds ahead of the sensor's, and the force feedback would act late.
+#[test]
+fn the_twin_rehearses_the_lab_run_with_rigs_twin_toml() {
+    let dir = scratch("serial-twin");
+    let link = dir.join("twin");
+    let simrig = Simrig::start(
+        &workspace("scenes/analytic-rig.toml"),
+        &link,
+        &["--per-device", "--pace", "5"],
+    );
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !["stage", "gauge", "sensor", "clamps", "drive"]
+        .iter()
+        .all(|d| link.join(d).exists())
+    {
+        assert!(Instant::now() < deadline, "simrig did not serve every port");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let config = dir.join("twin.toml");
+    let shipped = std::fs::read_to_string(workspace("rigs/twin.toml")).unwrap();
+    assert!(shipped.contains("\"/tmp/shearcell-twin/drive\""));
+    std::fs::write(
+        &config,
+        shipped.replace("/tmp/shearcell-twin", link.to_str().unwrap()),
+    )
+    .unwrap();
+    let out = dir.join("run.mcap");
+    let run = run_serial(&config, &workspace("tests/data/twin-protocol.toml"), &out);
+    let said = simrig.stop();
+    let stderr = text(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(said.contains("5 handshakes"), "{said}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    assert!(stderr.contains(" 0 out of range;"), "{stderr}");
+    assert!(
+        text(&run.stdout).contains("14 pressure steps (0 unsettled)"),
+        "{}",
+        text(&run.stdout)
+    );
+    let analysis = shearcell(&[
+        "analyze",
+        out.to_str().unwrap(),
+        "--out",
+        dir.join("analysis").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(analysis.status.success(), "{}", text(&analysis.stderr));
+    let results: serde_json::Value = serde_json::from_slice(&analysis.stdout).unwrap();
+    let training = &results["training"][0];
+    assert_eq!(training["friction"].as_f64(), Some(0.5), "{results}");
+    let phi_at_max: Vec<f64> = training["phi_at_max"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["value"]["mean"].as_f64().unwrap())
+        .collect();
+    assert_eq!(phi_at_max.len(), 2, "{results}");
+    let phi = results["shear"][0]["phi_before"]["mean"].as_f64().unwrap();
+    for phi in phi_at_max.iter().chain([&phi]) {
+        assert!((0.75..0.90).contains(phi), "Φ = {phi}: {results}");
+    }
+    // The pack compacts with training: X_1 = Φ_2 − Φ_1 > 0, finite.
+    let x1 = training["x"][0]["value"]["mean"].as_f64().unwrap();
+    assert!(
+        x1.is_finite() && x1 > 0.0 && x1 < 0.05,
+        "X_1 = {x1}: {results}"
+    );
+}
+
+/// rig.toml's sensor range against what arrives: a run whose displacement samples are mostly
+/// out of range ends with a warning naming the counts and the range, exit status 1, and a
+/// whole log.
+#[test]
+fn a_run_whose_sensor_is_mostly_out_of_range_exits_1_with_the_counts() {
+    let dir = scratch("serial-out-of-range");
+    let link = dir.join("rig.link");
+    let simrig = Simrig::start(
+        &workspace("scenes/kinematic-rig.toml"),
+        &link,
+        &["--pace", "5"],
+    );
+    let config = rig_toml(&dir, &link);
+    let text_of = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(
+        &config,
+        text_of.replace(
+            "watchdog_ms = 500\n",
+            "watchdog_ms = 500\ndisplacement_range_m = [1.0, 2.0]\n",
+        ),
+    )
+    .unwrap();
+    let out = dir.join("run.mcap");
+    let run = run_serial(&config, &workspace("tests/data/serial-protocol.toml"), &out);
+    simrig.stop();
+    let stderr = text(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("displacement samples (100.00 %) were outside the sensor's range [1, 2] m (rig.toml safety.displacement_range_m): more than 1 % out of range"),
+        "{stderr}"
+    );
+    let recovered = shearcell(&[
+        "export",
+        out.to_str().unwrap(),
+        "--topic",
+        "/sensor/displacement",
+    ]);
+    assert!(recovered.status.success() && text(&recovered.stderr).is_empty());
 }
 
 #[test]
@@ -272,12 +385,14 @@ fn bad_serial_command_lines_exit_2_and_an_absent_port_exits_1() {
 }
 
 #[test]
-fn the_shipped_rig_config_validates() {
-    let out = shearcell(&["check", workspace("rigs/lab.toml").to_str().unwrap()]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    assert!(
-        text(&out.stdout).contains("rig: 5 ports"),
-        "{}",
-        text(&out.stdout)
-    );
+fn the_shipped_rig_configs_validate() {
+    for rig in ["rigs/lab.toml", "rigs/twin.toml"] {
+        let out = shearcell(&["check", workspace(rig).to_str().unwrap()]);
+        assert!(out.status.success(), "{rig}: {}", text(&out.stderr));
+        assert!(
+            text(&out.stdout).contains("rig: 5 ports"),
+            "{rig}: {}",
+            text(&out.stdout)
+        );
+    }
 }

@@ -245,8 +245,12 @@ struct Controller {
     /// Each link's sequence numbers per device: a controller split over several links numbers
     /// its frames on each, as the station checks them on each.
     sequence: Vec<[u16; 256]>,
-    /// Answering the handshake and streaming (after a hello, until the watchdog trips).
+    /// Answering the handshake and streaming (after a hello on every link, until the watchdog
+    /// trips).
     connected: bool,
+    /// The links a hello came on: the rig's clock starts when all have, so that every link's
+    /// handshake carries the same time (the station starts each port's clock there).
+    greeted: Vec<bool>,
     /// Why every motion is held stopped (a [`reason`] code), if it is.
     stopped_by: Option<u8>,
     /// Each device's last command id and its answer: a resend (or a controller command that
@@ -303,6 +307,7 @@ pub fn serve_links(
         next_fault: 0,
         sequence: vec![[0; 256]; links.len()],
         connected: false,
+        greeted: vec![false; links.len()],
         stopped_by: None,
         executed: std::collections::HashMap::new(),
         clamps: 0,
@@ -361,6 +366,7 @@ impl Controller {
                     self.send(device::CONTROLLER, &Message::Event(Event::Watchdog));
                     self.watchdog = None;
                     self.connected = false;
+                    self.greeted.fill(false);
                     continue;
                 }
             }
@@ -408,8 +414,13 @@ impl Controller {
         if !self.connected {
             // A new station: its command ids start again.
             self.executed.clear();
-            self.connected = true;
-            self.anchor = (Instant::now(), self.rig.time_s());
+            if let Some(g) = self.greeted.get_mut(self.reply_to) {
+                *g = true;
+            }
+            if self.greeted.iter().all(|&g| g) {
+                self.connected = true;
+                self.anchor = (Instant::now(), self.rig.time_s());
+            }
         }
     }
 

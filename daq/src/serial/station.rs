@@ -125,6 +125,10 @@ pub struct SerialRig {
     t_s: f64,
     gap_m: Option<f64>,
     gauge: GaugeHistory,
+    /// The gauge's latest reading, s of the rig's clock: equilibrium is judged on the gauge's
+    /// own stream, which on its own port may be behind the others (the sensor's, ahead, would
+    /// leave the window without a gauge reading in it).
+    gauge_t_s: f64,
     target_n_per_m: f64,
     clamps: u8,
     next_id: u16,
@@ -207,6 +211,7 @@ impl SerialRig {
             t_s: 0.0,
             gap_m: None,
             gauge: GaugeHistory::default(),
+            gauge_t_s: 0.0,
             target_n_per_m: 0.0,
             clamps: 0,
             next_id: 0,
@@ -547,6 +552,7 @@ impl SerialRig {
             Message::Sample(Reading::GaugeUnPerM(un)) => {
                 let p = f64::from(un) * 1e-6;
                 self.gauge.push(t_s, p);
+                self.gauge_t_s = self.gauge_t_s.max(t_s);
                 sink(&Sample::Pressure(Pressure {
                     t_s,
                     pressure_n_per_m: p,
@@ -718,9 +724,12 @@ impl Rig for SerialRig {
             Criterion::ForceStable {
                 tolerance_n_per_m,
                 window_s,
-            } => self
-                .gauge
-                .stable(self.t_s, self.target_n_per_m, tolerance_n_per_m, window_s),
+            } => self.gauge.stable(
+                self.gauge_t_s,
+                self.target_n_per_m,
+                tolerance_n_per_m,
+                window_s,
+            ),
             // Refused when connecting.
             Criterion::KineticEnergy { .. } => false,
         }
