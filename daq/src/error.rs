@@ -11,6 +11,12 @@ pub enum DaqError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// The disk is full: the log holds what was written before (a killed recorder's file).
+    #[error("{path}: no space left on device")]
+    DiskFull {
+        /// The file being written.
+        path: String,
+    },
     /// The MCAP layer refused a record.
     #[error("{path}: {message}")]
     Mcap {

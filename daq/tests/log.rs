@@ -294,3 +294,37 @@ fn non_finite_or_negative_times_are_refused_not_written_as_null() {
     .unwrap();
     assert_eq!(w.finish().unwrap().messages, 1);
 }
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_says_no_space_left_and_names_the_file() {
+    let full = std::path::Path::new("/dev/full");
+    if !full.exists() {
+        eprintln!("skipping: no /dev/full");
+        return;
+    }
+    // /dev/full refuses every write with ENOSPC; the error comes out once a chunk is written.
+    let mut w = LogWriter::create(full, options(Duration::ZERO)).unwrap();
+    let err = (0..100)
+        .find_map(|k| {
+            w.log(&Pressure {
+                t_s: f64::from(k),
+                pressure_n_per_m: 1.0,
+            })
+            .and_then(|()| w.flush())
+            .err()
+        })
+        .expect("writing to /dev/full must fail");
+    let text = err.to_string();
+    assert!(
+        text.contains("no space left on device") && text.contains("/dev/full"),
+        "{text}"
+    );
+    assert!(
+        matches!(err, shearcell_daq::DaqError::DiskFull { .. }),
+        "{err:?}"
+    );
+    // Finishing fails the same way rather than claiming a whole file.
+    let err = w.finish().unwrap_err().to_string();
+    assert!(err.contains("no space left on device"), "{err}");
+}

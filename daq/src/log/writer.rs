@@ -61,19 +61,13 @@ impl LogWriter {
     /// Create (or truncate) `path`.
     pub fn create(path: &Path, options: LogOptions) -> Result<LogWriter> {
         let name = path.display().to_string();
-        let file = File::create(path).map_err(|source| DaqError::Io {
-            path: name.clone(),
-            source,
-        })?;
+        let file = File::create(path).map_err(|source| io_error(&name, source))?;
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(options.chunk_size))
             .profile("shearcell")
             .create(BufWriter::new(file))
-            .map_err(|e| DaqError::Mcap {
-                path: name.clone(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| mcap_error(&name, e))?;
         Ok(LogWriter {
             path: name,
             writer: Some(writer),
@@ -86,10 +80,7 @@ impl LogWriter {
     }
 
     fn mcap_err(&self, e: mcap::McapError) -> DaqError {
-        DaqError::Mcap {
-            path: self.path.clone(),
-            message: e.to_string(),
-        }
+        mcap_error(&self.path, e)
     }
 
     fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>> {
@@ -227,15 +218,61 @@ impl LogWriter {
         };
         let summary = w.finish().map_err(|e| self.mcap_err(e))?;
         let mut inner = w.into_inner();
-        std::io::Write::flush(&mut inner).map_err(|source| DaqError::Io {
-            path: self.path.clone(),
-            source,
-        })?;
+        std::io::Write::flush(&mut inner).map_err(|source| io_error(&self.path, source))?;
         let stats = summary.stats.unwrap_or_default();
         Ok(LogSummary {
             messages: stats.message_count,
             chunks: u64::from(stats.chunk_count),
         })
+    }
+}
+
+/// An MCAP error writing `path`. mcap reports every I/O failure as "I/O error from writing, or
+/// reading a compression stream": the underlying error is looked at so that a full disk says so.
+pub(crate) fn mcap_error(path: &str, e: mcap::McapError) -> DaqError {
+    match e {
+        mcap::McapError::Io(source) => io_error(path, source),
+        e => DaqError::Mcap {
+            path: path.to_string(),
+            message: e.to_string(),
+        },
+    }
+}
+
+/// An I/O error writing `path`, a full disk named as [`DaqError::DiskFull`].
+pub(crate) fn io_error(path: &str, source: std::io::Error) -> DaqError {
+    if is_disk_full(&source) {
+        DaqError::DiskFull {
+            path: path.to_string(),
+        }
+    } else {
+        DaqError::Io {
+            path: path.to_string(),
+            source,
+        }
+    }
+}
+
+/// ENOSPC (28 on Linux and macOS) or a quota, also when wrapped in another I/O error (a
+/// compression stream's).
+fn is_disk_full(e: &std::io::Error) -> bool {
+    const ENOSPC: i32 = 28;
+    let mut e = e;
+    loop {
+        if matches!(
+            e.kind(),
+            std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded
+        ) || (cfg!(unix) && e.raw_os_error() == Some(ENOSPC))
+        {
+            return true;
+        }
+        match e
+            .get_ref()
+            .and_then(|inner| inner.downcast_ref::<std::io::Error>())
+        {
+            Some(inner) => e = inner,
+            None => return false,
+        }
     }
 }
 
