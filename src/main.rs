@@ -976,20 +976,26 @@ fn replay(file: &Path, speed: f64) -> anyhow::Result<()> {
 }
 
 fn recover(broken: &Path, fixed: &Path) -> anyhow::Result<()> {
-    let log = shearcell_daq::log::recover(broken, fixed)?;
-    match &log.truncated {
-        Some(why) => println!(
-            "{}: {} messages recovered into {} ({why})",
-            broken.display(),
-            log.messages.len(),
-            fixed.display()
-        ),
-        None => println!(
-            "{}: complete; {} messages copied into {}",
-            broken.display(),
-            log.messages.len(),
-            fixed.display()
-        ),
+    let saved = shearcell_daq::log::recover(broken, fixed)?;
+    let of = match saved.claimed {
+        Some(total) => total.to_string(),
+        None => "an unknown total".to_string(),
+    };
+    let recovered = saved.log.messages.len();
+    println!(
+        "{}: {recovered} of {of} messages recovered into {}",
+        broken.display(),
+        fixed.display()
+    );
+    for s in &saved.skipped {
+        println!("  bytes {}..{} skipped: {}", s.start, s.end, s.why);
+    }
+    match &saved.log.truncated {
+        Some(why) if saved.skipped.is_empty() => println!("  ({why})"),
+        _ => {}
+    }
+    if recovered == 0 {
+        anyhow::bail!("{}: no message could be recovered", broken.display());
     }
     Ok(())
 }

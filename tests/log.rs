@@ -204,6 +204,83 @@ fn a_killed_recording_reads_back_and_recover_makes_it_whole() {
 }
 
 #[test]
+fn recover_saves_the_chunks_around_a_corrupt_record_and_exits_1_when_nothing_is_left() {
+    use shearcell_daq::log::{LogOptions, LogWriter};
+    use shearcell_daq::schema::Pressure;
+    let dir = scratch("recover-corrupt");
+    let run = dir.join("run.mcap");
+    let options = LogOptions {
+        flush_interval: std::time::Duration::from_secs(3600),
+        chunk_size: 4 << 10,
+        ..LogOptions::default()
+    };
+    let mut w = LogWriter::create(&run, options).unwrap();
+    let entries = [("id".to_string(), "corrupt".to_string())].into();
+    w.write_metadata("run", &entries).unwrap();
+    for k in 0..1000 {
+        w.log(&Pressure {
+            t_s: f64::from(k) / 100.0,
+            pressure_n_per_m: f64::from(k),
+        })
+        .unwrap();
+    }
+    w.finish().unwrap();
+    // The metadata record's map length made huge (the record right after the header), and a
+    // byte in the middle of the data: each costs only what it hits.
+    let mut bytes = std::fs::read(&run).unwrap();
+    let header_len = u64::from_le_bytes(bytes[9..17].try_into().unwrap()) as usize;
+    let metadata = 8 + 9 + header_len;
+    assert_eq!(
+        bytes[metadata], 0x0c,
+        "a metadata record follows the header"
+    );
+    let name_len = u32::from_le_bytes(bytes[metadata + 9..metadata + 13].try_into().unwrap());
+    bytes[metadata + 13 + name_len as usize + 3] ^= 0x80;
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x10;
+    let broken = dir.join("broken.mcap");
+    std::fs::write(&broken, &bytes).unwrap();
+    let fixed = dir.join("fixed.mcap");
+    let out = bin()
+        .args(["recover", broken.to_str().unwrap(), fixed.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let saved = read_log(&fixed).unwrap();
+    assert!(saved.truncated.is_none());
+    assert!(saved.messages.len() >= 800, "{stdout}");
+    assert!(
+        stdout.contains(&format!(
+            "{} of 1000 messages recovered into {}",
+            saved.messages.len(),
+            fixed.display()
+        )),
+        "{stdout}"
+    );
+    assert!(stdout.contains("skipped"), "{stdout}");
+    // Nothing but garbage after the magic: nothing to recover, exit 1.
+    let mut garbage = bytes[..8].to_vec();
+    garbage.extend((0..4096u32).map(|k| (k.wrapping_mul(2654435761) >> 13) as u8));
+    std::fs::write(&broken, &garbage).unwrap();
+    let out = bin()
+        .args(["recover", broken.to_str().unwrap(), fixed.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("0 of an unknown total messages recovered"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
 fn bad_logs_exit_2_naming_the_file() {
     let dir = scratch("bad");
     let notes = dir.join("notes.mcap");

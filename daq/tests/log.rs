@@ -114,7 +114,7 @@ fn a_killed_writer_leaves_every_flushed_chunk_readable_and_recover_makes_it_whol
 
     let fixed = dir.path().join("fixed.mcap");
     let recovered = recover(&path, &fixed).unwrap();
-    assert_eq!(recovered.messages.len(), 800);
+    assert_eq!(recovered.log.messages.len(), 800);
     let whole = read_log(&fixed).unwrap();
     assert!(whole.truncated.is_none(), "{:?}", whole.truncated);
     assert_eq!(whole.messages, log.messages);
@@ -220,7 +220,7 @@ fn a_file_that_is_not_a_log_is_refused_with_its_name() {
 }
 
 #[test]
-fn corrupt_bytes_end_the_read_with_a_report_never_a_panic() {
+fn corrupt_bytes_cost_the_chunk_they_fall_in_with_a_report_never_a_panic() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
     let mut w = LogWriter::create(&path, options(Duration::ZERO)).unwrap();
@@ -236,7 +236,9 @@ fn corrupt_bytes_end_the_read_with_a_report_never_a_panic() {
     std::fs::write(&bad, &huge).unwrap();
     let log = read_log(&bad).unwrap();
     assert!(log.truncated.is_some() && log.messages.is_empty());
-    // Flipped bytes in the middle of the data: the chunk's CRC catches it; what came before stays.
+    // Flipped bytes in the middle of the data: the chunk's CRC (or an index record's own
+    // lengths) catches it; the read goes on after it, so at most the two chunks it touches are
+    // lost (one message per chunk here).
     for at in [0.3, 0.6] {
         let mut flipped = good.clone();
         let k = (good.len() as f64 * at) as usize;
@@ -245,9 +247,10 @@ fn corrupt_bytes_end_the_read_with_a_report_never_a_panic() {
         }
         std::fs::write(&bad, &flipped).unwrap();
         let log = read_log(&bad).unwrap();
-        assert!(log.truncated.is_some(), "corruption at {at} not reported");
+        let why = log.truncated.expect("corruption not reported");
+        assert!(why.contains("unreadable"), "{why}");
         assert!(
-            !log.messages.is_empty() && log.messages.len() < 800,
+            (798..=800).contains(&log.messages.len()),
             "{} messages",
             log.messages.len()
         );

@@ -1,20 +1,24 @@
 //! The MCAP log: a writer that closes a chunk at least every `flush_interval` (so a killed
-//! recorder loses at most that much), a reader that reads a truncated file up to its last
-//! complete chunk and says so, recovery of a truncated file into a whole one, and export.
+//! recorder loses at most that much), a reader that reads a truncated or corrupt file as far as
+//! it is readable and says so, recovery of a damaged file into a whole one, and export.
 
 pub mod export;
 pub mod reader;
 pub mod writer;
 
-pub use reader::{read_log, stream_log, ChannelInfo, Log, LogMessage, Visitor};
+pub use reader::{
+    read_log, salvage, stream_log, ChannelInfo, Log, LogMessage, Salvage, Skipped, Visitor,
+};
 pub use writer::{LogOptions, LogWriter, Tap};
 
-/// Rewrite everything readable of `broken` into `fixed`, a valid, indexed, finished log.
-/// Returns what was read (to report how much was saved and whether it was truncated). The new
-/// file is written beside `fixed` and renamed into place only when finished, so `fixed` may
-/// even be `broken` itself.
-pub fn recover(broken: &std::path::Path, fixed: &std::path::Path) -> crate::Result<Log> {
-    let log = read_log(broken)?;
+/// Rewrite everything recoverable of `broken` ([`salvage`]: every chunk whose CRC holds, found
+/// by the chunk index or by scanning) into `fixed`, a valid, indexed, finished log. Returns what
+/// was saved, what the file claimed and what was skipped, for the report. The new file is
+/// written beside `fixed` and renamed into place only when finished, so `fixed` may even be
+/// `broken` itself.
+pub fn recover(broken: &std::path::Path, fixed: &std::path::Path) -> crate::Result<Salvage> {
+    let saved = salvage(broken)?;
+    let log = &saved.log;
     let mut partial = fixed.as_os_str().to_owned();
     partial.push(".partial");
     let partial = std::path::PathBuf::from(partial);
@@ -33,5 +37,5 @@ pub fn recover(broken: &std::path::Path, fixed: &std::path::Path) -> crate::Resu
         path: fixed.display().to_string(),
         source,
     })?;
-    Ok(log)
+    Ok(saved)
 }
