@@ -7,9 +7,13 @@
 //! estimate of [`crate::laws`] is recomputed on each resample, and the interval is the central
 //! percentile range of what it gives. Seeded: a rerun prints the same intervals.
 //!
-//! With few trajectories (the demo's 2–4) a percentile interval undercovers (its spread is the
-//! sample's, which is (k − 1)/k of the population's); the synthetic tests measure the coverage
-//! at the sizes the campaigns use, and the report states the number of trajectories beside it.
+//! With k trajectories a plain percentile interval undercovers: its spread is the sample's,
+//! (k − 1)/k of the population's variance, and a mean of k values has Student's tails, not
+//! normal ones (at k = 12 a nominal 90% covers about 85%, measured in tests/laws.rs). So the
+//! interval is Hesterberg's *expanded* percentile interval: the percentiles taken at the tail
+//! α′/2 = Φ(−√(k/(k−1)) t_{k−1}(α/2)) instead of α/2, k the trajectories that make the
+//! estimate (a family's for its C, A and points; every contributing family's for the collapse). With 2 or 3 trajectories (the demo) no resampling fixes
+//! what is not there: the intervals are reported, and the report gives k beside them.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -85,8 +89,9 @@ impl Samples {
             self.0.push(v);
         }
     }
-    /// The central `level` range, if at least half the resamples gave a value.
-    fn interval(mut self, level: f64, resamples: usize) -> Option<Interval> {
+    /// The central range between the `tail` and 1 − `tail` quantiles, if at least half the
+    /// resamples gave a value.
+    fn interval(mut self, tail: f64, resamples: usize) -> Option<Interval> {
         if self.0.len() < 2 || 2 * self.0.len() < resamples {
             return None;
         }
@@ -97,7 +102,6 @@ impl Samples {
             let next = self.0[(k + 1).min(self.0.len() - 1)];
             self.0[k] * (1.0 - f) + next * f
         };
-        let tail = (1.0 - level) / 2.0;
         Some(Interval {
             lo: q(tail),
             hi: q(1.0 - tail),
@@ -172,16 +176,25 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
             }
         }
     }
-    let (level, n) = (options.level, options.resamples);
+    let n = options.resamples;
+    let tail_of = |k: usize| expanded_tail(options.level, k);
     // A family of one trajectory has nothing to resample.
-    let single = |fi: usize| families[fi].trajectories.len() < 2;
     let finish = |s: Samples, fi: usize| {
-        if single(fi) {
+        let k = families[fi].trajectories.len();
+        if k < 2 {
             None
         } else {
-            s.interval(level, n)
+            s.interval(tail_of(k), n)
         }
     };
+    // The collapse is a function of every contributing family's trajectories together.
+    let pooled: usize = laws
+        .groups
+        .iter()
+        .zip(families)
+        .filter(|(g, _)| !g.is_empty())
+        .map(|(_, f)| f.trajectories.len())
+        .sum();
     Intervals {
         options,
         c: c.into_iter()
@@ -210,8 +223,98 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
                     .collect()
             })
             .collect(),
-        collapse_a: collapse_a.interval(level, n),
-        collapse_b: collapse_b.interval(level, n),
+        collapse_a: (pooled >= 2)
+            .then(|| collapse_a.interval(tail_of(pooled), n))
+            .flatten(),
+        collapse_b: (pooled >= 2)
+            .then(|| collapse_b.interval(tail_of(pooled), n))
+            .flatten(),
         collapse_failures,
+    }
+}
+
+/// The tail α′/2 of Hesterberg's expanded percentile interval of central probability `level`
+/// with `k` ≥ 2 samples: Φ(−√(k/(k−1)) t_{k−1}(α/2)).
+pub fn expanded_tail(level: f64, k: usize) -> f64 {
+    let alpha_half = (1.0 - level) / 2.0;
+    let nu = (k - 1) as f64;
+    let t = student_t_quantile(1.0 - alpha_half, nu);
+    normal_cdf(-(k as f64 / nu).sqrt() * t)
+}
+
+/// Φ(x), from erfc (Abramowitz & Stegun 7.1.26 on |x|/√2: absolute error below 1.5e-7).
+fn normal_cdf(x: f64) -> f64 {
+    let z = x.abs() / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.327_591_1 * z);
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let erfc = poly * (-z * z).exp();
+    if x >= 0.0 {
+        1.0 - 0.5 * erfc
+    } else {
+        0.5 * erfc
+    }
+}
+
+/// The normal quantile Φ⁻¹(p), by bisection on [`normal_cdf`] (to 1e-10).
+fn normal_quantile(p: f64) -> f64 {
+    let (mut lo, mut hi) = (-10.0, 10.0);
+    while hi - lo > 1e-10 {
+        let mid = 0.5 * (lo + hi);
+        if normal_cdf(mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Student's t quantile with ν degrees of freedom: ν = 1 and 2 in closed form, else the
+/// Cornish–Fisher expansion in 1/ν (Abramowitz & Stegun 26.7.5; at ν = 3 within 0.5% of the
+/// 95% quantile, closer for larger ν).
+fn student_t_quantile(p: f64, nu: f64) -> f64 {
+    if nu <= 1.0 {
+        return (std::f64::consts::PI * (p - 0.5)).tan();
+    }
+    if nu <= 2.0 {
+        let a = 4.0 * p * (1.0 - p);
+        return (2.0 * p - 1.0) * (2.0 / a).sqrt();
+    }
+    let z = normal_quantile(p);
+    let (z2, z3) = (z * z, z * z * z);
+    let (z5, z7, z9) = (z3 * z2, z3 * z2 * z2, z3 * z3 * z3);
+    z + (z3 + z) / (4.0 * nu)
+        + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * nu * nu)
+        + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * nu.powi(3))
+        + (79.0 * z9 + 776.0 * z7 + 1482.0 * z5 - 1920.0 * z3 - 945.0 * z) / (92160.0 * nu.powi(4))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_match_the_tables() {
+        assert!((normal_quantile(0.95) - 1.644_854).abs() < 1e-5);
+        // Student's t, 95%: ν = 1, 2, 3, 11, 30 (standard tables).
+        for (nu, t) in [
+            (1.0, 6.3138),
+            (2.0, 2.9200),
+            (3.0, 2.3534),
+            (11.0, 1.7959),
+            (30.0, 1.6973),
+        ] {
+            let got = student_t_quantile(0.95, nu);
+            assert!((got - t).abs() < 0.012 * t, "ν = {nu}: {got} against {t}");
+        }
+        // The expanded tail is below the nominal 5% and tends to it with k.
+        let tails: Vec<f64> = [3, 12, 1000]
+            .iter()
+            .map(|&k| expanded_tail(0.9, k))
+            .collect();
+        assert!(tails[0] < tails[1] && tails[1] < tails[2] && (tails[2] - 0.05).abs() < 1e-3);
     }
 }

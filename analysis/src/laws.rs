@@ -307,6 +307,13 @@ pub struct Laws {
 }
 
 /// The laws of `families` (the free X_n exponent only `with_free`: nothing downstream uses it).
+///
+/// The collapse weighs its points equally (each with the mean of their standard errors, which
+/// sets the scale of its own errors): weights from each point's estimated error would be
+/// random, and make the pooled fit's spread differ from what the bootstrap resamples (measured
+/// in tests/laws.rs: nominal 90% intervals covered 77–81% of seeds with those weights, or 96%
+/// when the resamples re-estimated them). A[D_{n+1} − D_n] has about the same noise at every n
+/// (that of a difference of two dilations), so equal weights lose little.
 pub fn estimate_laws(families: &[Family], with_free: bool, notes: &mut Vec<String>) -> Laws {
     let mut training = Vec::new();
     let mut groups = Vec::new();
@@ -320,11 +327,15 @@ pub fn estimate_laws(families: &[Family], with_free: bool, notes: &mut Vec<Strin
         groups.push(t.c().map_or_else(Vec::new, |c| group_laws(f, c)));
         training.push(t);
     }
-    let all: Vec<Point> = groups
+    let mut all: Vec<Point> = groups
         .iter()
         .flatten()
         .flat_map(|g| g.points.iter().copied())
         .collect();
+    let common = all.iter().map(|p| p.sigma).sum::<f64>() / all.len().max(1) as f64;
+    for p in &mut all {
+        p.sigma = common;
+    }
     let n_groups: usize = groups.iter().map(Vec::len).sum();
     let collapse = (n_groups > 1)
         .then(|| {

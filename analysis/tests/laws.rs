@@ -11,6 +11,9 @@
 //! Shown here: the recursion-form C is unbiased within its error and the a/n estimator is not
 //! (it reads n₀ as a smaller slope); the bootstrap's nominal 90% intervals of C, A, the points
 //! and the collapse cover the truth in 85–95% of 200 seeds (binomial spread at 200 seeds: 2.1%).
+//! Measured on three sets of 200 seeds (this test's, and bases 5000 and 9000): C 92–93%, A
+//! 92–93%, the points 88–90%, the collapse's amplitude 90–94% and exponent 82.5–92.5% (88% over
+//! the 600: its interval undercovers slightly).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -90,8 +93,9 @@ fn campaign(t: &Truth, rng: &mut ChaCha8Rng) -> Family {
                         .iter()
                         .map(|(&n, &p)| {
                             let phi_before = p - 0.02;
-                            let dilatancy =
-                                phi_before / t.phi_star[g] - 1.0 + d_offset + t.d_noise * normal(rng);
+                            let dilatancy = phi_before / t.phi_star[g] - 1.0
+                                + d_offset
+                                + t.d_noise * normal(rng);
                             (
                                 n,
                                 ShearValues {
@@ -176,7 +180,9 @@ fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
     let (mut ca_in, mut cb_in) = (0, 0);
     let collapse_truth = Truth { n0: 0.0, ..TRUTH };
     for seed in 0..seeds {
-        let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            std::env::var("SEEDBASE").map_or(1000, |s| s.parse().unwrap()) + seed,
+        );
         let f = families(&TRUTH, &mut rng);
         let laws = estimate_laws(&f, false, &mut Vec::new());
         let iv = bootstrap(&f, &laws, options(seed));

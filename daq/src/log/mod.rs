@@ -15,7 +15,7 @@ pub use writer::{LogOptions, LogWriter, Tap};
 /// by the chunk index or by scanning) into `fixed`, a valid, indexed, finished log. Returns what
 /// was saved, what the file claimed and what was skipped, for the report. The new file is
 /// written beside `fixed` and renamed into place only when finished, so `fixed` may even be
-/// `broken` itself.
+/// `broken` itself (`shearcell recover` refuses that: it never replaces an input).
 pub fn recover(broken: &std::path::Path, fixed: &std::path::Path) -> crate::Result<Salvage> {
     let saved = salvage(broken)?;
     let log = &saved.log;
