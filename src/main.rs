@@ -708,6 +708,7 @@ fn run_protocol(
                     source,
                 })?;
             let scene = Scene::from_toml(&scene_text, &scene_file.display().to_string())?;
+            shearcell_daq::rig::check_run_length(&scene, &protocol, &protocol_name)?;
             let log = sim_record::create_run_log(out, &scene, &scene_text, Some(&source))?;
             live_meta.phi = Some(sim_record::phi_geometry(&scene));
             let rig = shearcell_daq::rig::for_scene(

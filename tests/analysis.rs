@@ -97,7 +97,7 @@ fn a_protocol_run_on_the_analytic_rig_is_analysed_to_its_model_s_law() {
     // checks the rig against it to 2%): the same fits on the exact law must agree with what the
     // analysis read from the log to a few per cent. (Over n = 1..8 this law's log-log slope is
     // about 0.65, not 1: X_n ≈ 1/(C (n + 3/2)).)
-    use shearcell_analysis::fit::{fixed_exponent, power_law, Point};
+    use shearcell_analysis::fit::{fixed_exponent, power_law, recursion_law, Point};
     use shearcell_daq::rig::analytic::{BULK_MODULUS, C_TRAINING};
     let exact: Vec<Point> = (1..=8)
         .map(|n| Point {
@@ -114,11 +114,19 @@ fn a_protocol_run_on_the_analytic_rig_is_analysed_to_its_model_s_law() {
         "b = {b}, the exact law's {}",
         free.b
     );
-    let c_exact = 1.0 / fixed_exponent(&exact, 1.0, "exact").unwrap().a;
+    // Each estimator of C against the same estimator on the exact law: the recursion form
+    // (which A uses) and the 1/(C n) law.
+    let c_exact = recursion_law(&exact, "exact").unwrap().c;
     let c = t["c"]["mean"].as_f64().unwrap();
     assert!(
         (c / c_exact - 1.0).abs() < 0.03,
         "C = {c}, the exact law's {c_exact}"
+    );
+    let c_inverse_exact = 1.0 / fixed_exponent(&exact, 1.0, "exact").unwrap().a;
+    let c_inverse = t["c_inverse"]["mean"].as_f64().unwrap();
+    assert!(
+        (c_inverse / c_inverse_exact - 1.0).abs() < 0.03,
+        "C of 1/(C n) = {c_inverse}, the exact law's {c_inverse_exact}"
     );
     // The run's own shear: D_n > 0 (the trained pack dilates).
     let d = v["shear"][0]["dilatancy"]["mean"].as_f64().unwrap();

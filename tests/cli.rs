@@ -337,7 +337,10 @@ fn inputs_that_are_not_text_files_of_a_known_kind_exit_2() {
             text(&out.stderr)
         );
         let stderr = text(&out.stderr);
-        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert!(
+            stderr.to_lowercase().contains(&says.to_lowercase()),
+            "{args:?}: {stderr}"
+        );
         assert_eq!(stderr.lines().count(), 1, "one message, once: {stderr}");
     }
     assert!(!out_log.exists());

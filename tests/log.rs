@@ -268,7 +268,12 @@ fn recover_saves_the_chunks_around_a_corrupt_record_and_exits_1_when_nothing_is_
     garbage.extend((0..4096u32).map(|k| (k.wrapping_mul(2654435761) >> 13) as u8));
     std::fs::write(&broken, &garbage).unwrap();
     let out = bin()
-        .args(["recover", broken.to_str().unwrap(), fixed.to_str().unwrap()])
+        .args([
+            "recover",
+            broken.to_str().unwrap(),
+            fixed.to_str().unwrap(),
+            "--force",
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(1));

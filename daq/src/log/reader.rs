@@ -501,7 +501,12 @@ impl LogFile {
             source,
         };
         let file = std::fs::File::open(path).map_err(io)?;
-        let len = file.metadata().map_err(io)?.len();
+        let metadata = file.metadata().map_err(io)?;
+        if metadata.is_dir() {
+            // A folder opens on Linux; say what it is rather than "not a log".
+            return Err(io(std::io::Error::from(std::io::ErrorKind::IsADirectory)));
+        }
+        let len = metadata.len();
         let mut log = LogFile {
             file: std::io::BufReader::with_capacity(1 << 20, file),
             at: 0,

@@ -191,6 +191,34 @@ pub trait Rig {
     }
 }
 
+/// Refuse a protocol the DEM rig of `scene` could not finish in a bounded number of steps: its
+/// longest run in rig time ([`crate::protocol::Bounds`]) over the scene's dt in seconds.
+pub fn check_run_length(
+    scene: &shearcell_sim::Scene,
+    protocol: &crate::protocol::Protocol,
+    protocol_file: &str,
+) -> Result<()> {
+    use shearcell_sim::scene::{limits, spec::Fidelity};
+    if scene.spec.rig.fidelity != Fidelity::Dem {
+        return Ok(());
+    }
+    let dt_s = scene.spec.units.t_s(scene.config.timestep.dt);
+    let steps = protocol.bounds.rig_time_s / dt_s;
+    if limits::at_most(steps, limits::MAX_STEPS) {
+        return Ok(());
+    }
+    Err(crate::DaqError::invalid(
+        protocol_file,
+        "equilibrium.timeout_s",
+        format!(
+            "on {} (dt = {dt_s:.3e} s) the longest run, {:.3e} s of rig time, is {steps:.3e} steps; at most {:e} are accepted",
+            scene.source,
+            protocol.bounds.rig_time_s,
+            limits::MAX_STEPS
+        ),
+    ))
+}
+
 /// The simulated rig of a scene at its `[rig] fidelity`, sampling at `sampling`. `control` is
 /// the protocol's training control (the DEM rig's boundary must match it); without one (the
 /// simulated controller of `shearcell simrig`, which is told its feedback by command) the

@@ -20,6 +20,18 @@ pub const MAX_STEPS: f64 = 1.0e10;
 /// Most samples of the observables in a `shearcell sim` run.
 pub const MAX_SAMPLES: f64 = 1.0e8;
 
+/// Longest `shearcell sim` run in rig time, s: the simulated rig samples its displacement
+/// sensor at 10 kHz of rig time, so a longer run would record more than 10⁹ samples.
+pub const MAX_RIG_SECONDS: f64 = 1.0e5;
+
+/// The SI scales accepted, [min, max]: d in m, m in kg, g in m/s² (a disk from a nanometre to
+/// a kilometre; gravity from a millionth of the Earth's to a hundred thousand times it).
+pub const DIAMETER_RANGE_M: [f64; 2] = [1e-9, 1e3];
+/// See [`DIAMETER_RANGE_M`].
+pub const MASS_RANGE_KG: [f64; 2] = [1e-30, 1e9];
+/// See [`DIAMETER_RANGE_M`].
+pub const GRAVITY_RANGE_M_PER_S2: [f64; 2] = [1e-5, 1e6];
+
 /// Finest timestep, as a fraction of the collision time: finer only multiplies the cost.
 pub const MIN_DT_FRACTION: f64 = 1.0e-5;
 

@@ -126,9 +126,26 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
     c.positive("cell.width", spec.cell.width)?;
     c.positive("cell.height", spec.cell.height)?;
     let units = &spec.units;
-    c.positive("units.diameter_m", units.diameter_m)?;
-    c.positive("units.mass_kg", units.mass_kg)?;
-    c.positive("units.gravity_m_per_s2", units.gravity_m_per_s2)?;
+    for (field, value, [lo, hi]) in [
+        (
+            "units.diameter_m",
+            units.diameter_m,
+            limits::DIAMETER_RANGE_M,
+        ),
+        ("units.mass_kg", units.mass_kg, limits::MASS_RANGE_KG),
+        (
+            "units.gravity_m_per_s2",
+            units.gravity_m_per_s2,
+            limits::GRAVITY_RANGE_M_PER_S2,
+        ),
+    ] {
+        if !(lo..=hi).contains(&value) {
+            return Err(c.err(
+                field,
+                format!("expected {lo:e} to {hi:e}, got {}", number(value)),
+            ));
+        }
+    }
     c.positive("contact.kn", spec.contact.kn)?;
     c.non_negative("contact.kt_over_kn", spec.contact.kt_over_kn)?;
     c.non_negative("contact.gamma_n", spec.contact.gamma_n)?;
@@ -467,6 +484,19 @@ fn check_run_length(c: &Checker<'_>, spec: &SceneSpec, dt: f64) -> Result<()> {
                 "{} time units at dt = {dt:.4e} are {steps:.3e} steps; at most {:e} are accepted",
                 number(run.duration),
                 limits::MAX_STEPS
+            ),
+        ));
+    }
+    let rig_seconds = spec.units.t_s(run.duration);
+    if !limits::at_most(rig_seconds, limits::MAX_RIG_SECONDS) {
+        return Err(c.err(
+            "run.duration",
+            format!(
+                "{} time units are {rig_seconds:.3e} s of rig time at these units (√(d/g) = {:.3e} s); at most {:e} s \
+                 are accepted (the simulated sensor samples at 10 kHz of rig time)",
+                number(run.duration),
+                spec.units.t_s(1.0),
+                limits::MAX_RIG_SECONDS
             ),
         ));
     }
