@@ -215,7 +215,7 @@ pub fn recursion_law(points: &[Point], what: &str) -> Result<RecursionLaw> {
         Some((c, n0)) if n0 > -n_min => (c, n0),
         _ => {
             let f = fixed_exponent(points, 1.0, what)?;
-            if !(f.a > 0.0) {
+            if f.a.is_nan() || f.a <= 0.0 {
                 return Err(degenerate(what, "the points do not fall with n: no C"));
             }
             (1.0 / f.a, 0.0)
