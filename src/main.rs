@@ -376,7 +376,7 @@ fn run(command: Command) -> Result<(), Failure> {
             out,
             json,
             window,
-        } => analyze(&runs, &out, json, window),
+        } => analyze(&runs, &out, json, window).map(|_| ()),
         Command::Replay { file, speed } => replay(&file, speed),
         Command::Recover {
             broken,
@@ -1011,7 +1011,15 @@ fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
         out.display(),
         manifest.trajectories.len() + manifest.measurements.len()
     );
-    analyze(&runs, &out.join("analysis"), false, None)
+    let analysis_dir = out.join("analysis");
+    let analysis = analyze(&runs, &analysis_dir, false, None)?;
+    print!("\n{}", shearcell_analysis::report::laws_summary(&analysis));
+    println!(
+        "  figures: {}, {}",
+        analysis_dir.join("x_n.png").display(),
+        analysis_dir.join("scaling.png").display()
+    );
+    Ok(())
 }
 
 fn parse_window(text: &str) -> Result<[f64; 2], String> {
@@ -1070,7 +1078,7 @@ fn analyze(
     out: &Path,
     json: bool,
     window: Option<[f64; 2]>,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<shearcell_analysis::Analysis> {
     let (analysis, runs) = analyze_runs(paths, window)?;
     let mut files =
         shearcell_analysis::report::write_files(&analysis, out).map_err(|source| DaqError::Io {
@@ -1101,7 +1109,7 @@ fn analyze(
     );
     match plot_error {
         Some(e) => anyhow::bail!("{}: plots: {e}", out.display()),
-        None => Ok(()),
+        None => Ok(analysis),
     }
 }
 

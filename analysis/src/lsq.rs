@@ -22,6 +22,10 @@ const RANK_TOLERANCE: f64 = 1e-12;
 
 /// (JᵀWJ)⁻¹ from the SVD of √W J; None if J does not determine every parameter.
 fn covariance(weighted_design: DMatrix<f64>) -> Option<DMatrix<f64>> {
+    // nalgebra's SVD panics on a non-finite entry (an infinite weight, a NaN gradient).
+    if weighted_design.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
     let svd = weighted_design.svd(false, true);
     let v_t = svd.v_t?;
     let s = &svd.singular_values;
@@ -170,6 +174,10 @@ mod tests {
         let design = DMatrix::from_fn(3, 2, |_, _| 1.0);
         let y = DVector::from_element(3, 1.0);
         assert!(linear(&design, &y, &DVector::from_element(3, 1.0)).is_none());
+        // An infinite weight (a zero error bar) is refused, not a panic inside the SVD.
+        let design = DMatrix::from_fn(3, 2, |i, c| if c == 0 { 1.0 } else { i as f64 });
+        let w = DVector::from_vec(vec![1.0, f64::INFINITY, 1.0]);
+        assert!(linear(&design, &y, &w).is_none());
     }
 
     #[test]

@@ -177,6 +177,49 @@ pub fn table(a: &Analysis) -> String {
     o
 }
 
+/// The two laws in a few lines, each beside the paper's: C per μ with its interval, and the
+/// collapse (or why either is missing), for the end of `shearcell demo`.
+pub fn laws_summary(a: &Analysis) -> String {
+    let mut o = String::new();
+    let trajectories = a
+        .training
+        .iter()
+        .map(|t| t.realizations.len())
+        .min()
+        .unwrap_or(0);
+    let _ = writeln!(
+        o,
+        "the laws ({trajectories} training trajectories per μ; 90% intervals over trajectories):"
+    );
+    for t in &a.training {
+        let _ = match (t.c, t.x_recursion_fit) {
+            (Some(c), Some(r)) => writeln!(
+                o,
+                "  X_n = 1/(C (n + n₀)), μ = {}: C = {:.0} {}, n₀ = {:.2}, from {} X_n   (paper: X_n ≈ 1/(C n))",
+                mu(t.friction),
+                c.mean,
+                interval(&t.c_interval, 1.0, 0),
+                r.n0,
+                r.points
+            ),
+            _ => writeln!(o, "  X_n, μ = {}: no fit (see the notes)", mu(t.friction)),
+        };
+    }
+    let _ = match &a.collapse {
+        Some(c) => writeln!(
+            o,
+            "  A[D_(n+1) − D_n] = {:.2} n^−{:.2}, amplitude {}, exponent {}, from {} points   (paper: 1.18 n^−1.03 in simulation)",
+            c.fit.a,
+            c.fit.b,
+            interval(&c.a_interval, 1.0, 2),
+            interval(&c.b_interval, 1.0, 2),
+            c.fit.points
+        ),
+        None => writeln!(o, "  A[D_(n+1) − D_n]: no collapse fit (see the notes)"),
+    };
+    o
+}
+
 /// Write results.json and the CSV tables into `dir`; returns the files written.
 pub fn write_files(a: &Analysis, dir: &Path) -> std::io::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir)?;
