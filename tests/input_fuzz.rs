@@ -38,6 +38,7 @@ fn committed_inputs() -> Vec<PathBuf> {
         "rigs",
         "tests/data",
         "campaigns/demo",
+        "study",
         "campaigns/paper",
         "campaigns/reproduction",
         "tests/data/campaign-small",

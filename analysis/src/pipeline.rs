@@ -360,7 +360,7 @@ fn scaling(
             );
             let Some(c) = training.recursion else {
                 notes.push(format!(
-                    "{label}: no C for this μ (no training runs with X_n): no A"
+                    "{label}: no C for this μ (the recursion form needs X_n at 3 or more n): no A"
                 ));
                 continue;
             };

@@ -145,10 +145,18 @@ fn log_log_chart<'a, DB: DrawingBackend + 'a>(
 fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
 ) -> PlotResult {
+    legend_at(chart, SeriesLabelPosition::UpperRight)
+}
+
+/// The legend in a corner the data leave free (X_n falls from the upper left: the lower left).
+fn legend_at<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> PlotResult {
     chart
         .configure_series_labels()
         .label_font(("sans-serif", LABEL))
-        .position(SeriesLabelPosition::UpperRight)
+        .position(position)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
@@ -357,7 +365,7 @@ fn x_n<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> PlotR
                 .label(format!("{:.3} n^−{:.2}", f.a, f.b))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
         }
-        if let (Some(f), Some(c)) = (&t.x_inverse_fit, &t.c) {
+        if let (Some(f), Some(c)) = (&t.x_inverse_fit, &t.c_inverse) {
             let dashed = col.mix(0.5).stroke_width(2);
             chart
                 .draw_series(LineSeries::new(law_points(f, n_max), dashed))
@@ -365,8 +373,25 @@ fn x_n<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> PlotR
                 .label(format!("1/(C n), C = {:.0} ± {:.0}", c.mean, c.se))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], dashed));
         }
+        // The recursion form, which A uses: the thickest line.
+        if let Some(r) = &t.x_recursion_fit {
+            let thick = col.stroke_width(4);
+            let curve: Vec<(f64, f64)> = (0..=100)
+                .map(|k| 1.0 + (n_max - 1.0) * f64::from(k) / 100.0)
+                .filter(|&n| n + r.n0 > 0.0)
+                .map(|n| (n, r.at(n)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(curve, thick))
+                .map_err(err)?
+                .label(format!(
+                    "1/(C (n + n₀)), C = {:.0} ± {:.0}, n₀ = {:.2}",
+                    r.c, r.c_se, r.n0
+                ))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], thick));
+        }
     }
-    legend(&mut chart)?;
+    legend_at(&mut chart, SeriesLabelPosition::LowerLeft)?;
     Ok(())
 }
 

@@ -89,7 +89,10 @@ pub fn table(a: &Analysis) -> String {
                 "  Φ_∞(P_max) ≥ {} (largest n){}",
                 pm(&p, 1.0, 5),
                 t.phi_inf_extrapolated.map_or_else(
-                    || "; not extrapolated (the free exponent is ≤ 1: Σ X_n diverges)".to_string(),
+                    || match t.x_fit {
+                        Some(_) => "; not extrapolated (the free exponent is ≤ 1: Σ X_n diverges)".to_string(),
+                        None => "; not extrapolated (no free-exponent fit)".to_string(),
+                    },
                     |x| format!("; {x:.5} extrapolated with the free fit (assumes it holds for every later n)")
                 )
             );

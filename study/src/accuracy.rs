@@ -1,6 +1,6 @@
 //! `shearcell study accuracy`: what each accuracy knob costs in wall time and buys in error, on
-//! the paper's protocol (the demo campaign's scene and protocol, one training cycle then the
-//! shear) and on the head-on collision:
+//! the paper's protocol (study/base-scene.toml, 200 disks, and the demo campaign's protocol: one
+//! training cycle then the shear) and on the head-on collision:
 //! - dt as a fraction of the collision time (1/10 … 1/200): restitution, Φ_1(P_max), ⟨δ⟩, D;
 //! - the equilibrium tolerance (kinetic energy per grain, 1e-6 … 1e-10 m g d);
 //! - the Verlet skin (a correct skin changes the time, never the result: the errors are 0);
@@ -24,8 +24,10 @@ use shearcell_daq::sim_record::{create_run_log, ProtocolSource};
 use shearcell_sim::scene::spec::{EffectSpec, SceneSpec};
 use shearcell_sim::{Scene, World};
 
-/// The demo campaign's scene and protocol: the base every setting changes one knob of.
-const BASE_SCENE: &str = include_str!("../../campaigns/demo/scene.toml");
+/// The base scene (200 disks: the demo campaign's scene when the study was made, kept beside it
+/// so that the committed report stays reproducible) and the demo's protocol: the base every
+/// setting changes one knob of.
+const BASE_SCENE: &str = include_str!("../base-scene.toml");
 const BASE_PROTOCOL: &str = include_str!("../../campaigns/demo/protocol.toml");
 
 /// m g d of the base scene's units (d = 1 cm, m = 1 g, g = 9.81), J: the tolerance's unit.
@@ -562,7 +564,7 @@ fn fmt(v: Option<f64>, digits: usize) -> String {
 /// accuracy.md, accuracy.csv, accuracy.json and the plots.
 fn write(study: &mut Study, out: &Path) -> Result<(), String> {
     let mut md = String::from(
-        "# What accuracy costs\n\n`shearcell study accuracy`: the demo campaign's scene and protocol \
+        "# What accuracy costs\n\n`shearcell study accuracy`: study/base-scene.toml (200 disks) and the demo campaign's protocol \
          (one training cycle to P_max = 100 m g/d, then the shear at P_w = 5), one knob turned at a \
          time; errors against the knob's finest setting (the skin's: the default 0.3). \
          Restitution: the head-on collision of two disks at unit speed.\n\n\
