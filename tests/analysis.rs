@@ -23,15 +23,7 @@ fn a_campaign_folder_is_analysed_into_json_and_csv() {
     ]);
     assert!(run.status.success(), "{}", text(&run.stderr));
     let report = dir.join("report");
-    let a = shearcell(&[
-        "analyze",
-        out.to_str().unwrap(),
-        "--out",
-        report.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(a.status.success(), "{}", text(&a.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
+    let v = common::analyze_json(&out, &report);
     // 2 trainings + 4 measurements; 2 μ; 2 n × 2 μ shear groups, each from one run.
     assert_eq!(v["runs"].as_array().unwrap().len(), 6);
     assert_eq!(v["training"].as_array().unwrap().len(), 2);
@@ -82,15 +74,7 @@ fn a_protocol_run_on_the_analytic_rig_is_analysed_to_its_model_s_law() {
         &log,
     );
     assert!(run.status.success(), "{}", text(&run.stderr));
-    let a = shearcell(&[
-        "analyze",
-        log.to_str().unwrap(),
-        "--out",
-        dir.join("report").to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(a.status.success(), "{}", text(&a.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
+    let v = common::analyze_json(&log, &dir.join("report"));
     let t = &v["training"][0];
     assert_eq!(t["x"].as_array().unwrap().len(), 8);
     // The model's X_n = (1 + P/K) ln((n+2)/(n+1)) / C_model (daq/src/rig/analytic.rs; its own test

@@ -113,15 +113,7 @@ fn the_station_runs_the_kinematic_rig_served_by_simrig_start_to_finish() {
     );
     assert!(said.contains("1 handshakes"), "{said}");
     // The recording is a run like any other: the analysis reads it (Φ from rig.toml's sample).
-    let analysis = shearcell(&[
-        "analyze",
-        out.to_str().unwrap(),
-        "--out",
-        dir.join("analysis").to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(analysis.status.success(), "{}", text(&analysis.stderr));
-    let results: serde_json::Value = serde_json::from_slice(&analysis.stdout).unwrap();
+    let results = common::analyze_json(&out, &dir.join("analysis"));
     assert_eq!(
         results["runs"].as_array().map(Vec::len),
         Some(1),
@@ -269,15 +261,7 @@ fn the_twin_rehearses_the_lab_run_with_rigs_twin_toml() {
         "{}",
         text(&run.stdout)
     );
-    let analysis = shearcell(&[
-        "analyze",
-        out.to_str().unwrap(),
-        "--out",
-        dir.join("analysis").to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(analysis.status.success(), "{}", text(&analysis.stderr));
-    let results: serde_json::Value = serde_json::from_slice(&analysis.stdout).unwrap();
+    let results = common::analyze_json(&out, &dir.join("analysis"));
     let training = &results["training"][0];
     assert_eq!(training["friction"].as_f64(), Some(0.5), "{results}");
     let phi_at_max: Vec<f64> = training["phi_at_max"]

@@ -46,3 +46,16 @@ pub fn workspace(relative: &str) -> PathBuf {
 pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
+
+/// `shearcell analyze RUN --out OUT --json`, asserted to succeed; its results.json.
+pub fn analyze_json(run: &Path, out: &Path) -> serde_json::Value {
+    let a = shearcell(&[
+        "analyze",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(a.status.success(), "{}", text(&a.stderr));
+    serde_json::from_slice(&a.stdout).unwrap()
+}
