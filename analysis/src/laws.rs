@@ -235,10 +235,13 @@ pub struct GroupLaws {
 }
 
 /// The scaling of every group of `family`, with C (of the recursion form) from its training.
-pub fn group_laws(family: &Family, c: f64) -> Vec<GroupLaws> {
+pub fn group_laws<'a>(family: &'a Family, c: f64) -> Vec<GroupLaws> {
     let mut out = Vec::new();
+    static NONE: BTreeMap<u32, ShearValues> = BTreeMap::new();
     for g in 0..family.groups.len() {
-        let measured = |t: &Trajectory| t.shear.get(&g).cloned().unwrap_or_default();
+        let measured = |t: &'a Trajectory| -> &'a BTreeMap<u32, ShearValues> {
+            t.shear.get(&g).unwrap_or(&NONE)
+        };
         let Some(n_max) = family
             .trajectories
             .iter()
@@ -259,7 +262,7 @@ pub fn group_laws(family: &Family, c: f64) -> Vec<GroupLaws> {
         let mut diffs: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
         for t in &family.trajectories {
             let m = measured(t);
-            for (&n, s) in &m {
+            for (&n, s) in m {
                 if let Some(next) = m.get(&(n + 1)) {
                     diffs
                         .entry(n)
