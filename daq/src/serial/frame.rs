@@ -76,30 +76,9 @@ pub enum Fault {
     Kind(u8),
 }
 
-/// CRC-32 (IEEE 802.3, reflected, as zlib's), table-driven.
+/// CRC-32 (IEEE 802.3, reflected, as zlib's), from the maintained `crc32fast`.
 pub fn crc32(bytes: &[u8]) -> u32 {
-    const TABLE: [u32; 256] = {
-        let mut t = [0u32; 256];
-        let mut i = 0;
-        while i < 256 {
-            let mut c = i as u32;
-            let mut k = 0;
-            while k < 8 {
-                c = if c & 1 != 0 {
-                    0xEDB8_8320 ^ (c >> 1)
-                } else {
-                    c >> 1
-                };
-                k += 1;
-            }
-            t[i] = c;
-            i += 1;
-        }
-        t
-    };
-    !bytes.iter().fold(!0u32, |c, &b| {
-        TABLE[((c ^ u32::from(b)) & 0xFF) as usize] ^ (c >> 8)
-    })
+    crc32fast::hash(bytes)
 }
 
 /// COBS-encode `data` (no zero byte in the result).
