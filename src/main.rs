@@ -446,7 +446,7 @@ fn check(file: &Path) -> anyhow::Result<()> {
         ))
         .into());
     }
-    if campaign::is_campaign(&text) {
+    if table.contains_key("axes") {
         let c = Campaign::load(file)?;
         println!(
             "{name}: ok — campaign: {} training trajectories, {} shear measurements",
@@ -455,10 +455,7 @@ fn check(file: &Path) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    if text
-        .parse::<toml::Table>()
-        .is_ok_and(|t| t.contains_key("link"))
-    {
+    if table.contains_key("link") {
         let c = RigConfig::parse(&text, &name)?;
         let ports = c.ports();
         println!(
@@ -480,13 +477,9 @@ fn check(file: &Path) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    if protocol::is_protocol(&text) {
+    if table.contains_key("training") {
         let p = protocol::parse(&text, &name)?;
-        let steps: usize = p
-            .plan
-            .iter()
-            .map(|ph| ph.pressure_targets_n_per_m.len())
-            .sum();
+        let steps = p.bounds.steps;
         println!(
             "{name}: ok — protocol: {} training cycles to P_max = {} N/m, then shear at P_w = {} N/m for {} s; {} phases, {steps} pressure steps; \
              at most {:.0} s of rig time (every step to its time-out) and a log of at most {:.1} MB (limit sampling.max_log_gb = {} GB)",

@@ -273,12 +273,6 @@ pub fn from_spec(spec: ProtocolSpec, file: &str) -> Result<Protocol> {
     Ok(Protocol { spec, plan, bounds })
 }
 
-/// Whether `text` is a protocol file (it has a `[training]` table) rather than a scene.
-pub fn is_protocol(text: &str) -> bool {
-    text.parse::<toml::Table>()
-        .is_ok_and(|t| t.contains_key("training"))
-}
-
 /// Read, parse and validate a protocol file.
 pub fn load(path: &std::path::Path) -> Result<Protocol> {
     let name = path.display().to_string();

@@ -78,12 +78,6 @@ pub struct Campaign {
     pub measurements: Vec<Measurement>,
 }
 
-/// Whether `text` is a campaign file (it has an `[axes]` table).
-pub fn is_campaign(text: &str) -> bool {
-    text.parse::<toml::Table>()
-        .is_ok_and(|t| t.contains_key("axes"))
-}
-
 /// Compact, file-name-safe text of a parameter value.
 fn value_tag(v: f64) -> String {
     format!("{v}")
