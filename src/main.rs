@@ -9,12 +9,7 @@ use std::io::Write;
 
 use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
 use shearcell_daq::log::{export, read_log};
-use shearcell_daq::rig::dem::DemRig;
-use shearcell_daq::rig::Rig;
-use shearcell_daq::serial::config::RigConfig;
-use shearcell_daq::serial::station::SerialRig;
-use shearcell_daq::sim_record::CsvSink;
-use shearcell_daq::{executor, protocol, sim_record, DaqError};
+use shearcell_daq::{protocol, scene_run, session, DaqError};
 use shearcell_sim::{bench_scene, Scene, SimError};
 
 #[derive(Parser)]
@@ -272,35 +267,17 @@ impl std::error::Error for UsageError {}
 
 impl From<anyhow::Error> for Failure {
     fn from(error: anyhow::Error) -> Self {
-        let sim_bad_input = |e: &SimError| {
-            matches!(
-                e,
-                SimError::Io { .. } | SimError::Parse { .. } | SimError::Invalid { .. }
-            )
-        };
-        let bad_input = error.downcast_ref::<SimError>().is_some_and(sim_bad_input)
-            || match error.downcast_ref::<DaqError>() {
-                Some(
-                    DaqError::NotALog { .. }
-                    | DaqError::NoSuchTopic { .. }
-                    | DaqError::Invalid { .. },
-                ) => true,
-                Some(DaqError::Engine { source, .. }) => sim_bad_input(source),
-                // An input that is missing, a folder, or not text.
-                Some(DaqError::Io { source, .. }) => matches!(
-                    source.kind(),
-                    std::io::ErrorKind::NotFound
-                        | std::io::ErrorKind::IsADirectory
-                        | std::io::ErrorKind::InvalidData
-                ),
-                _ => false,
-            };
-        let code = if bad_input || error.downcast_ref::<UsageError>().is_some() {
-            2
-        } else {
-            1
-        };
-        Failure { error, code }
+        let bad_input = error.downcast_ref::<UsageError>().is_some()
+            || error
+                .downcast_ref::<SimError>()
+                .is_some_and(SimError::is_bad_input)
+            || error
+                .downcast_ref::<DaqError>()
+                .is_some_and(DaqError::is_bad_input);
+        Failure {
+            error,
+            code: if bad_input { 2 } else { 1 },
+        }
     }
 }
 
@@ -335,7 +312,7 @@ fn run(command: Command) -> Result<(), Failure> {
             force,
             dashboard,
         } => run_protocol(
-            &RigChoice {
+            &RigArgs {
                 kind: rig,
                 scene: scene.as_deref(),
                 config: config.as_deref(),
@@ -412,102 +389,8 @@ fn run(command: Command) -> Result<(), Failure> {
 }
 
 fn check(file: &Path) -> anyhow::Result<()> {
-    let name = file.display().to_string();
-    let text = std::fs::read_to_string(file).map_err(|source| SimError::Io {
-        file: file.to_path_buf(),
-        source,
-    })?;
-    let table: toml::Table = match text.parse() {
-        Ok(t) => t,
-        // Not TOML at all: the scene parser says where, with the line.
-        Err(_) => {
-            return Err(Scene::from_toml(&text, &name).err().map_or_else(
-                || anyhow::anyhow!("{name}: not valid TOML"),
-                anyhow::Error::from,
-            ))
-        }
-    };
-    // Which kind of file this is, from the one table that tells them apart.
-    let kinds = [
-        ("axes", "a campaign"),
-        ("link", "a rig.toml"),
-        ("training", "a protocol"),
-        ("cell", "a scene"),
-    ];
-    if !kinds.iter().any(|(key, _)| table.contains_key(*key)) {
-        return Err(UsageError(format!(
-            "{name}: not a file `check` knows: expected a scene (with a [cell] table), a protocol ([training]), \
-             a campaign ([axes]) or a rig.toml ([link]); found {}",
-            if table.is_empty() {
-                "no table at all".to_string()
-            } else {
-                table.keys().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
-            }
-        ))
-        .into());
-    }
-    if table.contains_key("axes") {
-        let c = Campaign::load(file)?;
-        println!(
-            "{name}: ok — campaign: {} training trajectories, {} shear measurements",
-            c.trajectories.len(),
-            c.measurements.len()
-        );
-        return Ok(());
-    }
-    if table.contains_key("link") {
-        let c = RigConfig::parse(&text, &name)?;
-        let ports = c.ports();
-        println!(
-            "{name}: ok — rig: {} port{} ({}), watchdog {} ms, over-pressure margin {} N/m{}",
-            ports.len(),
-            if ports.len() == 1 { "" } else { "s" },
-            ports
-                .iter()
-                .map(|p| p.path.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-            c.safety.watchdog_ms,
-            c.safety.over_pressure_margin_n_per_m,
-            if c.sample.is_some() {
-                ", sample geometry for Φ"
-            } else {
-                ", no sample geometry (no Φ)"
-            }
-        );
-        return Ok(());
-    }
-    if table.contains_key("training") {
-        let p = protocol::parse(&text, &name)?;
-        let steps = p.bounds.steps;
-        println!(
-            "{name}: ok — protocol: {} training cycles to P_max = {} N/m, then shear at P_w = {} N/m for {} s; {} phases, {steps} pressure steps; \
-             at most {:.0} s of rig time (every step to its time-out) and a log of at most {:.1} MB (limit sampling.max_log_gb = {} GB)",
-            p.spec.training.cycles,
-            p.spec.training.max_pressure_n_per_m,
-            p.spec.shear.working_pressure_n_per_m,
-            p.spec.shear.duration_s,
-            p.plan.len(),
-            p.bounds.rig_time_s,
-            p.bounds.log_bytes / 1e6,
-            p.spec.sampling.max_log_gb
-        );
-        return Ok(());
-    }
-    let scene = Scene::from_toml(&text, &name)?;
-    let t = scene.config.timestep;
-    println!(
-        "{}: ok — {} grains, {} wall particles; dt = {:.4e} (collision time {:.4e}, stable bound {:.4e}, F_max = {:.4e} m g); \
-         `sim` runs {:.3e} steps",
-        file.display(),
-        scene.state.particles.n_grains,
-        scene.state.particles.len() - scene.state.particles.n_grains,
-        t.dt,
-        t.collision_time,
-        t.stable_dt,
-        t.max_force,
-        scene.spec.run.duration / t.dt
-    );
+    let checked = shearcell_daq::inspect::check_file(file)?;
+    println!("{}: ok — {checked}", file.display());
     Ok(())
 }
 
@@ -518,270 +401,118 @@ fn sim(
     force: bool,
     quiet: bool,
 ) -> anyhow::Result<()> {
-    if let Some(out) = out {
-        check_output(out, &[path], force)?;
-    }
-    if let Some(dir) = csv {
-        check_output(&dir.join(CsvSink::FILE_NAME), &[path], force)?;
-    }
-    let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
-    let scene = Scene::from_toml(&text, &path.display().to_string())?;
-    // The run goes through the simulated rig: the log gets the cell's devices at their rates.
-    let mut rig = DemRig::free(scene.clone(), protocol::Sampling::default())?;
-    let mut csv_sink = csv.map(CsvSink::create).transpose()?;
-    let mut log = match out {
-        Some(file) => Some((file, sim_record::create_run_log(file, &scene, &text, None)?)),
-        None => None,
+    let bar = progress_bar(quiet);
+    let outputs = scene_run::Outputs {
+        log: out,
+        csv_dir: csv,
+        force,
     };
-    let units = scene.spec.units;
-    let duration = scene.spec.run.duration;
-    let interval = scene.spec.run.sample_interval;
-    let bar = progress_bar(duration, quiet);
-    let mut sink_error: Option<anyhow::Error> = None;
-    let mut last = rig.observe();
-    let mut write_csv = |obs: &shearcell_sim::Observables| {
-        if let Some(c) = csv_sink.as_mut() {
-            if let Err(e) = c.write(obs) {
-                sink_error.get_or_insert(e.into());
-            }
-        }
-    };
-    write_csv(&last);
-    let result = (|| {
-        let mut record = |s: &shearcell_daq::rig::Sample| match log.as_mut() {
-            Some((_, w)) => executor::record(w, s),
-            None => Ok(()),
-        };
-        // Samples on the grid k × interval (nothing drifts), the last at `duration`; counted
-        // ahead, so that a run too short for one step still ends.
-        let samples = if duration <= 0.0 {
-            0
-        } else if interval >= duration {
-            1
-        } else {
-            (duration / interval + 0.5).ceil() as u64 - 1
-        };
-        for k in 1..=samples {
-            let next = (k as f64 * interval).min(duration);
-            rig.advance(units.t_s(next - last.t), &mut record)?;
-            last = rig.observe();
-            write_csv(&last);
-            bar.set_position((last.t / duration.max(f64::MIN_POSITIVE) * 1000.0) as u64);
-        }
-        // The last partial batch of the displacement sensor.
-        rig.flush(&mut record)
-    })();
+    let result = scene_run::run_scene(path, outputs, &mut |t, duration| {
+        bar.set_message(format!("{duration}"));
+        bar.set_position((t / duration.max(f64::MIN_POSITIVE) * 1000.0) as u64);
+    });
     bar.finish_and_clear();
-    // Whatever happened, close both sinks: every sample taken so far stays readable. Then report
-    // the run's own failure first, then the sinks'; the others are printed, not lost.
-    let mut errors: Vec<anyhow::Error> = Vec::new();
-    if let Err(e) = result {
-        errors.push(anyhow::Error::from(e).context(format!("running {}", path.display())));
-    }
-    errors.extend(sink_error);
-    if let Some(c) = csv_sink {
-        match c.finish() {
-            Ok(file) => eprintln!("wrote {}", file.display()),
-            Err(e) => errors.push(e.into()),
-        }
-    }
-    if let Some((file, w)) = log {
-        match w.finish() {
-            Ok(summary) => eprintln!("wrote {} ({} messages)", file.display(), summary.messages),
-            Err(e) => errors.push(e.into()),
-        }
-    }
-    let mut errors = errors.into_iter();
-    if let Some(first) = errors.next() {
-        for other in errors {
-            eprintln!("error: {other:#}");
-        }
-        return Err(first);
-    }
-    println!("{}", last.summary(&units));
-    Ok(())
-}
-
-/// Refuse to write `out` over one of `inputs` (ever), over a folder, or over an existing file
-/// unless `force`: a previous run's log is never replaced without a word.
-fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<(), UsageError> {
-    use std::os::unix::fs::MetadataExt;
-    let Ok(existing) = std::fs::metadata(out) else {
-        return Ok(());
-    };
-    for input in inputs {
-        if let Ok(m) = std::fs::metadata(input) {
-            if m.dev() == existing.dev() && m.ino() == existing.ino() {
-                return Err(UsageError(format!(
-                    "{}: is the input {}; an output never replaces an input",
-                    out.display(),
-                    input.display()
-                )));
+    match result {
+        Ok(run) => {
+            for file in &run.written.files {
+                eprintln!("wrote {file}");
             }
+            println!("{}", run.summary);
+            Ok(())
+        }
+        Err(failure) => {
+            for file in &failure.written.files {
+                eprintln!("wrote {file}");
+            }
+            // The run's own failure is the error; the sinks' are printed, not lost.
+            let mut errors = failure.errors.into_iter();
+            let first = errors.next().map_or_else(
+                || anyhow::anyhow!("{}: failed", path.display()),
+                anyhow::Error::from,
+            );
+            for other in errors {
+                eprintln!("error: {other:#}");
+            }
+            Err(if failure.started {
+                first.context(format!("running {}", path.display()))
+            } else {
+                first
+            })
         }
     }
-    if existing.is_dir() {
-        return Err(UsageError(format!(
-            "{}: is a folder; expected the name of a file to write",
-            out.display()
-        )));
-    }
-    if !force {
-        return Err(UsageError(format!(
-            "{}: exists; give --force to replace it",
-            out.display()
-        )));
-    }
-    Ok(())
 }
 
 /// Which rig `run` drives, as the command line says.
-struct RigChoice<'a> {
+struct RigArgs<'a> {
     kind: RigKind,
     scene: Option<&'a Path>,
     config: Option<&'a Path>,
     port: Option<&'a str>,
 }
 
-fn read_text(path: &Path) -> Result<String, DaqError> {
-    std::fs::read_to_string(path).map_err(|source| DaqError::Io {
-        path: path.display().to_string(),
-        source,
-    })
+impl<'a> RigArgs<'a> {
+    /// The rig, or which arguments do not go together.
+    fn choice(&self) -> Result<session::RigChoice<'a>, UsageError> {
+        let usage = |m: &str| Err(UsageError(m.to_string()));
+        match self.kind {
+            RigKind::Sim => match self.scene {
+                _ if self.config.is_some() || self.port.is_some() => {
+                    usage("--config and --port are for --rig serial")
+                }
+                Some(scene) => Ok(session::RigChoice::Sim { scene }),
+                None => usage("--rig sim needs --scene SCENE.toml"),
+            },
+            RigKind::Serial => match (self.scene, self.config, self.port) {
+                (Some(_), _, _) => usage(
+                    "--scene is for --rig sim; the serial rig's scene is served by `shearcell simrig`",
+                ),
+                (None, None, None) => usage("--rig serial needs --config rig.toml or --port PATH"),
+                (None, config, port) => Ok(session::RigChoice::Serial { config, port }),
+            },
+        }
+    }
 }
 
 fn run_protocol(
-    choice: &RigChoice<'_>,
+    rig: &RigArgs<'_>,
     protocol_file: &Path,
     out: &Path,
     force: bool,
     dashboard: bool,
 ) -> anyhow::Result<()> {
-    let inputs: Vec<&Path> = [Some(protocol_file), choice.scene, choice.config]
-        .into_iter()
-        .flatten()
-        .chain(choice.port.map(Path::new))
-        .collect();
-    check_output(out, &inputs, force)?;
+    let choice = rig.choice()?;
     if dashboard {
         shearcell_replay::require_terminal()
             .map_err(|e| UsageError(format!("--dashboard: {e}; nothing was started")))?;
     }
-    let protocol_text = read_text(protocol_file)?;
-    let protocol_name = protocol_file.display().to_string();
-    let protocol = protocol::parse(&protocol_text, &protocol_name)?;
-    let source = sim_record::ProtocolSource {
-        source: &protocol_name,
-        text: &protocol_text,
-    };
-    let mut live_meta = shearcell_replay::live::LiveMeta {
-        source: out.display().to_string(),
-        cycles: Some(protocol.spec.training.cycles),
-        shear_duration_s: Some(protocol.spec.shear.duration_s),
-        phi: None,
-    };
-    // The serial rig's displacement samples, judged after the run.
-    let mut sensor = None;
-    let (mut rig, mut log): (Box<dyn Rig>, _) = match choice.kind {
-        RigKind::Sim => {
-            let Some(scene_file) = choice.scene else {
-                return Err(UsageError("--rig sim needs --scene SCENE.toml".to_string()).into());
-            };
-            if choice.config.is_some() || choice.port.is_some() {
-                return Err(
-                    UsageError("--config and --port are for --rig serial".to_string()).into(),
-                );
-            }
-            let scene_text =
-                std::fs::read_to_string(scene_file).map_err(|source| SimError::Io {
-                    file: scene_file.to_path_buf(),
-                    source,
-                })?;
-            let scene = Scene::from_toml(&scene_text, &scene_file.display().to_string())?;
-            shearcell_daq::rig::check_run_length(&scene, &protocol, &protocol_name)?;
-            let log = sim_record::create_run_log(out, &scene, &scene_text, Some(&source))?;
-            live_meta.phi = Some(sim_record::phi_geometry(&scene));
-            let rig = shearcell_daq::rig::for_scene(
-                scene,
-                protocol.spec.sampling,
-                Some(protocol.spec.training.control),
-            )?;
-            (rig, log)
-        }
-        RigKind::Serial => {
-            if choice.scene.is_some() {
-                return Err(UsageError(
-                    "--scene is for --rig sim; the serial rig's scene is served by `shearcell simrig`"
-                        .to_string(),
-                )
-                .into());
-            }
-            let (mut config, config_text) = match choice.config {
-                Some(path) => (RigConfig::load(path)?, read_text(path)?),
-                None => match choice.port {
-                    Some(port) => (RigConfig::on_port(port), String::new()),
-                    None => {
-                        return Err(UsageError(
-                            "--rig serial needs --config rig.toml or --port PATH".to_string(),
-                        )
-                        .into())
-                    }
-                },
-            };
-            if let Some(port) = choice.port {
-                config.link.port = Some(port.to_string());
-                config.link.ports.clear();
-            }
-            live_meta.phi = config.sample.map(|s| s.phi_geometry());
-            let rig = SerialRig::connect(config.clone(), &protocol, &protocol_name)?;
-            for warning in rig.warnings() {
-                eprintln!("warning: {warning}");
-            }
-            sensor = Some(rig.sensor_tally());
-            let log = shearcell_daq::serial::station::create_cell_log(
-                out,
-                &config,
-                &config_text,
-                &source,
-            )?;
-            (Box::new(rig), log)
-        }
-    };
+    let mut session = session::Session::open(choice, protocol_file, out, force)?;
+    for warning in &session.info.warnings {
+        eprintln!("warning: {warning}");
+    }
     let live = dashboard.then(|| {
-        let (tap, live) = shearcell_replay::live::Live::start(live_meta);
-        log.set_tap(tap);
+        let info = &session.info;
+        let (tap, live) = shearcell_replay::live::Live::start(shearcell_replay::live::LiveMeta {
+            source: info.out.display().to_string(),
+            cycles: Some(info.cycles),
+            shear_duration_s: Some(info.shear_duration_s),
+            phi: info.phi,
+        });
+        session.set_tap(tap);
         live
     });
-    // Whatever ends the run stops the cell, and the log says why.
-    let result = executor::execute_safely(&protocol, rig.as_mut(), &mut log);
-    // The log is finished whatever happened: every sample recorded so far stays readable.
-    let summary = log.finish();
+    let finished = session.run();
     // The dashboard says the run is over and waits for q.
     if let Some(live) = live {
         live.wait().map_err(|e| anyhow::anyhow!("dashboard: {e}"))?;
     }
-    if let Some(line) = rig.link_summary() {
+    if let Some(line) = &finished.link_summary {
         eprintln!("{line}");
     }
-    let run = result?;
-    let summary = summary?;
-    // A sensor mostly out of range fails the run (exit 1), its log whole; a few are a warning.
-    if let Some(warning) = sensor.map_or(Ok(None), |s| s.verdict())? {
+    let report = finished.report()?;
+    for warning in &report.warnings {
         eprintln!("warning: {warning}");
     }
-    println!(
-        "{}: {} phases, {} pressure steps ({} unsettled), shear from L_y(0) = {:.6} m, {:.3} s of rig time; {} messages",
-        out.display(),
-        run.phases,
-        run.steps,
-        run.unsettled_steps,
-        run.shear_gap_m,
-        run.end_t_s,
-        summary.messages
-    );
+    println!("{}", report.line);
     Ok(())
 }
 
@@ -806,35 +537,12 @@ fn simrig(
     let flag = stop.clone();
     // Ctrl-C (or SIGTERM from a test) ends serving; the link is removed on the way out.
     let _ = ctrlc_flag(flag);
-    use shearcell_daq::serial::config::PortPlan;
-    use shearcell_daq::serial::payload::device;
-    let links: Vec<PortPlan> = if per_device {
-        std::fs::create_dir_all(link).map_err(|source| DaqError::Io {
-            path: link.display().to_string(),
-            source,
-        })?;
-        device::ALL
-            .iter()
-            .map(|&d| PortPlan {
-                path: link.join(device::name(d)).display().to_string(),
-                devices: vec![d],
-            })
-            .collect()
-    } else {
-        vec![PortPlan {
-            path: link.display().to_string(),
-            devices: device::ALL.to_vec(),
-        }]
-    };
+    let links = simrig::plan_links(link, per_device)?;
     if per_device {
-        let ports: Vec<String> = links
-            .iter()
-            .map(|l| format!("{} = \"{}\"", device::name(l.devices[0]), l.path))
-            .collect();
         eprintln!(
-            "simrig: serving {} on one port per device (pace {pace}); rig.toml:\n[link]\nports = {{ {} }}",
+            "simrig: serving {} on one port per device (pace {pace}); rig.toml:\n{}",
             scene_file.display(),
-            ports.join(", ")
+            simrig::rig_toml_link(&links)
         );
     } else {
         eprintln!(
@@ -964,33 +672,8 @@ fn run_campaign(
     Ok(Some(manifest))
 }
 
-/// The demo campaign, embedded: written to DIR/inputs/ and run from there.
-const DEMO_FILES: [(&str, &str); 3] = [
-    (
-        "campaign.toml",
-        include_str!("../campaigns/demo/campaign.toml"),
-    ),
-    ("scene.toml", include_str!("../campaigns/demo/scene.toml")),
-    (
-        "protocol.toml",
-        include_str!("../campaigns/demo/protocol.toml"),
-    ),
-];
-
 fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
-    let inputs = out.join("inputs");
-    std::fs::create_dir_all(&inputs).map_err(|source| DaqError::Io {
-        path: inputs.display().to_string(),
-        source,
-    })?;
-    for (name, text) in DEMO_FILES {
-        let path = inputs.join(name);
-        std::fs::write(&path, text).map_err(|source| DaqError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-    }
-    let campaign_file = inputs.join("campaign.toml");
+    let campaign_file = campaign::demo::write_inputs(out)?;
     eprintln!(
         "demo: the campaign {} (rerun to resume)",
         campaign_file.display()
@@ -1117,7 +800,7 @@ fn replay(file: &Path, speed: f64) -> anyhow::Result<()> {
 }
 
 fn recover(broken: &Path, fixed: &Path, force: bool) -> anyhow::Result<()> {
-    check_output(fixed, &[broken], force)?;
+    shearcell_daq::output::check_output(fixed, &[broken], force)?;
     let saved = shearcell_daq::log::recover(broken, fixed)?;
     let of = match saved.claimed {
         Some(total) => total.to_string(),
@@ -1170,7 +853,7 @@ fn export(file: &Path, topic: &str, format: ExportFormat) -> anyhow::Result<()> 
     }
 }
 
-fn progress_bar(duration: f64, quiet: bool) -> indicatif::ProgressBar {
+fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
     if quiet {
         return indicatif::ProgressBar::hidden();
     }
@@ -1181,7 +864,6 @@ fn progress_bar(duration: f64, quiet: bool) -> indicatif::ProgressBar {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    bar.set_message(format!("{duration}"));
     bar
 }
 

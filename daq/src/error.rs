@@ -61,6 +61,10 @@ pub enum DaqError {
         /// What the engine said.
         source: shearcell_sim::SimError,
     },
+    /// A scene file that cannot be read, parsed or accepted (its message names the file and
+    /// the field), or a run of it that failed.
+    #[error(transparent)]
+    Scene(shearcell_sim::SimError),
     /// The run was stopped on purpose (an e-stop); the log holds everything up to it.
     #[error("stopped: {reason}")]
     Stopped {
@@ -96,6 +100,15 @@ pub enum DaqError {
         /// The counts, the range and the limit.
         message: String,
     },
+    /// An output that would replace an input, a folder, or an earlier result (without
+    /// `--force`): nothing was written.
+    #[error("{path}: {message}")]
+    Refused {
+        /// The output asked for.
+        path: String,
+        /// Why it was refused.
+        message: String,
+    },
     /// A topic was asked for that the log does not have.
     #[error("{path}: no topic {topic}; the log has {available}")]
     NoSuchTopic {
@@ -117,6 +130,26 @@ impl DaqError {
         move |source| DaqError::Engine {
             context: context.to_string(),
             source,
+        }
+    }
+
+    /// True when the input is at fault (exit status 2): a file that is missing, a folder, not
+    /// text, not a log, or invalid; an output that would replace something; a topic the log
+    /// lacks. False for a run that failed (exit status 1).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            DaqError::NotALog { .. }
+            | DaqError::NoSuchTopic { .. }
+            | DaqError::Invalid { .. }
+            | DaqError::Refused { .. } => true,
+            DaqError::Engine { source, .. } | DaqError::Scene(source) => source.is_bad_input(),
+            DaqError::Io { source, .. } => matches!(
+                source.kind(),
+                std::io::ErrorKind::NotFound
+                    | std::io::ErrorKind::IsADirectory
+                    | std::io::ErrorKind::InvalidData
+            ),
+            _ => false,
         }
     }
 

@@ -8,11 +8,16 @@
 pub mod campaign;
 pub mod error;
 pub mod executor;
+pub mod inspect;
 pub mod log;
+pub mod output;
 pub mod protocol;
 pub mod rig;
+pub mod scene_run;
 pub mod schema;
 pub mod serial;
+#[cfg(feature = "serial")]
+pub mod session;
 pub mod sim_record;
 
 pub use error::{DaqError, Result};

@@ -96,3 +96,14 @@ impl SimError {
         }
     }
 }
+
+impl SimError {
+    /// True when the input is at fault (a scene that cannot be read, parsed or accepted: exit
+    /// status 2), false for a run that failed (exit status 1).
+    pub fn is_bad_input(&self) -> bool {
+        matches!(
+            self,
+            SimError::Io { .. } | SimError::Parse { .. } | SimError::Invalid { .. }
+        )
+    }
+}

@@ -23,29 +23,7 @@ pub struct Layout {
     pub dir: PathBuf,
 }
 
-/// `path` with `.partial` appended: where an output is written until it is complete.
-pub fn partial(path: &Path) -> PathBuf {
-    let mut p = path.as_os_str().to_owned();
-    p.push(".partial");
-    PathBuf::from(p)
-}
-
-/// Rename a completed `NAME.partial` to `NAME`.
-pub fn commit(path: &Path) -> Result<()> {
-    std::fs::rename(partial(path), path).map_err(|source| DaqError::Io {
-        path: path.display().to_string(),
-        source,
-    })
-}
-
-/// Write `bytes` to `path` through its `.partial`.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    std::fs::write(partial(path), bytes).map_err(|source| DaqError::Io {
-        path: partial(path).display().to_string(),
-        source,
-    })?;
-    commit(path)
-}
+pub use crate::output::{commit, partial, write_atomically};
 
 /// A lock on a campaign folder, released when dropped (or when its process dies: the kernel
 /// releases it, so a killed campaign never leaves the folder locked).

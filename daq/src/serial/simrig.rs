@@ -750,6 +750,41 @@ impl Controller {
     }
 }
 
+/// The links `shearcell simrig` serves at `link`: one pseudo-terminal carrying every device, or
+/// (`per_device`) a folder of one link per device, named after the device.
+pub fn plan_links(link: &Path, per_device: bool) -> Result<Vec<PortPlan>> {
+    if !per_device {
+        return Ok(vec![PortPlan {
+            path: link.display().to_string(),
+            devices: device::ALL.to_vec(),
+        }]);
+    }
+    std::fs::create_dir_all(link).map_err(|source| DaqError::Io {
+        path: link.display().to_string(),
+        source,
+    })?;
+    Ok(device::ALL
+        .iter()
+        .map(|&d| PortPlan {
+            path: link.join(device::name(d)).display().to_string(),
+            devices: vec![d],
+        })
+        .collect())
+}
+
+/// rig.toml's `[link]` table for one link per device, for the user to copy.
+pub fn rig_toml_link(links: &[PortPlan]) -> String {
+    let ports: Vec<String> = links
+        .iter()
+        .filter_map(|l| {
+            l.devices
+                .first()
+                .map(|&d| format!("{} = \"{}\"", device::name(d), l.path))
+        })
+        .collect();
+    format!("[link]\nports = {{ {} }}", ports.join(", "))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
