@@ -106,7 +106,7 @@ impl Session {
                 let scene_text = read_text(scene_file)?;
                 let scene = shearcell_sim::Scene::from_toml(&scene_text, &scene_name)
                     .map_err(DaqError::Scene)?;
-                crate::rig::check_run_length(&scene, &protocol, &protocol_name)?;
+                crate::rig::check_protocol_fits(&scene, &protocol, &protocol_name)?;
                 let log = sim_record::create_run_log(out, &scene, &scene_text, Some(&source))?;
                 info.phi = Some(sim_record::phi_geometry(&scene));
                 let rig = crate::rig::for_scene(

@@ -135,3 +135,50 @@ fn a_top_wall_that_does_not_fit_the_protocols_control_is_refused() {
         }
     }
 }
+
+/// P_max is written twice, in the protocol (N/m) and in the scene (m g/d, for its dt); the rig
+/// refuses a protocol that presses harder than the scene's dt is chosen for, and a DEM scene that
+/// says nothing of its pressure. On the test scene's units (d = 1 cm, m = 1 g, g = 9.81 m/s²)
+/// 1 m g/d is 0.981 N/m, so short-protocol's 9.81 N/m is 10 m g/d, the scene's max_pressure.
+#[test]
+fn a_protocol_pressing_harder_than_the_scene_was_made_for_is_refused() {
+    use shearcell_daq::rig::{check_protocol_pressure, PRESSURE_AGREEMENT};
+    let text = std::fs::read_to_string(data("short-protocol.toml")).unwrap();
+    let scene = shearcell_sim::scene::parse(
+        &std::fs::read_to_string(data("dem-rig-small.toml")).unwrap(),
+        "dem-rig-small.toml",
+    )
+    .unwrap();
+    let at = |p_n_per_m: f64| {
+        let t = text.replace(
+            "max_pressure_n_per_m = 9.81",
+            &format!("max_pressure_n_per_m = {p_n_per_m}"),
+        );
+        protocol::parse(&t, "p.toml").unwrap()
+    };
+    check_protocol_pressure(&scene, &at(9.81), "p.toml").unwrap();
+    // Within the agreement (a rounded conversion), and below (a smaller dt than needed).
+    check_protocol_pressure(
+        &scene,
+        &at(9.81 * (1.0 + PRESSURE_AGREEMENT / 2.0)),
+        "p.toml",
+    )
+    .unwrap();
+    check_protocol_pressure(&scene, &at(5.0), "p.toml").unwrap();
+    let err = check_protocol_pressure(&scene, &at(20.0), "p.toml").unwrap_err();
+    let message = err.to_string();
+    assert!(
+        message
+            .starts_with("p.toml: training.max_pressure_n_per_m: P_max = 20 N/m is 20.3874 m g/d")
+            && message.contains("max_pressure = 10 m g/d"),
+        "{message}"
+    );
+    assert!(err.is_bad_input());
+    let mut silent = scene.clone();
+    silent.integration.max_pressure = None;
+    let err = check_protocol_pressure(&silent, &at(9.81), "p.toml").unwrap_err();
+    assert!(err.to_string().contains("set it to 10.0000"), "{err}");
+    // A scene that chose its own force is taken at its word.
+    silent.integration.max_expected_force = Some(100.0);
+    check_protocol_pressure(&silent, &at(9.81), "p.toml").unwrap();
+}

@@ -107,7 +107,8 @@ impl Campaign {
         let scene_source = scene_file.display().to_string();
         let scene_spec = shearcell_sim::scene::parse(&scene_text, &scene_source)
             .map_err(|e| DaqError::invalid(&name, "scene", e.to_string()))?;
-        let protocol = protocol::parse(&protocol_text, &protocol_file.display().to_string())?;
+        let protocol_source = protocol_file.display().to_string();
+        let protocol = protocol::parse(&protocol_text, &protocol_source)?;
         let mut campaign = Campaign {
             spec,
             file: path.to_path_buf(),
@@ -120,6 +121,11 @@ impl Campaign {
             measurements: Vec::new(),
         };
         campaign.plan_tasks(&name)?;
+        crate::rig::check_protocol_pressure(
+            &campaign.scene_spec,
+            &campaign.protocol,
+            &protocol_source,
+        )?;
         Ok(campaign)
     }
 
