@@ -5,6 +5,13 @@
 
 use std::path::Path;
 
+use crate::effects::bottom_wall::BottomWall;
+use crate::effects::damping::Damping;
+use crate::effects::friction::Friction;
+use crate::effects::gravity::Gravity;
+use crate::effects::lid::Lid;
+use crate::effects::periodic_x::PeriodicX;
+use crate::effects::rotation::Rotation;
 use crate::error::Result;
 use crate::scene::spec::{
     CellSpec, EffectSpec, GrainsSpec, IntegrationSpec, RowSpec, RunSpec, SceneSpec, SpeciesSpec,
@@ -22,25 +29,25 @@ pub const BENCH_SKIN: f64 = 0.3;
 /// velocity damping `damping` (used only while settling).
 pub fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec {
     let mut effects = vec![
-        EffectSpec::Gravity {
+        EffectSpec::Gravity(Gravity {
             accel: 1.0,
             tilt_deg: 0.0,
-        },
-        EffectSpec::Friction { coefficient: 0.5 },
-        EffectSpec::Rotation,
-        EffectSpec::PeriodicX,
-        EffectSpec::BottomWall {
+        }),
+        EffectSpec::Friction(Friction { coefficient: 0.5 }),
+        EffectSpec::Rotation(Rotation {}),
+        EffectSpec::PeriodicX(PeriodicX {}),
+        EffectSpec::BottomWall(BottomWall {
             row: RowSpec::default(),
-        },
-        EffectSpec::Lid {
+        }),
+        EffectSpec::Lid(Lid {
             row: RowSpec::default(),
-        },
+        }),
     ];
     if let Some(rate) = damping {
-        effects.push(EffectSpec::Damping {
+        effects.push(EffectSpec::Damping(Damping {
             rate,
             angular_rate: None,
-        });
+        }));
     }
     // Keep the paper's placement density: the cell height scales with the number of grains
     // (at least 12 d, so that small test packs still fit between the walls).

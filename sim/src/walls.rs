@@ -1,6 +1,8 @@
-//! The walls' motion: fixed rows and columns, the free piston under pressure, the stage moving to
-//! prescribed positions, and the shear drive (a prescribed horizontal speed).
+//! The walls as rigid bodies of glued particles: each step moves every body by its motion (the
+//! piston's, stage's and shear drive's hooks in `effects/`), puts its particles after it, and
+//! sums the grains' forces on it.
 
+use crate::effects::{piston, shear, stage};
 use crate::state::{BodyMotion, State};
 
 /// First half of the walls' Verlet step: piston half kick and drift, stage travel, shear drift;
@@ -11,26 +13,10 @@ pub fn advance(state: &mut State, dt: f64, period_x: Option<f64>) {
         let before = (body.x, body.y, body.vx, body.vy);
         match body.motion {
             BodyMotion::Fixed => {}
-            BodyMotion::Piston { .. } => {
-                body.vy += 0.5 * dt * body.ay;
-                body.y += dt * body.vy;
-            }
-            BodyMotion::Stage { target_y, speed } => {
-                let gap = target_y - body.y;
-                let travel = speed * dt;
-                if gap.abs() <= travel {
-                    body.vy = gap / dt;
-                    body.y = target_y;
-                } else {
-                    body.vy = speed * gap.signum();
-                    body.y += body.vy * dt;
-                }
-            }
+            BodyMotion::Piston { .. } => piston::kick_drift(body, dt),
+            BodyMotion::Stage { target_y, speed } => stage::travel(body, target_y, speed, dt),
         }
-        body.x += dt * body.vx;
-        if let Some(l) = period_x {
-            body.x = body.x.rem_euclid(l);
-        }
+        shear::drift(body, dt, period_x);
         // A wall at rest (the bottom, the side walls, a lid, a stage holding) keeps its particles.
         if (body.x, body.y, body.vx, body.vy) != before {
             place_body(state, b, period_x);
@@ -68,9 +54,7 @@ fn place_body(state: &mut State, b: usize, period_x: Option<f64>) {
     }
 }
 
-/// Sum the contact forces on each wall; set the piston's acceleration
-/// a = (F_contact,y − P L_x − M g) / M − η v_y, where η is the scene's velocity damping rate (the
-/// piston is made of disks too; without it a heavy piston would ring on the pack for long).
+/// Sum the contact forces on each wall; set the piston's acceleration ([`piston::acceleration`]).
 pub fn collect_forces(state: &mut State, width: f64, gravity_y: f64, damping_rate: f64) {
     let p = &state.particles;
     for body in &mut state.bodies {
@@ -82,7 +66,8 @@ pub fn collect_forces(state: &mut State, width: f64, gravity_y: f64, damping_rat
         body.contact_fx = fx;
         body.contact_fy = fy;
         if let BodyMotion::Piston { mass, pressure } = body.motion {
-            body.ay = (fy - pressure * width + mass * gravity_y) / mass - damping_rate * body.vy;
+            body.ay =
+                piston::acceleration(body, mass, pressure, fy, width, gravity_y, damping_rate);
         }
     }
 }
@@ -91,7 +76,7 @@ pub fn collect_forces(state: &mut State, width: f64, gravity_y: f64, damping_rat
 pub fn kick(state: &mut State, dt: f64) {
     for body in &mut state.bodies {
         if let BodyMotion::Piston { .. } = body.motion {
-            body.vy += 0.5 * dt * body.ay;
+            piston::kick(body, dt);
         }
     }
 }

@@ -105,8 +105,8 @@ impl Setting {
             }
         }
         for e in spec.effects.iter_mut() {
-            if let EffectSpec::Piston { mass, .. } = e {
-                *mass *= scale;
+            if let EffectSpec::Piston(piston) = e {
+                piston.mass *= scale;
             }
         }
         spec.integration.dt_fraction = self.dt_fraction;
@@ -321,7 +321,7 @@ fn measure(s: &Setting, runs: &Path, quick: bool) -> Result<Measured, String> {
     }
     let scene_spec = s.scene()?;
     let scene_text = toml::to_string(&scene_spec).map_err(|e| e.to_string())?;
-    let measured = match shearcell_sim::scene::validate::build(scene_spec, &id) {
+    let measured = match shearcell_sim::scene::build::build(scene_spec, &id) {
         Err(e) => Measured::refused(&id, 0.0, e.to_string()),
         Ok(scene) => run_protocol(&id, scene, &scene_text, &s.protocol(quick)?, runs)?,
     };

@@ -179,7 +179,7 @@ impl Campaign {
             .scene_spec
             .effects
             .iter()
-            .any(|e| matches!(e, EffectSpec::Friction { .. }));
+            .any(|e| matches!(e, EffectSpec::Friction(_)));
         if !s.axes.friction.is_empty() && !has_friction {
             return Err(invalid(
                 "axes.friction",
@@ -286,8 +286,8 @@ impl Campaign {
         spec.seed = t.seed;
         if let Some(mu) = t.friction {
             for e in &mut spec.effects {
-                if let EffectSpec::Friction { coefficient } = e {
-                    *coefficient = mu;
+                if let EffectSpec::Friction(friction) = e {
+                    friction.coefficient = mu;
                 }
             }
         }
@@ -297,7 +297,7 @@ impl Campaign {
     /// The built scene of a trajectory.
     pub fn scene(&self, t: &Trajectory) -> Result<Scene> {
         let source = format!("{} ({})", self.scene_file.display(), t.id);
-        shearcell_sim::scene::validate::build(self.scene_spec(t), &source)
+        shearcell_sim::scene::build::build(self.scene_spec(t), &source)
             .map_err(|e| DaqError::invalid(&source, "scene", e.to_string()))
     }
 

@@ -1,8 +1,10 @@
 //! The contact force loop over the Verlet list. It is generic over which effects exist, so a
-//! frictionless scene compiles to a loop with no tangential code and no history, and a scene
-//! without rotation has no torque code.
+//! frictionless scene compiles to a loop with no tangential code and no history (the tangential
+//! force is the friction effect's hook, `effects/friction.rs`), and a scene without rotation has
+//! no torque code.
 
 use super::law::ContactLaw;
+use crate::effects::friction;
 
 /// Read-only inputs of the force loop: positions, velocities and properties of all disks.
 pub struct KernelInput<'a> {
@@ -165,18 +167,7 @@ pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
                     0.0
                 };
                 let vt = dvy * nx - dvx * ny - wsum;
-                let h = &mut hs[m];
-                let mut xi_t = *h + vt * dt;
-                let kt = law.kt * sq;
-                let gt = damp_t * sq;
-                let mut ft = -(kt * xi_t + gt * vt);
-                let limit = law.mu * fn_mag;
-                if ft.abs() > limit {
-                    // Coulomb slip: the force is μ F_n; the spring is reset to give exactly that.
-                    ft = limit.copysign(ft);
-                    xi_t = if kt > 0.0 { -(ft + gt * vt) / kt } else { 0.0 };
-                }
-                *h = xi_t;
+                let ft = friction::tangential_force(&law, &mut hs[m], vt, dt, sq, damp_t, fn_mag);
                 fpx -= ft * ny;
                 fpy += ft * nx;
                 if ROTATION {

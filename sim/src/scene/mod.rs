@@ -1,6 +1,11 @@
-//! Scenes: the TOML file ([`spec`]), its validation into a buildable [`Scene`] ([`validate`]),
-//! the initial geometry ([`placement`]) and what a scene may ask of the machine ([`limits`]).
+//! Scenes: the TOML file ([`spec`]; each effect's table is in `effects/`), the scene-wide checks
+//! ([`validate`], on the shared [`check`]s), the timestep ([`dt`]), the build into a [`Scene`]
+//! ([`build`]), the initial geometry ([`placement`]) and what a scene may ask of the machine
+//! ([`limits`]).
 
+pub mod build;
+pub(crate) mod check;
+pub mod dt;
 pub mod limits;
 pub mod placement;
 pub mod spec;
@@ -35,17 +40,17 @@ impl Scene {
         })?;
         let source = path.display().to_string();
         let spec = parse(&text, &source)?;
-        validate::build(spec, &source)
+        build::build(spec, &source)
     }
 
     /// Parse and validate scene text; `source` names it in errors.
     pub fn from_toml(text: &str, source: &str) -> Result<Scene> {
-        validate::build(parse(text, source)?, source)
+        build::build(parse(text, source)?, source)
     }
 
     /// Validate a spec built in code.
     pub fn from_spec(spec: SceneSpec) -> Result<Scene> {
-        validate::build(spec, "<scene>")
+        build::build(spec, "<scene>")
     }
 }
 

@@ -1,9 +1,13 @@
 //! The scene file as written (TOML, serde). Unknown fields are errors; every optional field
-//! states its default. `validate` turns a spec into a [`super::Scene`] the engine can build.
+//! states its default. `build` checks a spec (with `validate`) and turns it into a
+//! [`super::Scene`] the engine can step.
 
 use serde::{Deserialize, Serialize};
 
 use crate::units::Scales;
+
+/// The effects' specs live with their effects (`effects/`), one file each.
+pub use crate::effects::{EffectSpec, WallSide};
 
 /// A scene: the cell, the grains, the contact law, the effects and the run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -44,7 +48,7 @@ fn default_seed() -> u64 {
 }
 
 /// The cell: x ∈ [0, width), y from the bottom wall's centre line (y = 0) to `height`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CellSpec {
     /// Horizontal extent L_x, in d (periodic length, or distance between side walls).
@@ -206,112 +210,6 @@ impl Default for RowSpec {
             diameter_min: 1.0,
             diameter_max: 2.0,
             spacing: 1.0,
-        }
-    }
-}
-
-/// Which wall a shear drive moves.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum WallSide {
-    /// The top wall (piston, stage or lid).
-    Top,
-    /// The bottom wall.
-    Bottom,
-}
-
-/// One effect. A scene lists the effects it needs; the engine builds its step from exactly those.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum EffectSpec {
-    /// Uniform gravity, `accel` in g (1 for the paper), pointing down; `tilt_deg` rotates it, which
-    /// is the same as tilting the whole cell (an incline).
-    Gravity {
-        /// Magnitude, in g.
-        accel: f64,
-        /// Tilt of the cell, degrees; gravity gains a +x component g sin(tilt). Default 0.
-        #[serde(default)]
-        tilt_deg: f64,
-    },
-    /// Coulomb friction with Mindlin tangential springs (history from first contact).
-    Friction {
-        /// μ. 0 switches friction off (no tangential history is stored).
-        coefficient: f64,
-    },
-    /// Disk rotation (angular velocity and torques). Needs friction.
-    Rotation,
-    /// Linear velocity damping, the paper's equilibration aid: a = −rate·v (and dω/dt = −angular_rate·ω).
-    Damping {
-        /// Rate, in √(g/d).
-        rate: f64,
-        /// Rate for the angular velocity. Default: `rate`.
-        #[serde(default)]
-        angular_rate: Option<f64>,
-    },
-    /// Periodic boundary in x with period `cell.width`.
-    PeriodicX,
-    /// Fixed columns of glued particles at x = 0 and x = width (the lab's cell).
-    SideWalls {
-        /// The columns' particles. Default: diameters in [1, 2], touching.
-        #[serde(default)]
-        row: RowSpec,
-    },
-    /// The fixed bottom wall of glued particles, centre line y = 0.
-    BottomWall {
-        /// The row's particles. Default: diameters in [1, 2], touching.
-        #[serde(default)]
-        row: RowSpec,
-    },
-    /// The top wall as a rigid piston of glued particles: free vertically, mass `mass`, pushed
-    /// down by `pressure` × width.
-    Piston {
-        /// Mass M, in m (the paper: 100).
-        mass: f64,
-        /// Applied pressure P, force per length in m g / d.
-        pressure: f64,
-        /// The row's particles.
-        #[serde(default)]
-        row: RowSpec,
-    },
-    /// The top wall as a stage that moves at `speed` to prescribed positions (the lab's
-    /// compression boundary). Starts at `cell.height` at rest.
-    Stage {
-        /// Travel speed, in √(dg).
-        speed: f64,
-        /// The row's particles.
-        #[serde(default)]
-        row: RowSpec,
-    },
-    /// The top wall as a fixed lid of glued particles at `cell.height`.
-    Lid {
-        /// The row's particles.
-        #[serde(default)]
-        row: RowSpec,
-    },
-    /// A prescribed horizontal speed of one wall (the shear drive).
-    Shear {
-        /// Which wall moves.
-        wall: WallSide,
-        /// Its speed, in √(dg).
-        velocity: f64,
-    },
-}
-
-impl EffectSpec {
-    /// The `kind` string of the effect, as written in the scene.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            EffectSpec::Gravity { .. } => "gravity",
-            EffectSpec::Friction { .. } => "friction",
-            EffectSpec::Rotation => "rotation",
-            EffectSpec::Damping { .. } => "damping",
-            EffectSpec::PeriodicX => "periodic_x",
-            EffectSpec::SideWalls { .. } => "side_walls",
-            EffectSpec::BottomWall { .. } => "bottom_wall",
-            EffectSpec::Piston { .. } => "piston",
-            EffectSpec::Stage { .. } => "stage",
-            EffectSpec::Lid { .. } => "lid",
-            EffectSpec::Shear { .. } => "shear",
         }
     }
 }

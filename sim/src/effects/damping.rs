@@ -1,0 +1,63 @@
+//! Velocity damping, the paper's equilibration aid: a drag proportional to each grain's velocity
+//! (and spin), and the same rate on the piston's vertical motion.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Effect, Plan};
+use crate::error::Result;
+use crate::integrate::GrainChunk;
+use crate::scene::check::Checker;
+
+/// `kind = "damping"`: linear velocity damping, a = −rate·v (and dω/dt = −angular_rate·ω).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Damping {
+    /// Rate, in √(g/d).
+    pub rate: f64,
+    /// Rate for the angular velocity. Default: `rate`.
+    #[serde(default)]
+    pub angular_rate: Option<f64>,
+}
+
+/// The damping rates in force while the engine runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DampingRates {
+    /// a = −rate · v.
+    pub rate: f64,
+    /// dω/dt = −angular_rate · ω.
+    pub angular_rate: f64,
+}
+
+impl Effect for Damping {
+    fn check(&self, c: &Checker<'_>, field: &str) -> Result<()> {
+        c.non_negative(&format!("{field}.rate"), self.rate)?;
+        c.non_negative(&format!("{field}.angular_rate"), self.angular_rate())
+    }
+    fn build(&self, plan: &mut Plan) {
+        plan.set.damping = Some(DampingRates {
+            rate: self.rate,
+            angular_rate: self.angular_rate(),
+        });
+    }
+}
+
+impl Damping {
+    /// The angular rate, `rate` unless given.
+    fn angular_rate(&self) -> f64 {
+        self.angular_rate.unwrap_or(self.rate)
+    }
+}
+
+/// Stage hook (field forces): the drag −rate m v on each grain, and −angular_rate ω I on its spin.
+pub fn add_drag(d: &DampingRates, c: &mut GrainChunk<'_>) {
+    let n = c.len();
+    for i in 0..n {
+        c.fx[i] -= d.rate * c.mass[i] * c.vx[i];
+        c.fy[i] -= d.rate * c.mass[i] * c.vy[i];
+    }
+    if d.angular_rate > 0.0 {
+        for ((t, w), ii) in c.torque.iter_mut().zip(c.omega.iter()).zip(c.inv_inertia) {
+            *t -= d.angular_rate * w / ii;
+        }
+    }
+}

@@ -1,0 +1,40 @@
+//! Gravity: a uniform acceleration on every grain (and the piston), pointing down, optionally
+//! tilted, which is the same as tilting the whole cell (an incline).
+
+use serde::{Deserialize, Serialize};
+
+use super::{Effect, Plan};
+use crate::error::Result;
+use crate::integrate::GrainChunk;
+use crate::scene::check::Checker;
+
+/// `kind = "gravity"`: uniform gravity, `accel` in g (1 for the paper), pointing down; `tilt_deg`
+/// rotates it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gravity {
+    /// Magnitude, in g.
+    pub accel: f64,
+    /// Tilt of the cell, degrees; gravity gains a +x component g sin(tilt). Default 0.
+    #[serde(default)]
+    pub tilt_deg: f64,
+}
+
+impl Effect for Gravity {
+    fn check(&self, c: &Checker<'_>, field: &str) -> Result<()> {
+        c.non_negative(&format!("{field}.accel"), self.accel)?;
+        c.finite(&format!("{field}.tilt_deg"), self.tilt_deg)
+    }
+    fn build(&self, plan: &mut Plan) {
+        let tilt = self.tilt_deg.to_radians();
+        plan.set.gravity = Some([self.accel * tilt.sin(), -self.accel * tilt.cos()]);
+    }
+}
+
+/// Stage hook (field forces): add each grain's weight m g.
+pub fn add_weight([gx, gy]: [f64; 2], c: &mut GrainChunk<'_>) {
+    for ((fx, fy), m) in c.fx.iter_mut().zip(c.fy.iter_mut()).zip(c.mass) {
+        *fx += m * gx;
+        *fy += m * gy;
+    }
+}

@@ -1,0 +1,17 @@
+//! Periodic x: the cell wraps at x = 0 and x = `cell.width` (positions wrap in the drift, the
+//! contact loop takes the nearest image).
+
+use serde::{Deserialize, Serialize};
+
+use super::{Effect, Plan};
+
+/// `kind = "periodic_x"`: periodic boundary in x with period `cell.width`.
+/// (Without `deny_unknown_fields`: as the unit variant it replaced, it ignores other keys.)
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PeriodicX {}
+
+impl Effect for PeriodicX {
+    fn build(&self, plan: &mut Plan) {
+        plan.set.periodic_x = true;
+    }
+}
