@@ -18,6 +18,7 @@ pub mod error;
 pub mod integrate;
 pub mod observe;
 pub mod ops;
+mod parallel;
 pub mod scene;
 pub mod snapshot;
 pub mod state;

@@ -155,7 +155,7 @@ impl World {
         crate::walls::place_wall_particles(&mut self.state, self.config.period_x());
         self.list.invalidate();
         self.zero_all_forces();
-        self.evaluate_forces(true, None)
+        self.evaluate_forces(true)
     }
 }
 
