@@ -12,9 +12,11 @@ pub(crate) struct Checker<'a> {
 }
 
 impl Checker<'_> {
+    /// An invalid-scene error about `field`.
     pub fn err(&self, field: impl Into<String>, message: impl Into<String>) -> SimError {
         SimError::invalid(self.file, field, message)
     }
+    /// `value` is finite and > 0.
     pub fn positive(&self, field: &str, value: f64) -> Result<()> {
         if value.is_finite() && value > 0.0 {
             Ok(())
@@ -25,6 +27,7 @@ impl Checker<'_> {
             ))
         }
     }
+    /// `value` is finite and ≥ 0.
     pub fn non_negative(&self, field: &str, value: f64) -> Result<()> {
         if value.is_finite() && value >= 0.0 {
             Ok(())
@@ -35,6 +38,7 @@ impl Checker<'_> {
             ))
         }
     }
+    /// `value` is finite.
     pub fn finite(&self, field: &str, value: f64) -> Result<()> {
         if value.is_finite() {
             Ok(())
@@ -45,6 +49,7 @@ impl Checker<'_> {
             ))
         }
     }
+    /// A row of glued particles: positive diameters in order, a spacing in (0, 1].
     pub fn row(&self, field: &str, row: &RowSpec) -> Result<()> {
         self.positive(&format!("{field}.row.diameter_min"), row.diameter_min)?;
         self.positive(&format!("{field}.row.diameter_max"), row.diameter_max)?;
