@@ -80,3 +80,22 @@ fn conflicting_and_repeated_effects_are_refused() {
         "{err}"
     );
 }
+
+/// Every effect refuses a key it does not know, even the ones without settings (`rotation`,
+/// `periodic_x` accepted any key before they became structs of their own): a misspelt setting
+/// is an error, never silently ignored.
+#[test]
+fn an_effect_refuses_keys_it_does_not_know() {
+    for kind in ["rotation", "periodic_x", "gravity", "friction"] {
+        let err = Scene::from_toml(
+            &format!("{TWO_DISKS}\n[[effect]]\nkind = \"{kind}\"\nfoo = 1"),
+            "s.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("effect[0]") && err.contains("unknown field `foo`"),
+            "{kind}: {err}"
+        );
+    }
+}

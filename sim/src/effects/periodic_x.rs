@@ -6,8 +6,8 @@ use serde::{Deserialize, Serialize};
 use super::{Effect, Plan};
 
 /// `kind = "periodic_x"`: periodic boundary in x with period `cell.width`.
-/// (Without `deny_unknown_fields`: as the unit variant it replaced, it ignores other keys.)
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PeriodicX {}
 
 impl Effect for PeriodicX {

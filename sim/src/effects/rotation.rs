@@ -8,8 +8,8 @@ use crate::error::Result;
 use crate::scene::check::Checker;
 
 /// `kind = "rotation"`: disk rotation (angular velocity and torques). Needs friction.
-/// (Without `deny_unknown_fields`: as the unit variant it replaced, it ignores other keys.)
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Rotation {}
 
 impl Effect for Rotation {
