@@ -1,7 +1,8 @@
-//! Frames of the serial rig protocol (docs/rig-protocol.md): COBS-encoded, delimited by a zero
-//! byte, each carrying a version, a kind, a device, a sequence number, the device's timestamp, a
-//! payload and a CRC-32. The decoder is sans-I/O: bytes in, frames and faults out; it resyncs on
-//! the next delimiter after any garbage, and no input makes it panic or grow without bound.
+//! Frames of the serial rig protocol (docs/rig-protocol.md): COBS-encoded (by the `cobs` crate),
+//! delimited by a zero byte, each carrying a version, a kind, a device, a sequence number, the
+//! device's timestamp, a payload and a CRC-32 (by `crc32fast`). The decoder is sans-I/O: bytes
+//! in, frames and faults out; it resyncs on the next delimiter after any garbage, and no input
+//! makes it panic or grow without bound.
 
 /// Protocol version carried by every frame.
 pub const VERSION: u8 = 1;
@@ -81,53 +82,25 @@ pub fn crc32(bytes: &[u8]) -> u32 {
     crc32fast::hash(bytes)
 }
 
-/// COBS-encode `data` (no zero byte in the result).
+/// COBS-encode `data` (no zero byte in the result), from the maintained `cobs` crate. A
+/// trailing full group (254 bytes without a zero) is not followed by an empty one, as the
+/// original COBS paper has it; the decoder takes either form.
 pub fn cobs_encode(data: &[u8], out: &mut Vec<u8>) {
-    let mut code_at = out.len();
-    out.push(0);
-    let mut code = 1u8;
-    for &b in data {
-        if b == 0 {
-            out[code_at] = code;
-            code_at = out.len();
-            out.push(0);
-            code = 1;
-        } else {
-            out.push(b);
-            code += 1;
-            if code == 0xFF {
-                out[code_at] = code;
-                code_at = out.len();
-                out.push(0);
-                code = 1;
-            }
-        }
-    }
-    out[code_at] = code;
+    let start = out.len();
+    out.resize(start + cobs::max_encoding_length(data.len()), 0);
+    // The room is the crate's bound for this length, so the encoding always fits.
+    let n = cobs::encode(data, &mut out[start..]);
+    out.truncate(start + n);
 }
 
-/// COBS-decode one encoded block (without its delimiter); None if it is not valid COBS.
+/// COBS-decode one encoded block (without its delimiter); None if it is not valid COBS (a
+/// group running past the end, a zero inside, an empty block).
 pub fn cobs_decode(data: &[u8]) -> Option<Vec<u8>> {
-    let mut out = Vec::with_capacity(data.len());
-    let mut i = 0;
-    while i < data.len() {
-        let code = usize::from(data[i]);
-        let end = i + code;
-        if code == 0 || end > data.len() {
-            return None;
-        }
-        let block = &data[i + 1..end];
-        if block.contains(&0) {
-            return None;
-        }
-        out.extend_from_slice(block);
-        i = end;
-        // A group shorter than 254 bytes stood for a zero, unless it ends the frame.
-        if code < 0xFF && i < data.len() {
-            out.push(0);
-        }
+    // The crate would stop at a zero and call what came before a frame: a block has none.
+    if data.contains(&0) {
+        return None;
     }
-    Some(out)
+    cobs::decode_vec(data).ok()
 }
 
 impl Frame {
@@ -142,7 +115,7 @@ impl Frame {
         raw.extend_from_slice(&self.payload);
         let crc = crc32(&raw);
         raw.extend_from_slice(&crc.to_le_bytes());
-        let mut out = Vec::with_capacity(raw.len() + raw.len() / 254 + 2);
+        let mut out = Vec::with_capacity(cobs::max_encoding_length(raw.len()) + 1);
         cobs_encode(&raw, &mut out);
         out.push(0);
         out
@@ -262,5 +235,58 @@ impl Sequences {
             self.missing += u64::from(missing);
         }
         missing
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn encoded(data: &[u8]) -> Vec<u8> {
+        let mut out = vec![0xAA];
+        cobs_encode(data, &mut out);
+        out.split_off(1)
+    }
+
+    #[test]
+    fn cobs_is_the_papers_encoding() {
+        // The examples of Cheshire and Baker's COBS (as Wikipedia lists them), appended to
+        // what `out` held.
+        assert_eq!(encoded(&[]), [0x01]);
+        assert_eq!(encoded(&[0x00]), [0x01, 0x01]);
+        assert_eq!(encoded(&[0x00, 0x00]), [0x01, 0x01, 0x01]);
+        assert_eq!(
+            encoded(&[0x11, 0x22, 0x00, 0x33]),
+            [0x03, 0x11, 0x22, 0x02, 0x33]
+        );
+        assert_eq!(
+            encoded(&[0x11, 0x00, 0x00, 0x00]),
+            [0x02, 0x11, 0x01, 0x01, 0x01]
+        );
+        let run: Vec<u8> = (1..=254).collect();
+        let mut want = vec![0xFF];
+        want.extend(&run);
+        assert_eq!(encoded(&run), want);
+        let run: Vec<u8> = (1..=255).collect();
+        let mut want = vec![0xFF];
+        want.extend(1..=254);
+        want.extend([0x02, 0xFF]);
+        assert_eq!(encoded(&run), want);
+    }
+
+    #[test]
+    fn cobs_decodes_a_trailing_empty_group_too() {
+        // The hand-written encoder the crate replaced ended a full last group with 0x01:
+        // frames so encoded still decode, to the same bytes.
+        let run = vec![7u8; 254];
+        let mut old = vec![0xFF];
+        old.extend(&run);
+        old.push(0x01);
+        assert_eq!(cobs_decode(&old), Some(run.clone()));
+        assert_eq!(cobs_decode(&encoded(&run)), Some(run));
+        // Not COBS: empty, a group past the end, a zero inside.
+        assert_eq!(cobs_decode(&[]), None);
+        assert_eq!(cobs_decode(&[0x05, 1, 2]), None);
+        assert_eq!(cobs_decode(&[0x03, 1, 0, 2]), None);
     }
 }
