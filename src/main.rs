@@ -16,6 +16,7 @@ use shearcell_daq::serial::station::SerialRig;
 use shearcell_daq::sim_record::CsvSink;
 use shearcell_daq::{executor, protocol, sim_record, DaqError};
 use shearcell_sim::{bench_scene, Scene, SimError};
+use shearcell_study::StudyError;
 
 #[derive(Parser)]
 #[command(
@@ -295,6 +296,12 @@ impl From<anyhow::Error> for Failure {
                 ),
                 _ => false,
             };
+        // A study reads only its output folder from the user: its other errors, a DAQ error
+        // among them, are failures while running (exit 1), not the user's input.
+        let bad_input = bad_input
+            || error
+                .downcast_ref::<StudyError>()
+                .is_some_and(StudyError::is_bad_input);
         let code = if bad_input || error.downcast_ref::<UsageError>().is_some() {
             2
         } else {
@@ -873,7 +880,7 @@ fn study_accuracy(out: &Path, quick: bool, jobs: usize) -> anyhow::Result<()> {
         out,
         shearcell_study::accuracy::StudyOptions { quick, jobs },
     )
-    .map_err(|e| anyhow::anyhow!("study accuracy: {e}"))?;
+    .map_err(|e| anyhow::Error::from(e).context("study accuracy"))?;
     let table = std::fs::read_to_string(out.join("accuracy.md")).unwrap_or_default();
     println!("{table}");
     for f in &study.files {
@@ -1229,4 +1236,41 @@ fn bench_step(
     );
     println!("ns_per_particle_step={:.3}", timing.ns_per_particle_step);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn code(error: impl Into<anyhow::Error>) -> u8 {
+        Failure::from(error.into().context("while testing")).code
+    }
+
+    #[test]
+    fn runtime_failures_exit_1_and_bad_input_exits_2() {
+        let invalid = || DaqError::invalid("p.toml", "training.cycles", "expected at least 1");
+        assert_eq!(code(invalid()), 2);
+        // A command the rig cannot carry out mid-run is not the user's input.
+        let refused = DaqError::Rig {
+            message: "a pressure target was set while clamped".to_string(),
+        };
+        assert_eq!(code(refused), 1);
+        let runtime = DaqError::Runtime {
+            what: "the serial link's tokio runtime",
+            source: std::io::Error::from(std::io::ErrorKind::NotFound),
+        };
+        assert_eq!(code(runtime), 1);
+        // A study's embedded inputs failing are its failure, whatever the DAQ called them; only
+        // its output folder is the user's.
+        let study = StudyError::Daq {
+            run: "dt0.0200".to_string(),
+            source: Box::new(invalid()),
+        };
+        assert_eq!(code(study), 1);
+        let folder = StudyError::OutputFolder {
+            path: PathBuf::from("out"),
+            source: std::io::Error::from(std::io::ErrorKind::AlreadyExists),
+        };
+        assert_eq!(code(folder), 2);
+    }
 }

@@ -408,3 +408,26 @@ fn a_run_shorter_than_a_step_ends() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A study's output folder that cannot be made is the user's input (exit 2), named; the study
+/// reads nothing else of the user's.
+#[test]
+fn a_study_into_a_file_exits_2_and_names_it() {
+    let dir = scratch("study-out");
+    let file = dir.join("not-a-folder");
+    std::fs::write(&file, "").unwrap();
+    let out = shearcell(&[
+        "study",
+        "accuracy",
+        "--quick",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("study accuracy"), "{err}");
+    assert!(
+        err.contains("not-a-folder: cannot make the output folder"),
+        "{err}"
+    );
+}

@@ -74,6 +74,22 @@ pub enum DaqError {
         /// What tripped, with the reading and the limit.
         cause: String,
     },
+    /// The rig could not carry out a command in its present state (a pressure target while
+    /// the compression boundary is clamped, a stage feedback without a step): a failure while
+    /// running, not of an input file.
+    #[error("rig: {message}")]
+    Rig {
+        /// The command and why it could not be carried out.
+        message: String,
+    },
+    /// A thread or runtime of the station could not be started.
+    #[error("cannot start {what}")]
+    Runtime {
+        /// What was being started.
+        what: &'static str,
+        /// The I/O error.
+        source: std::io::Error,
+    },
     /// The cell could not be reached: a port that does not open, a handshake refused or not
     /// answered. Nothing moved.
     #[error("{message}")]

@@ -24,6 +24,8 @@ use shearcell_daq::sim_record::{create_run_log, ProtocolSource};
 use shearcell_sim::scene::spec::{EffectSpec, SceneSpec};
 use shearcell_sim::{Scene, World};
 
+use crate::error::{Result, StudyError};
+
 /// The base scene (200 disks: the demo campaign's scene when the study was made, kept beside it
 /// so that the committed report stays reproducible) and the demo's protocol: the base every
 /// setting changes one knob of.
@@ -89,9 +91,9 @@ impl Setting {
         )
     }
 
-    fn scene(&self) -> Result<SceneSpec, String> {
-        let mut spec: SceneSpec =
-            shearcell_sim::toml_input::parse_toml(BASE_SCENE).map_err(toml_error)?;
+    fn scene(&self) -> Result<SceneSpec> {
+        let mut spec: SceneSpec = shearcell_sim::toml_input::parse_toml(BASE_SCENE)
+            .map_err(base_error("study/base-scene.toml"))?;
         // The demo's 100 + 100 disks in 16 × 30; other sizes keep the cell's shape and the
         // piston's mass per width. The grains are placed in a quarter more height than the
         // demo's, so that small packs place too (they settle in the preparation anyway).
@@ -114,9 +116,9 @@ impl Setting {
         Ok(spec)
     }
 
-    fn protocol(&self, quick: bool) -> Result<ProtocolSpec, String> {
-        let mut spec: ProtocolSpec =
-            shearcell_sim::toml_input::parse_toml(BASE_PROTOCOL).map_err(toml_error)?;
+    fn protocol(&self, quick: bool) -> Result<ProtocolSpec> {
+        let mut spec: ProtocolSpec = shearcell_sim::toml_input::parse_toml(BASE_PROTOCOL)
+            .map_err(base_error("campaigns/demo/protocol.toml"))?;
         spec.training.cycles = 1;
         spec.equilibrium.criterion = Criterion::KineticEnergy {
             per_grain_j: self.tolerance_mgd * MGD_J,
@@ -219,12 +221,46 @@ pub struct Study {
     pub files: Vec<PathBuf>,
 }
 
-fn toml_error(e: shearcell_sim::toml_input::TomlError) -> String {
-    format!("embedded base: {}: {}", e.field, e.message)
+fn base_error(
+    file: &'static str,
+) -> impl FnOnce(shearcell_sim::toml_input::TomlError) -> StudyError {
+    move |e| StudyError::Base {
+        file,
+        field: e.field,
+        message: e.message,
+    }
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> String + '_ {
-    move |e| format!("{}: {e}", path.display())
+fn write_error(path: &Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
+    move |source| StudyError::Write {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn json_error(path: &Path) -> impl FnOnce(serde_json::Error) -> StudyError + '_ {
+    move |source| StudyError::Json {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn daq_error(run: &str) -> impl FnOnce(shearcell_daq::DaqError) -> StudyError + '_ {
+    move |source| StudyError::Daq {
+        run: run.to_string(),
+        source: Box::new(source),
+    }
+}
+
+fn toml_ser_error<'a>(
+    run: &'a str,
+    what: &'static str,
+) -> impl FnOnce(toml::ser::Error) -> StudyError + 'a {
+    move |source| StudyError::Toml {
+        run: run.to_string(),
+        what,
+        source,
+    }
 }
 
 /// The values each knob takes.
@@ -311,7 +347,7 @@ fn settings(quick: bool) -> Vec<Setting> {
 }
 
 /// Run one setting, or read what an earlier study measured for it (runs/ID.json).
-fn measure(s: &Setting, runs: &Path, quick: bool) -> Result<Measured, String> {
+fn measure(s: &Setting, runs: &Path, quick: bool) -> Result<Measured> {
     let id = s.id();
     let summary = runs.join(format!("{id}.json"));
     if let Ok(text) = std::fs::read_to_string(&summary) {
@@ -320,13 +356,13 @@ fn measure(s: &Setting, runs: &Path, quick: bool) -> Result<Measured, String> {
         }
     }
     let scene_spec = s.scene()?;
-    let scene_text = toml::to_string(&scene_spec).map_err(|e| e.to_string())?;
+    let scene_text = toml::to_string(&scene_spec).map_err(toml_ser_error(&id, "scene"))?;
     let measured = match shearcell_sim::scene::validate::build(scene_spec, &id) {
         Err(e) => Measured::refused(&id, 0.0, e.to_string()),
         Ok(scene) => run_protocol(&id, scene, &scene_text, &s.protocol(quick)?, runs)?,
     };
-    let text = serde_json::to_string_pretty(&measured).map_err(|e| e.to_string())?;
-    std::fs::write(&summary, text).map_err(io(&summary))?;
+    let text = serde_json::to_string_pretty(&measured).map_err(json_error(&summary))?;
+    std::fs::write(&summary, text).map_err(write_error(&summary))?;
     Ok(measured)
 }
 
@@ -336,9 +372,9 @@ fn run_protocol(
     scene_text: &str,
     spec: &ProtocolSpec,
     runs: &Path,
-) -> Result<Measured, String> {
-    let protocol_text = toml::to_string(spec).map_err(|e| e.to_string())?;
-    let protocol = protocol::from_spec(spec.clone(), "study").map_err(|e| e.to_string())?;
+) -> Result<Measured> {
+    let protocol_text = toml::to_string(spec).map_err(toml_ser_error(id, "protocol"))?;
+    let protocol = protocol::from_spec(spec.clone(), "study").map_err(daq_error(id))?;
     let partial = runs.join(format!("{id}.mcap.partial"));
     let path = runs.join(format!("{id}.mcap"));
     let source = ProtocolSource {
@@ -346,23 +382,27 @@ fn run_protocol(
         text: &protocol_text,
     };
     let mut log =
-        create_run_log(&partial, &scene, scene_text, Some(&source)).map_err(|e| e.to_string())?;
+        create_run_log(&partial, &scene, scene_text, Some(&source)).map_err(daq_error(id))?;
     let mut rig = DemRig::new(
         scene,
         protocol.spec.sampling,
         protocol.spec.training.control,
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(daq_error(id))?;
     let started = Instant::now();
     let run = shearcell_daq::executor::execute(&protocol, &mut rig, &mut log);
     let wall_s = started.elapsed().as_secs_f64();
-    log.finish().map_err(|e| e.to_string())?;
+    log.finish().map_err(daq_error(id))?;
     if let Err(e) = run {
         // An unstable run is a result of the study, not its failure.
         return Ok(Measured::refused(id, wall_s, e.to_string()));
     }
-    std::fs::rename(&partial, &path).map_err(io(&path))?;
-    let loaded = shearcell_replay::runs::load_run(&path, None).map_err(|e| e.to_string())?;
+    std::fs::rename(&partial, &path).map_err(write_error(&path))?;
+    let loaded =
+        shearcell_replay::runs::load_run(&path, None).map_err(|source| StudyError::Load {
+            path: path.clone(),
+            source: Box::new(source),
+        })?;
     let r = loaded.run;
     let shear = r.shear.as_ref();
     Ok(Measured {
@@ -377,14 +417,18 @@ fn run_protocol(
 
 /// The restitution of a head-on collision of two unit disks at unit speed, the demo's contact
 /// law, dt = `dt_fraction` × the collision time; and the wall time it took.
-fn restitution(dt_fraction: f64) -> Result<(f64, f64), String> {
+fn restitution(dt_fraction: f64) -> Result<(f64, f64)> {
     let text = format!(
         "cell = {{ width = 20.0, height = 20.0 }}\n[grains]\nkind = \"list\"\n\
          disks = [ {{ x = 8.9, y = 10.0, vx = 0.5 }}, {{ x = 10.1, y = 10.0, vx = -0.5 }} ]\n\
          [integration]\ndt_fraction = {dt_fraction}\n"
     );
-    let scene = Scene::from_toml(&text, "collision").map_err(|e| e.to_string())?;
-    let mut w = World::new(&scene).map_err(|e| e.to_string())?;
+    let engine = |source| StudyError::Collision {
+        dt_fraction,
+        source: Box::new(source),
+    };
+    let scene = Scene::from_toml(&text, "collision").map_err(engine)?;
+    let mut w = World::new(&scene).map_err(engine)?;
     let started = Instant::now();
     let gap = |w: &World| {
         let p = &w.state().particles;
@@ -393,9 +437,9 @@ fn restitution(dt_fraction: f64) -> Result<(f64, f64), String> {
     let mut touched = false;
     while !(touched && gap(&w) > 0.0) {
         touched |= gap(&w) <= 0.0;
-        w.step().map_err(|e| e.to_string())?;
+        w.step().map_err(engine)?;
         if w.time() > 5.0 {
-            return Err("the disks never separated".to_string());
+            return Err(StudyError::NeverSeparated { dt_fraction });
         }
     }
     let p = &w.state().particles;
@@ -413,9 +457,13 @@ fn spread(values: &[f64]) -> f64 {
 
 /// Run the study into `out` (runs/ holds each run's log and summary: a study run again only
 /// runs what is missing), write accuracy.md, accuracy.csv, accuracy.json and the plots.
-pub fn run(out: &Path, options: StudyOptions) -> Result<Study, String> {
+pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
+    std::fs::create_dir_all(out).map_err(|source| StudyError::OutputFolder {
+        path: out.to_path_buf(),
+        source,
+    })?;
     let runs = out.join("runs");
-    std::fs::create_dir_all(&runs).map_err(io(&runs))?;
+    std::fs::create_dir_all(&runs).map_err(write_error(&runs))?;
     let settings = settings(options.quick);
     // Each distinct run once, `jobs` at a time.
     let mut distinct: Vec<Setting> = Vec::new();
@@ -425,7 +473,7 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study, String> {
         }
     }
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(String, Result<Measured, String>)>> = Mutex::new(Vec::new());
+    let results: Mutex<Vec<(usize, Result<Measured>)>> = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
         for _ in 0..options.jobs.max(1) {
             scope.spawn(|| loop {
@@ -434,20 +482,25 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study, String> {
                 eprintln!("study: {} = {} ({})", s.knob.name(), s.label, s.id());
                 let m = measure(s, &runs, options.quick);
                 if let Ok(mut r) = results.lock() {
-                    r.push((s.id(), m));
+                    r.push((k, m));
                 }
             });
         }
     });
-    let results = results
-        .into_inner()
-        .map_err(|_| "a study run panicked".to_string())?;
-    let lookup = |id: &str| -> Result<Measured, String> {
-        match results.iter().find(|(i, _)| i == id) {
-            Some((_, Ok(m))) => Ok(m.clone()),
-            Some((_, Err(e))) => Err(format!("{id}: {e}")),
-            None => Err(format!("{id}: not run")),
+    let mut results = results.into_inner().map_err(|_| StudyError::Panicked)?;
+    // The first failure in the order of the settings (whichever thread met it first) stops the
+    // study.
+    results.sort_by_key(|(k, _)| *k);
+    let mut measured = std::collections::BTreeMap::new();
+    for (k, m) in results {
+        if let Some(s) = distinct.get(k) {
+            measured.insert(s.id(), m?);
         }
+    }
+    let lookup = |id: &str| -> Result<Measured> {
+        measured.get(id).cloned().ok_or_else(|| StudyError::NotRun {
+            run: id.to_string(),
+        })
     };
     let mut rows = Vec::new();
     for s in settings.iter().filter(|s| s.knob != Knob::Grains) {
@@ -512,8 +565,8 @@ fn fill_errors(rows: &mut [Row]) {
 
 fn size_rows(
     settings: &[Setting],
-    lookup: &dyn Fn(&str) -> Result<Measured, String>,
-) -> Result<Vec<SizeRow>, String> {
+    lookup: &dyn Fn(&str) -> Result<Measured>,
+) -> Result<Vec<SizeRow>> {
     let mut sizes: Vec<usize> = settings
         .iter()
         .filter(|s| s.knob == Knob::Grains)
@@ -562,7 +615,7 @@ fn fmt(v: Option<f64>, digits: usize) -> String {
 }
 
 /// accuracy.md, accuracy.csv, accuracy.json and the plots.
-fn write(study: &mut Study, out: &Path) -> Result<(), String> {
+fn write(study: &mut Study, out: &Path) -> Result<()> {
     let mut md = String::from(
         "# What accuracy costs\n\n`shearcell study accuracy`: study/base-scene.toml (200 disks) and the demo campaign's protocol \
          (one training cycle to P_max = 100 m g/d, then the shear at P_w = 5), one knob turned at a \
@@ -645,16 +698,15 @@ fn write(study: &mut Study, out: &Path) -> Result<(), String> {
     md.push_str(
         "\nPrecision: the engine computes in f64 only (no single-precision build to compare).\n",
     );
+    let json_path = out.join("accuracy.json");
+    let json = serde_json::to_string_pretty(&*study).map_err(json_error(&json_path))?;
     let files = [
         (out.join("accuracy.md"), md),
         (out.join("accuracy.csv"), csv),
-        (
-            out.join("accuracy.json"),
-            serde_json::to_string_pretty(&*study).map_err(|e| e.to_string())?,
-        ),
+        (json_path, json),
     ];
     for (path, text) in &files {
-        std::fs::write(path, text).map_err(io(path))?;
+        std::fs::write(path, text).map_err(write_error(path))?;
         study.files.push(path.clone());
     }
     for (name, y, pick, floor) in [
@@ -690,9 +742,9 @@ fn write(study: &mut Study, out: &Path) -> Result<(), String> {
             })
             .filter(|s: &TradeoffSeries| !s.points.is_empty())
             .collect();
-        study
-            .files
-            .extend(write_tradeoff_plot(&series, floor, y, out, name)?);
+        let plots = write_tradeoff_plot(&series, floor, y, out, name)
+            .map_err(|message| StudyError::Plot { name, message })?;
+        study.files.extend(plots);
     }
     Ok(())
 }

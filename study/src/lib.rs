@@ -4,3 +4,6 @@
 //! the observables that matter (restitution, Φ_n(P_max), ⟨δ⟩, D_n).
 
 pub mod accuracy;
+pub mod error;
+
+pub use error::{Result, StudyError};

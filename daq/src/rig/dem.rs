@@ -61,12 +61,9 @@ pub struct DemRig {
     gauge_history: GaugeHistory,
 }
 
-fn rig_error(message: String) -> DaqError {
-    DaqError::Invalid {
-        file: "<rig>".to_string(),
-        field: "rig".to_string(),
-        message,
-    }
+/// A command the rig cannot carry out in its present state: a failure while running (exit 1).
+fn refused(message: String) -> DaqError {
+    DaqError::Rig { message }
 }
 
 impl DemRig {
@@ -106,10 +103,11 @@ impl DemRig {
             return DemRig::with(scene, world, sampling, StageControl::default());
         };
         let Some(top) = top else {
-            return Err(rig_error(format!(
-                "{}: the DEM rig needs a top wall (a piston or a stage)",
-                scene.source
-            )));
+            return Err(DaqError::invalid(
+                &scene.source,
+                "effects",
+                "the DEM rig needs a top wall (a piston or a stage)",
+            ));
         };
         let u = scene.spec.units;
         let stage = match (top.motion, control) {
@@ -127,16 +125,19 @@ impl DemRig {
                 period: step_m / speed_m_per_s / u.time_s(),
             },
             (motion, _) => {
-                return Err(rig_error(format!(
-                    "{}: the scene's top wall ({}) does not match the protocol's training.control \
-                     (pressure_steps needs a piston, stage_steps a stage)",
-                    scene.source,
-                    match motion {
-                        BodyMotion::Piston { .. } => "a piston",
-                        BodyMotion::Stage { .. } => "a stage",
-                        BodyMotion::Fixed => "a fixed lid",
-                    }
-                )))
+                return Err(DaqError::invalid(
+                    &scene.source,
+                    "effects",
+                    format!(
+                        "the scene's top wall ({}) does not match the protocol's training.control \
+                         (pressure_steps needs a piston, stage_steps a stage)",
+                        match motion {
+                            BodyMotion::Piston { .. } => "a piston",
+                            BodyMotion::Stage { .. } => "a stage",
+                            BodyMotion::Fixed => "a fixed lid",
+                        }
+                    ),
+                ))
             }
         };
         DemRig::with(scene, world, sampling, stage)
@@ -325,7 +326,7 @@ impl Rig for DemRig {
 
     fn set_pressure_target(&mut self, pressure_n_per_m: f64) -> Result<()> {
         if self.unclamped.is_some() {
-            return Err(rig_error(
+            return Err(refused(
                 "a pressure target was set while the compression boundary is clamped".to_string(),
             ));
         }
@@ -414,7 +415,7 @@ impl Rig for DemRig {
             return Ok(());
         }
         if !(step_m > 0.0 && speed_m_per_s > 0.0 && band_n_per_m >= 0.0) {
-            return Err(rig_error(format!(
+            return Err(refused(format!(
                 "stage feedback: step {step_m} m, band {band_n_per_m} N/m, speed {speed_m_per_s} m/s: expected a step and a speed above 0"
             )));
         }

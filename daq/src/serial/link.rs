@@ -121,8 +121,8 @@ impl Link {
             .thread_name("serial-link")
             .enable_all()
             .build()
-            .map_err(|source| DaqError::Io {
-                path: "<tokio runtime>".to_string(),
+            .map_err(|source| DaqError::Runtime {
+                what: "the serial link's tokio runtime",
                 source,
             })?;
         let (tx, inbound) = mpsc::channel(INBOUND_CAPACITY);
