@@ -863,13 +863,14 @@ fn simrig(
         },
     )?;
     eprintln!(
-        "simrig: {} handshakes, {} commands ({} e-stop or stop commands), {} motion stops, {} watchdog trips, {} frames, {:.3} s of rig time",
+        "simrig: {} handshakes, {} commands ({} e-stop or stop commands), {} motion stops, {} watchdog trips, {} frames, {} received frames dropped (receive queue full), {:.3} s of rig time",
         summary.handshakes,
         summary.commands,
         summary.stop_commands,
         summary.motion_stops,
         summary.watchdog_trips,
         summary.frames,
+        summary.received_dropped,
         summary.end_t_s
     );
     Ok(())

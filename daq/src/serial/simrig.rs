@@ -6,7 +6,7 @@
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -25,6 +25,17 @@ const CHUNK_S: f64 = 0.01;
 
 /// Firmware version the simulated devices report.
 const FIRMWARE: u16 = 1;
+
+/// Frames from the station that a link's reader holds for the controller. The controller takes
+/// them all at every turn of its loop (each 10 ms chunk of the rig's clock), and the station
+/// sends a heartbeat every quarter of the watchdog time and a few commands a phase: 64 frames are
+/// seconds of its traffic, so the queue fills only while the controller is held up (a `freeze`)
+/// or the station floods. Then a frame is dropped and counted
+/// ([`ServeSummary::received_dropped`]), as a controller's receive buffer overruns: the station
+/// sends a command twice before it gives up on it, and its watchdog and sequence numbers cover the
+/// rest. Blocking instead would stop reading the pty and then stall the station's writes, which a
+/// serial line without flow control never does.
+const RECEIVE_QUEUE: usize = 64;
 
 /// One fault, at a time of the rig's clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -142,6 +153,9 @@ pub struct ServeOptions {
 pub struct ServeSummary {
     /// Frames written.
     pub frames: u64,
+    /// Frames from the station dropped because the controller's receive queue was full
+    /// ([`RECEIVE_QUEUE`] frames a link).
+    pub received_dropped: u64,
     /// Handshakes answered.
     pub handshakes: u64,
     /// Commands carried out or refused.
@@ -179,9 +193,23 @@ fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> DaqError + '_ {
     }
 }
 
+/// Hand a frame from the station to the controller; a full queue drops it and counts it in
+/// `dropped`. False once the controller is gone.
+fn forward(tx: &mpsc::SyncSender<Frame>, frame: Frame, dropped: &AtomicU64) -> bool {
+    match tx.try_send(frame) {
+        Ok(()) => true,
+        Err(mpsc::TrySendError::Full(_)) => {
+            dropped.fetch_add(1, Ordering::Relaxed);
+            true
+        }
+        Err(mpsc::TrySendError::Disconnected(_)) => false,
+    }
+}
+
 impl Pty {
-    /// A new pty, reachable at `link` (a symlink replaced atomically).
-    fn open(link: &Path) -> Result<Pty> {
+    /// A new pty, reachable at `link` (a symlink replaced atomically); frames the controller has
+    /// no room for are counted in `dropped`.
+    fn open(link: &Path, dropped: Arc<AtomicU64>) -> Result<Pty> {
         let serial = |e: serialport::Error| DaqError::Link {
             message: format!("cannot create a pseudo-terminal: {e}"),
         };
@@ -195,7 +223,7 @@ impl Pty {
         std::os::unix::fs::symlink(&name, &tmp).map_err(io_error(&tmp))?;
         std::fs::rename(&tmp, link).map_err(io_error(link))?;
         let mut reader = master.try_clone_native().map_err(serial)?;
-        let (tx, frames) = mpsc::channel();
+        let (tx, frames) = mpsc::sync_channel(RECEIVE_QUEUE);
         let wanted = Arc::new(AtomicBool::new(true));
         let still = wanted.clone();
         std::thread::Builder::new()
@@ -214,14 +242,17 @@ impl Pty {
                     }
                     for d in decoded.drain(..) {
                         if let Decoded::Frame(f) = d {
-                            if tx.send(f).is_err() {
+                            if !forward(&tx, f, &dropped) {
                                 return;
                             }
                         }
                     }
                 }
             })
-            .map_err(io_error(link))?;
+            .map_err(|source| DaqError::Runtime {
+                what: "the simulated rig's reader thread",
+                source,
+            })?;
         Ok(Pty {
             master,
             _slave: slave,
@@ -274,6 +305,8 @@ struct Controller {
     anchor: (Instant, f64),
     /// When an unplugged port comes back.
     reopen_at: Option<Instant>,
+    /// Frames from the station the links' readers had no room for.
+    received_dropped: Arc<AtomicU64>,
 }
 
 /// Serve `rig` on one link carrying every device (a multiplexing controller).
@@ -294,9 +327,10 @@ pub fn serve_links(
 ) -> Result<ServeSummary> {
     let silent = options.faults.iter().any(|f| f.fault == Fault::Silent);
     let t0 = rig.time_s();
+    let received_dropped = Arc::new(AtomicU64::new(0));
     let ptys = links
         .iter()
-        .map(|l| Pty::open(Path::new(&l.path)).map(Some))
+        .map(|l| Pty::open(Path::new(&l.path), received_dropped.clone()).map(Some))
         .collect::<Result<Vec<_>>>()?;
     let mut c = Controller {
         rig,
@@ -326,12 +360,14 @@ pub fn serve_links(
         summary: ServeSummary::default(),
         anchor: (Instant::now(), t0),
         reopen_at: None,
+        received_dropped,
     };
     let result = c.run();
     for l in links {
         let _ = std::fs::remove_file(&l.path);
     }
     c.summary.end_t_s = c.rig.time_s();
+    c.summary.received_dropped = c.received_dropped.load(Ordering::Relaxed);
     result.map(|()| c.summary)
 }
 
@@ -348,7 +384,10 @@ impl Controller {
             if self.reopen_at.is_some_and(|t| Instant::now() >= t) {
                 self.reopen_at = None;
                 for (pty, plan) in self.ptys.iter_mut().zip(&self.links) {
-                    *pty = Some(Pty::open(Path::new(&plan.path))?);
+                    *pty = Some(Pty::open(
+                        Path::new(&plan.path),
+                        self.received_dropped.clone(),
+                    )?);
                 }
                 // The station has not been heard while the port was away.
                 self.last_heard = Instant::now();
@@ -767,6 +806,41 @@ mod tests {
                 Fault::Hangup(0.2)
             ]
         );
+    }
+
+    #[test]
+    fn a_full_receive_queue_drops_the_newest_frames_and_counts_them() {
+        // Nobody takes the frames (a controller held up): the queue keeps the first
+        // RECEIVE_QUEUE, the rest are dropped and counted, and the reader goes on reading.
+        let dir = tempfile::tempdir().unwrap();
+        let dropped = Arc::new(AtomicU64::new(0));
+        let mut pty = Pty::open(&dir.path().join("link"), dropped.clone()).unwrap();
+        let frame = |sequence: usize| Frame {
+            kind: Kind::Command,
+            device: device::CONTROLLER,
+            sequence: sequence as u16,
+            time_us: 0,
+            payload: vec![],
+        };
+        let extra = 10;
+        let burst: Vec<u8> = (0..RECEIVE_QUEUE + extra)
+            .flat_map(|k| frame(k).encode())
+            .collect();
+        pty._slave.write_all(&burst).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while dropped.load(Ordering::Relaxed) < extra as u64 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(dropped.load(Ordering::Relaxed), extra as u64);
+        let kept: Vec<u16> = pty.frames.try_iter().map(|f| f.sequence).collect();
+        assert_eq!(kept, (0..RECEIVE_QUEUE as u16).collect::<Vec<_>>());
+        // With room again, the next frame arrives and nothing more is counted.
+        pty._slave
+            .write_all(&frame(RECEIVE_QUEUE + extra).encode())
+            .unwrap();
+        let next = pty.frames.recv_timeout(Duration::from_secs(10)).unwrap();
+        assert_eq!(usize::from(next.sequence), RECEIVE_QUEUE + extra);
+        assert_eq!(dropped.load(Ordering::Relaxed), extra as u64);
     }
 
     #[test]
