@@ -235,7 +235,7 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
 
 /// The tail α′/2 of Hesterberg's expanded percentile interval of central probability `level`
 /// with `k` ≥ 2 samples: Φ(−√(k/(k−1)) t_{k−1}(α/2)).
-pub fn expanded_tail(level: f64, k: usize) -> f64 {
+fn expanded_tail(level: f64, k: usize) -> f64 {
     let alpha_half = (1.0 - level) / 2.0;
     let nu = (k - 1) as f64;
     let t = student_t_quantile(1.0 - alpha_half, nu);

@@ -185,7 +185,7 @@ fn points(series: &[(u32, Estimate)]) -> Vec<Point> {
 
 /// The training laws of `family` (the free-exponent fit only `with_free`); why a fit is missing
 /// goes to `notes`.
-pub fn training_laws(
+fn training_laws(
     family: &Family,
     what: &str,
     with_free: bool,
@@ -235,7 +235,7 @@ pub struct GroupLaws {
 }
 
 /// The scaling of every group of `family`, with C (of the recursion form) from its training.
-pub fn group_laws<'a>(family: &'a Family, c: f64) -> Vec<GroupLaws> {
+fn group_laws<'a>(family: &'a Family, c: f64) -> Vec<GroupLaws> {
     let mut out = Vec::new();
     static NONE: BTreeMap<u32, ShearValues> = BTreeMap::new();
     for g in 0..family.groups.len() {

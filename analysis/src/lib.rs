@@ -19,5 +19,5 @@ pub mod stats;
 pub mod tradeoff;
 
 pub use error::{AnalysisError, Result};
-pub use pipeline::{analyze, analyze_with, Analysis};
+pub use pipeline::{analyze, Analysis};
 pub use run::{RecordedRun, RunBuilder};

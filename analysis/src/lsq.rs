@@ -47,7 +47,11 @@ fn weigh_rows(mut m: DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
 
 /// Minimise Σ w_i (y_i − (X p)_i)² exactly. None if `design` (one row per point) does not
 /// determine every parameter.
-pub fn linear(design: &DMatrix<f64>, y: &DVector<f64>, w: &DVector<f64>) -> Option<Solution> {
+pub(crate) fn linear(
+    design: &DMatrix<f64>,
+    y: &DVector<f64>,
+    w: &DVector<f64>,
+) -> Option<Solution> {
     let a = weigh_rows(design.clone(), w);
     let b = y.zip_map(w, |y, w| y * w.sqrt());
     let covariance = covariance(a.clone())?;
@@ -68,7 +72,7 @@ pub type Model<'a> = &'a dyn Fn(f64, &DVector<f64>) -> (f64, DVector<f64>);
 /// weights at the current parameters (constant for known σ). Steps that leave the model
 /// non-finite are refused. None if it does not converge or the minimum does not determine
 /// every parameter.
-pub fn nonlinear(
+pub(crate) fn nonlinear(
     x: &[f64],
     y: &[f64],
     model: Model<'_>,

@@ -174,7 +174,7 @@ pub fn analyze(runs: &[RecordedRun]) -> Analysis {
 }
 
 /// Analyse `runs`, bootstrapping with `options`.
-pub fn analyze_with(runs: &[RecordedRun], options: bootstrap::Options) -> Analysis {
+fn analyze_with(runs: &[RecordedRun], options: bootstrap::Options) -> Analysis {
     let mut notes = Vec::new();
     let families = laws::families(runs);
     let estimated = laws::estimate_laws(&families, true, &mut notes);

@@ -134,7 +134,7 @@ impl Welch {
 }
 
 /// The mean of spectra on the same grid (realizations of one measurement).
-pub fn average(spectra: &[Spectrum]) -> Result<Spectrum> {
+pub(crate) fn average(spectra: &[Spectrum]) -> Result<Spectrum> {
     let Some(first) = spectra.first() else {
         return Err(AnalysisError::TooFewPoints {
             what: "average spectrum".to_string(),

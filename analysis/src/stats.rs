@@ -14,7 +14,7 @@ pub struct Estimate {
 }
 
 /// The mean and standard error of `values`; None for none (or any non-finite value).
-pub fn estimate(values: &[f64]) -> Option<Estimate> {
+pub(crate) fn estimate(values: &[f64]) -> Option<Estimate> {
     let k = values.len();
     if k == 0 || values.iter().any(|v| !v.is_finite()) {
         return None;

@@ -51,7 +51,7 @@ impl Player {
     }
 
     /// The start of the next (`forward`) or previous phase, if there is one.
-    pub fn phase_boundary(&self, forward: bool) -> Option<f64> {
+    pub(crate) fn phase_boundary(&self, forward: bool) -> Option<f64> {
         let starts = self.timeline.phase_starts();
         let now = self.position_s;
         if forward {

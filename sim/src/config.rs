@@ -29,7 +29,7 @@ pub struct EngineConfig {
 
 impl EngineConfig {
     /// The periodic length in x, if the scene is periodic.
-    pub fn period_x(&self) -> Option<f64> {
+    pub(crate) fn period_x(&self) -> Option<f64> {
         self.effects.periodic_x.then_some(self.width)
     }
     /// The timestep.

@@ -145,7 +145,7 @@ impl World {
 
     /// Re-evaluate forces after the state was edited in place (tests, protocol surgery); the
     /// neighbour list is rebuilt, tangential history carried.
-    pub fn recompute_forces(&mut self) -> Result<()> {
+    pub(crate) fn recompute_forces(&mut self) -> Result<()> {
         if let Some(l) = self.config.period_x() {
             let p = &mut self.state.particles;
             for x in &mut p.x[..p.n_grains] {
@@ -156,28 +156,5 @@ impl World {
         self.list.invalidate();
         self.zero_all_forces();
         self.evaluate_forces(true, None)
-    }
-}
-
-impl World {
-    /// Run for `duration`, calling `on_sample` at t = 0 and every `interval` (whole steps).
-    pub fn run_sampled(
-        &mut self,
-        duration: f64,
-        interval: f64,
-        mut on_sample: impl FnMut(&crate::Observables),
-    ) -> Result<()> {
-        let dt = self.dt();
-        let total = (duration / dt).round().max(0.0) as u64;
-        let every = ((interval / dt).round() as u64).max(1);
-        on_sample(&self.observe());
-        let mut done = 0;
-        while done < total {
-            let n = every.min(total - done);
-            self.run_steps(n)?;
-            done += n;
-            on_sample(&self.observe());
-        }
-        Ok(())
     }
 }

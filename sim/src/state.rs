@@ -138,7 +138,7 @@ impl State {
         self.bodies.iter().find(|b| b.role == role)
     }
     /// The first body with `role`, mutably.
-    pub fn body_mut(&mut self, role: WallRole) -> Option<&mut Body> {
+    pub(crate) fn body_mut(&mut self, role: WallRole) -> Option<&mut Body> {
         self.bodies.iter_mut().find(|b| b.role == role)
     }
 }

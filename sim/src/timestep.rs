@@ -54,7 +54,7 @@ fn hertz_k(law: &ContactLaw, pair: &PairKind) -> f64 {
 }
 
 /// Overlap at normal load `force`.
-pub fn overlap_at_force(law: &ContactLaw, pair: &PairKind, force: f64) -> f64 {
+pub(crate) fn overlap_at_force(law: &ContactLaw, pair: &PairKind, force: f64) -> f64 {
     (force / hertz_k(law, pair)).powf(2.0 / 3.0)
 }
 
@@ -87,12 +87,12 @@ pub fn stable_dt(law: &ContactLaw, pair: &PairKind, force: f64, rotation: bool) 
 }
 
 /// Peak overlap of a head-on impact at relative speed `speed` (undamped Hertz).
-pub fn impact_overlap(law: &ContactLaw, pair: &PairKind, speed: f64) -> f64 {
+pub(crate) fn impact_overlap(law: &ContactLaw, pair: &PairKind, speed: f64) -> f64 {
     (5.0 * pair.meff * speed * speed / (4.0 * hertz_k(law, pair))).powf(0.4)
 }
 
 /// Peak normal force of a head-on impact at relative speed `speed`.
-pub fn impact_force(law: &ContactLaw, pair: &PairKind, speed: f64) -> f64 {
+pub(crate) fn impact_force(law: &ContactLaw, pair: &PairKind, speed: f64) -> f64 {
     hertz_k(law, pair) * impact_overlap(law, pair, speed).powf(1.5)
 }
 

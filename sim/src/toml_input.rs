@@ -51,13 +51,6 @@ pub fn exactly_two<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D
     }
 }
 
-/// [`exactly_two`] for an optional field (use with `#[serde(default)]`).
-pub fn optional_exactly_two<'de, D: serde::Deserializer<'de>>(
-    d: D,
-) -> Result<Option<[f64; 2]>, D::Error> {
-    exactly_two(d).map(Some)
-}
-
 /// A number as an error message echoes it: plainly where that is short, in scientific notation
 /// where it is not (Rust writes 1e300 with 300 digits).
 pub fn number(v: f64) -> String {

@@ -58,10 +58,6 @@ impl Scales {
     pub fn velocity_m_per_s(&self, v: f64) -> f64 {
         v * self.diameter_m / self.time_s()
     }
-    /// SI force of a dimensionless force (unit m g).
-    pub fn force_n(&self, force: f64) -> f64 {
-        force * self.mass_kg * self.gravity_m_per_s2
-    }
     /// SI line pressure (force per length) of a dimensionless pressure (unit m g / d).
     pub fn pressure_n_per_m(&self, pressure: f64) -> f64 {
         pressure * self.mass_kg * self.gravity_m_per_s2 / self.diameter_m

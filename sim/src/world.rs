@@ -487,10 +487,6 @@ impl World {
     pub fn dt(&self) -> f64 {
         self.config.dt()
     }
-    /// What the last force evaluation saw.
-    pub fn contact_stats(&self) -> ContactStats {
-        self.stats
-    }
     /// Number of tangential springs stored (0 in a frictionless scene).
     pub fn tangential_history_len(&self) -> usize {
         self.list.history_len()
@@ -506,11 +502,6 @@ impl World {
     /// Time spent per stage since the world was built.
     pub fn timers(&self) -> StageTimers {
         self.timers
-    }
-    /// Mutable state, for protocol operations and tests; call [`World::recompute_forces`] after
-    /// moving disks.
-    pub fn state_mut(&mut self) -> &mut State {
-        &mut self.state
     }
 }
 

@@ -31,7 +31,7 @@ pub fn partial(path: &Path) -> PathBuf {
 }
 
 /// Rename a completed `NAME.partial` to `NAME`.
-pub fn commit(path: &Path) -> Result<()> {
+pub(crate) fn commit(path: &Path) -> Result<()> {
     std::fs::rename(partial(path), path).map_err(|source| DaqError::Io {
         path: path.display().to_string(),
         source,
@@ -39,7 +39,7 @@ pub fn commit(path: &Path) -> Result<()> {
 }
 
 /// Write `bytes` to `path` through its `.partial`.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(partial(path), bytes).map_err(|source| DaqError::Io {
         path: partial(path).display().to_string(),
         source,
@@ -167,7 +167,7 @@ impl Layout {
     }
 
     /// Whether a trajectory's outputs are all complete.
-    pub fn trajectory_done(&self, t: &Trajectory) -> bool {
+    pub(crate) fn trajectory_done(&self, t: &Trajectory) -> bool {
         let log = self.training_log(t);
         log.is_file()
             && Layout::summary(&log).is_file()
@@ -177,7 +177,7 @@ impl Layout {
     }
 
     /// Whether a measurement's outputs are complete.
-    pub fn measurement_done(&self, m: &Measurement) -> bool {
+    pub(crate) fn measurement_done(&self, m: &Measurement) -> bool {
         let log = self.run_log(m);
         log.is_file() && Layout::summary(&log).is_file()
     }

@@ -302,7 +302,7 @@ impl Campaign {
     }
 
     /// The protocol a trajectory's training runs: the campaign's, with its cycles.
-    pub fn training_protocol(&self, t: &Trajectory) -> Result<Protocol> {
+    pub(crate) fn training_protocol(&self, t: &Trajectory) -> Result<Protocol> {
         let mut spec = self.protocol.spec.clone();
         spec.training.cycles = t.cycles;
         protocol::from_spec(spec, &self.protocol_file.display().to_string())
@@ -319,7 +319,7 @@ impl Campaign {
 
     /// Index in a plan of the first phase after `cycles` training cycles: the preparation is
     /// phase 0, then a compression and a decompression per cycle.
-    pub fn branch_phase(cycles: u32) -> usize {
+    pub(crate) fn branch_phase(cycles: u32) -> usize {
         1 + 2 * cycles as usize
     }
 }

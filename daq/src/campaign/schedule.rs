@@ -178,7 +178,7 @@ pub fn manifest(c: &Campaign, out: &Layout) -> Manifest {
 }
 
 /// Write the manifest (through its `.partial`).
-pub fn write_manifest(c: &Campaign, out: &Layout) -> Result<Manifest> {
+fn write_manifest(c: &Campaign, out: &Layout) -> Result<Manifest> {
     let m = manifest(c, out);
     let path = out.manifest();
     let text = serde_json::to_vec_pretty(&m).map_err(|e| DaqError::Message {
@@ -212,7 +212,7 @@ fn remove_partials(out: &Layout) -> Result<()> {
 }
 
 /// Run one task (whatever its state on disk: the caller decided it is to run).
-pub fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<()> {
+fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<()> {
     match task {
         Task::Train(k) => {
             let t = c.trajectories.get(k).ok_or_else(|| {

@@ -88,7 +88,7 @@ fn write_summary<T: Serialize>(path: &std::path::Path, summary: &T) -> Result<()
 }
 
 /// Read a task's summary back.
-pub fn read_summary<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> Result<T> {
+pub(crate) fn read_summary<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> Result<T> {
     let bytes = std::fs::read(path).map_err(io_err(path))?;
     serde_json::from_slice(&bytes).map_err(|e| DaqError::Message {
         path: path.display().to_string(),

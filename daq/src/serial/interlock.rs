@@ -75,7 +75,7 @@ fn digits_apart(a: f64, b: f64) -> usize {
 }
 
 /// The decimals that tell a reading and the two limits of a range apart from each other.
-pub fn digits_for(value: f64, [lo, hi]: [f64; 2]) -> usize {
+pub(crate) fn digits_for(value: f64, [lo, hi]: [f64; 2]) -> usize {
     digits_apart(value, lo)
         .max(digits_apart(value, hi))
         .max(digits_apart(lo, hi))

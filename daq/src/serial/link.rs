@@ -174,12 +174,12 @@ impl Link {
     }
 
     /// Whether ctrl-c was pressed.
-    pub fn interrupted(&self) -> bool {
+    pub(crate) fn interrupted(&self) -> bool {
         self.interrupted.load(Ordering::SeqCst)
     }
 
     /// The next thing the ports report, waiting at most `timeout` (`None`: nothing came).
-    pub fn recv(&mut self, timeout: Duration) -> Option<Inbound> {
+    pub(crate) fn recv(&mut self, timeout: Duration) -> Option<Inbound> {
         let inbound = &mut self.inbound;
         self.runtime
             .block_on(async { tokio::time::timeout(timeout, inbound.recv()).await })
@@ -214,7 +214,7 @@ impl Link {
     }
 
     /// Send a heartbeat on every port every `interval`, for the controllers' watchdogs.
-    pub fn start_heartbeat(&self, interval: Duration) {
+    pub(crate) fn start_heartbeat(&self, interval: Duration) {
         let frame = Message::Command {
             id: 0,
             op: Op::Heartbeat,

@@ -35,7 +35,7 @@ pub mod device {
     }
 
     /// The device of a name.
-    pub fn from_name(name: &str) -> Option<u8> {
+    pub(crate) fn from_name(name: &str) -> Option<u8> {
         ALL.into_iter().find(|&d| self::name(d) == name)
     }
 }

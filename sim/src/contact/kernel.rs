@@ -51,7 +51,7 @@ pub struct ContactStats {
 
 impl ContactStats {
     /// Combine the stats of two workers.
-    pub fn merge(self, other: ContactStats) -> ContactStats {
+    pub(crate) fn merge(self, other: ContactStats) -> ContactStats {
         ContactStats {
             grain_grain: self.grain_grain + other.grain_grain,
             grain_wall: self.grain_wall + other.grain_wall,
@@ -70,7 +70,7 @@ impl ContactStats {
 /// (its length is preserved exactly), and costs no projection at all.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
-pub fn accumulate<const FRICTION: bool, const ROTATION: bool>(
+pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
     input: &KernelInput<'_>,
     start: &[u32],
     neighbors: &[u32],

@@ -44,7 +44,13 @@ impl ContactLaw {
     /// Normal force magnitude (never negative) for overlap `overlap`, √(Δ R_eff) = `sqrt_overlap_reff`,
     /// damping prefactor m_eff γ_n′ = `damp_n` and normal velocity `vn` (positive when separating).
     #[inline(always)]
-    pub fn normal_force(&self, overlap: f64, sqrt_overlap_reff: f64, damp_n: f64, vn: f64) -> f64 {
+    pub(crate) fn normal_force(
+        &self,
+        overlap: f64,
+        sqrt_overlap_reff: f64,
+        damp_n: f64,
+        vn: f64,
+    ) -> f64 {
         let f = sqrt_overlap_reff * (self.kn * overlap - damp_n * vn);
         // Written as a comparison (not f64::max, which also handles NaN) to keep it one instruction.
         if f > 0.0 {

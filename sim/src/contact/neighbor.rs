@@ -45,7 +45,7 @@ pub struct ListGeometry {
 impl NeighborList {
     /// True when a disk of `range` (whose positions are `x`, `y`) moved more than skin/2 since the
     /// last build, or has a non-finite position (which the caller then reports).
-    pub fn moved_too_far(
+    pub(crate) fn moved_too_far(
         &self,
         range: std::ops::Range<usize>,
         x: &[f64],
@@ -151,13 +151,13 @@ impl NeighborList {
     }
 
     /// Force a rebuild at the next check (history is still carried).
-    pub fn invalidate(&mut self) {
+    pub(crate) fn invalidate(&mut self) {
         self.ref_x.clear();
         self.ref_y.clear();
     }
 
     /// Number of tangential springs stored (0 without friction).
-    pub fn history_len(&self) -> usize {
+    pub(crate) fn history_len(&self) -> usize {
         self.history.len()
     }
 }
@@ -166,7 +166,7 @@ impl NeighborList {
 /// period (∞ when not periodic), is longer than √`limit2`. NaN counts as displaced: the rebuild
 /// that follows reports it.
 #[inline(always)]
-pub fn displaced_beyond(mut dx: f64, dy: f64, period: f64, limit2: f64) -> bool {
+pub(crate) fn displaced_beyond(mut dx: f64, dy: f64, period: f64, limit2: f64) -> bool {
     if dx > 0.5 * period {
         dx -= period;
     } else if dx < -0.5 * period {

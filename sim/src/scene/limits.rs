@@ -36,13 +36,13 @@ pub const GRAVITY_RANGE_M_PER_S2: [f64; 2] = [1e-5, 1e6];
 pub const MIN_DT_FRACTION: f64 = 1.0e-5;
 
 /// The number of grid cells of extent `cut_off` over a `width` × `height` rectangle.
-pub fn grid_cells(width: f64, height: f64, cut_off: f64) -> f64 {
+pub(crate) fn grid_cells(width: f64, height: f64, cut_off: f64) -> f64 {
     (width / cut_off + 1.0) * (height / cut_off + 1.0)
 }
 
 /// An upper bound on the particles of a row of glued particles along `length`: the smallest
 /// diameter at the row's spacing, plus both ends (and one more if it closes on itself).
-pub fn row_particles(length: f64, diameter_min: f64, spacing: f64) -> f64 {
+pub(crate) fn row_particles(length: f64, diameter_min: f64, spacing: f64) -> f64 {
     length / (diameter_min * spacing) + 3.0
 }
 

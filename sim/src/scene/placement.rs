@@ -18,7 +18,7 @@ pub struct Placed {
 
 /// A horizontal row of glued particles on y = `y`, spanning `length`. With `closed` the row is a
 /// ring of period `length` (periodic x): spacings are scaled so that it closes exactly.
-pub fn horizontal_row(
+pub(crate) fn horizontal_row(
     rng: &mut ChaCha8Rng,
     row: &RowSpec,
     y: f64,
@@ -38,7 +38,7 @@ pub fn horizontal_row(
 }
 
 /// A vertical column of glued particles on x = `x`, from y = `y0` to `y0 + length`.
-pub fn vertical_column(
+pub(crate) fn vertical_column(
     rng: &mut ChaCha8Rng,
     row: &RowSpec,
     x: f64,
@@ -105,7 +105,7 @@ fn lay_out(diameters: &[f64], spacing: f64, length: f64, closed: bool) -> Vec<f6
 /// [x_lo, x_hi] × [y_lo, y_hi] (centres kept a radius inside), avoiding `obstacles` and each other.
 /// Returns `Err(placed_count)` when `max_tries` attempts in a row fail.
 #[allow(clippy::too_many_arguments)]
-pub fn random_sequential_addition(
+pub(crate) fn random_sequential_addition(
     rng: &mut ChaCha8Rng,
     radii: &[f64],
     x_range: (f64, f64),
