@@ -488,8 +488,7 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
         }
     });
     let mut results = results.into_inner().map_err(|_| StudyError::Panicked)?;
-    // The first failure in the order of the settings (whichever thread met it first) stops the
-    // study.
+    // The first failure in the order of the settings, not of the threads, stops the study.
     results.sort_by_key(|(k, _)| *k);
     let mut measured = std::collections::BTreeMap::new();
     for (k, m) in results {
