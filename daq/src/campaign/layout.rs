@@ -145,7 +145,7 @@ impl Layout {
     }
 
     /// Whether a trajectory's outputs are all complete.
-    pub fn trajectory_done(&self, t: &Trajectory) -> bool {
+    pub(crate) fn trajectory_done(&self, t: &Trajectory) -> bool {
         let log = self.training_log(t);
         log.is_file()
             && Layout::summary(&log).is_file()
@@ -155,7 +155,7 @@ impl Layout {
     }
 
     /// Whether a measurement's outputs are complete.
-    pub fn measurement_done(&self, m: &Measurement) -> bool {
+    pub(crate) fn measurement_done(&self, m: &Measurement) -> bool {
         let log = self.run_log(m);
         log.is_file() && Layout::summary(&log).is_file()
     }

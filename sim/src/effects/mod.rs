@@ -126,13 +126,6 @@ pub struct EffectSet {
     pub periodic_x: bool,
 }
 
-impl EffectSet {
-    /// True when some field force (gravity, damping) acts on the grains.
-    pub fn has_field_forces(&self) -> bool {
-        self.gravity.is_some() || self.damping.is_some()
-    }
-}
-
 /// The field-force stage: each field effect the scene has adds its forces on the chunk's grains
 /// (gravity first, then damping).
 pub fn apply_field_forces(effects: &EffectSet, c: &mut GrainChunk<'_>) {
