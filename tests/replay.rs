@@ -114,12 +114,21 @@ fn the_live_dashboard_follows_a_run_and_its_e_stop_stops_it_with_the_log_whole()
     let dir = scratch("live");
     let log = dir.join("live.mcap");
     let status = dir.join("status");
-    // The paper's protocol on the small DEM pack: long enough to be stopped midway.
+    // The paper's protocol on the small DEM pack: long enough to be stopped midway. The pack's
+    // dt is chosen for the paper's P_max (the rig refuses a protocol pressing harder than its
+    // scene's max_pressure).
+    let scene = dir.join("dem-rig-small-paper.toml");
+    let small = std::fs::read_to_string(workspace("tests/data/dem-rig-small.toml")).unwrap();
+    std::fs::write(
+        &scene,
+        small.replace("max_pressure = 10.0", "max_pressure = 100.0"),
+    )
+    .unwrap();
     let session = format!("shearcell-live-{}", std::process::id());
     let command = format!(
         "{} run --rig sim --scene {} --protocol {} --out {} --dashboard; echo $? > {}",
         env!("CARGO_BIN_EXE_shearcell"),
-        workspace("tests/data/dem-rig-small.toml").display(),
+        scene.display(),
         workspace("protocols/paper-sim.toml").display(),
         log.display(),
         status.display()
