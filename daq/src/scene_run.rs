@@ -71,7 +71,8 @@ fn sample_count(duration: f64, interval: f64) -> u64 {
     } else if interval >= duration {
         1
     } else {
-        (duration / interval + 0.5).ceil() as u64 - 1
+        // A quotient a rounding above a whole number (3 × 0.1 / 0.1) is that number.
+        (duration / interval - 1e-9).ceil() as u64
     }
 }
 
@@ -194,5 +195,7 @@ mod tests {
         assert_eq!(sample_count(1.0, 0.1), 10);
         assert_eq!(sample_count(1.05, 0.1), 11);
         assert_eq!(sample_count(0.05, 0.1), 1);
+        assert_eq!(sample_count(0.7, 0.1), 7);
+        assert_eq!(sample_count(0.3, 0.1), 3);
     }
 }
