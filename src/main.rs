@@ -15,6 +15,7 @@ use shearcell_daq::serial::config::RigConfig;
 use shearcell_daq::serial::station::SerialRig;
 use shearcell_daq::sim_record::CsvSink;
 use shearcell_daq::{executor, protocol, sim_record, DaqError};
+use shearcell_format::LogError;
 use shearcell_sim::{bench_scene, Scene, SimError};
 
 #[derive(Parser)]
@@ -278,21 +279,27 @@ impl From<anyhow::Error> for Failure {
                 SimError::Io { .. } | SimError::Parse { .. } | SimError::Invalid { .. }
             )
         };
+        // An input that is missing, a folder, or not text.
+        let bad_file = |source: &std::io::Error| {
+            matches!(
+                source.kind(),
+                std::io::ErrorKind::NotFound
+                    | std::io::ErrorKind::IsADirectory
+                    | std::io::ErrorKind::InvalidData
+            )
+        };
+        let log_bad_input = |e: &LogError| match e {
+            LogError::NotALog { .. } | LogError::NoSuchTopic { .. } => true,
+            LogError::Io { source, .. } => bad_file(source),
+            _ => false,
+        };
         let bad_input = error.downcast_ref::<SimError>().is_some_and(sim_bad_input)
+            || error.downcast_ref::<LogError>().is_some_and(log_bad_input)
             || match error.downcast_ref::<DaqError>() {
-                Some(
-                    DaqError::NotALog { .. }
-                    | DaqError::NoSuchTopic { .. }
-                    | DaqError::Invalid { .. },
-                ) => true,
+                Some(DaqError::Invalid { .. }) => true,
+                Some(DaqError::Log(e)) => log_bad_input(e),
                 Some(DaqError::Engine { source, .. }) => sim_bad_input(source),
-                // An input that is missing, a folder, or not text.
-                Some(DaqError::Io { source, .. }) => matches!(
-                    source.kind(),
-                    std::io::ErrorKind::NotFound
-                        | std::io::ErrorKind::IsADirectory
-                        | std::io::ErrorKind::InvalidData
-                ),
+                Some(DaqError::Io { source, .. }) => bad_file(source),
                 _ => false,
             };
         let code = if bad_input || error.downcast_ref::<UsageError>().is_some() {
@@ -1037,15 +1044,15 @@ fn analyze_runs(
     shearcell_analysis::Analysis,
     Vec<shearcell_analysis::RecordedRun>,
 )> {
-    let logs = shearcell_replay::runs::find_logs(paths)?;
+    let logs = shearcell_analysis::find_logs(paths)?;
     if logs.is_empty() {
         return Err(UsageError(format!("no .mcap log under {paths:?}")).into());
     }
     let mut runs = Vec::with_capacity(logs.len());
     for log in &logs {
-        let loaded = shearcell_replay::runs::load_run(log, window).map_err(|e| match e {
-            shearcell_replay::runs::LoadError::Log(e) => anyhow::Error::from(e),
-            shearcell_replay::runs::LoadError::Analysis(e) => UsageError(e.to_string()).into(),
+        let loaded = shearcell_analysis::load_run(log, window).map_err(|e| match e {
+            shearcell_analysis::LoadError::Log(e) => anyhow::Error::from(e),
+            shearcell_analysis::LoadError::Analysis(e) => UsageError(e.to_string()).into(),
         })?;
         if let Some(why) = &loaded.truncated {
             eprintln!(
@@ -1112,7 +1119,7 @@ fn replay(file: &Path, speed: f64) -> anyhow::Result<()> {
     }
     // Read (and refuse a bad log) before the terminal is taken over.
     shearcell_daq::log::read_log(file)?;
-    shearcell_replay::require_terminal().map_err(UsageError)?;
+    shearcell_replay::require_terminal().map_err(|e| UsageError(e.to_string()))?;
     shearcell_replay::app::replay(file, speed).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
@@ -1156,14 +1163,14 @@ fn export(file: &Path, topic: &str, format: ExportFormat) -> anyhow::Result<()> 
     let written =
         export::export(&log, &file.display().to_string(), topic, format, &mut out).map(|_| ());
     let flushed = written.and_then(|()| {
-        out.flush().map_err(|source| DaqError::Io {
+        out.flush().map_err(|source| LogError::Io {
             path: "<output>".to_string(),
             source,
         })
     });
     match flushed {
         // A reader that stopped early (`| head`) is not a failure.
-        Err(DaqError::Io { source, .. }) if source.kind() == std::io::ErrorKind::BrokenPipe => {
+        Err(LogError::Io { source, .. }) if source.kind() == std::io::ErrorKind::BrokenPipe => {
             Ok(())
         }
         other => Ok(other?),

@@ -2,7 +2,8 @@
 //! Sections II and III.B–C): Φ_n, X_n and C; ⟨δ⟩ and the spectrum of δ; D_n; A and the scaling
 //! of A[D_{n+1} − D_n]; power-law fits with uncertainties; the report.
 //!
-//! Feed each run's log records to a [`run::RunBuilder`] (it keeps bounded memory), call
+//! Load each run's log with [`runs::load_run`] (it streams the records into a
+//! [`run::RunBuilder`], in bounded memory), call
 //! [`pipeline::analyze`] on the runs, and write the result with [`report`].
 
 pub mod bootstrap;
@@ -14,6 +15,7 @@ pub mod pipeline;
 pub mod plot;
 pub mod report;
 pub mod run;
+pub mod runs;
 pub mod spectrum;
 pub mod stats;
 pub mod tradeoff;
@@ -21,3 +23,4 @@ pub mod tradeoff;
 pub use error::{AnalysisError, Result};
 pub use pipeline::{analyze, analyze_with, Analysis};
 pub use run::{RecordedRun, RunBuilder};
+pub use runs::{find_logs, load_run, LoadError, Loaded};

@@ -1,15 +1,22 @@
 //! A recorded run as the analysis sees it, built by streaming the log's records through a
 //! [`RunBuilder`] in bounded memory: the phase events and the gap at each, the gap and the
 //! dilation only inside the averaging window, and the metadata that say what the run was. The
-//! analysis reads only the log contract (topics and fields of docs/log-format.md, the `sample`,
-//! `protocol` and `campaign` metadata), never which rig recorded it.
+//! analysis reads only the log contract ([`shearcell_format`]: its topics and messages, the
+//! `sample`, `protocol` and `campaign` metadata), never which rig recorded it.
 //!
-//! Φ comes from the gap L_y (`/stage/position`) and the sample metadata:
-//! Φ = grain_area_m2 / (free_width_m × (L_y − gap_offset_m)).
+//! Φ comes from the gap L_y (`/stage/position`) and the sample metadata, by the format's one
+//! formula ([`PhiGeometry::phi`]).
 
 use std::collections::BTreeMap;
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
+use shearcell_format::messages::{
+    decode, DisplacementBatch, ProtocolPhase, SimParticles, StagePosition, Topic,
+};
+use shearcell_format::metadata::{
+    CampaignMeta, MetadataRecord, ProtocolSummary, RunMeta, SampleMeta, SourceText,
+};
+use shearcell_format::{PhaseEvent, PhaseKind, PhiGeometry};
 
 use crate::error::{AnalysisError, Result};
 
@@ -44,19 +51,7 @@ pub struct Trace {
 pub const TRACE_BUCKETS: usize = 2000;
 
 /// The packing at one instant (`/sim/particles`), for a picture.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Particles {
-    /// Time, s.
-    pub t_s: f64,
-    /// Centres x, m.
-    pub x_m: Vec<f64>,
-    /// Centres y, m.
-    pub y_m: Vec<f64>,
-    /// Radii, m.
-    pub radius_m: Vec<f64>,
-    /// 0 grain, 1 wall particle.
-    pub kind: Vec<u8>,
-}
+pub type Particles = SimParticles;
 
 /// A pressure step at equilibrium: a point of a P–Φ loop.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -124,55 +119,13 @@ impl RecordedRun {
     }
 }
 
-/// The protocol fields the analysis reads.
-#[derive(Deserialize)]
-struct ProtocolText {
-    training: TrainingText,
-    shear: ShearText,
-}
-
-#[derive(Deserialize)]
-struct TrainingText {
-    cycles: u32,
-    max_pressure_n_per_m: f64,
-}
-
-#[derive(Deserialize)]
-struct ShearText {
-    working_pressure_n_per_m: f64,
-    duration_s: f64,
-    rate_per_s: f64,
-    averaging_window_s: [f64; 2],
-}
-
-#[derive(Deserialize)]
-struct Event {
-    t_s: f64,
-    cycle: u32,
-    phase: String,
-    event: String,
-    #[serde(default)]
-    target_pressure_n_per_m: f64,
-}
-
-#[derive(Deserialize)]
-struct Gap {
-    t_s: f64,
-    position_m: f64,
-}
-
-#[derive(Deserialize)]
-struct Batch {
-    t_s: f64,
-    sample_rate_hz: f64,
-    displacement_m: Vec<f64>,
-}
-
 /// Streams a run's records into a [`RecordedRun`].
 #[derive(Debug, Default)]
 pub struct RunBuilder {
     source: String,
-    metadata: BTreeMap<String, BTreeMap<String, String>>,
+    sample: Option<SampleMeta>,
+    run_id: Option<String>,
+    trajectory: Option<String>,
     protocol: Option<ProtocolInfo>,
     window_override: Option<[f64; 2]>,
     last_gap_m: Option<f64>,
@@ -208,24 +161,54 @@ impl RunBuilder {
         }
     }
 
-    /// A metadata record.
+    /// A metadata record. The `protocol`, `sample`, `run` and `campaign` records are read as
+    /// the format types them; any other is not the analysis's business.
     pub fn metadata(&mut self, name: &str, entries: &BTreeMap<String, String>) -> Result<()> {
-        if name == "protocol" {
-            let text = entries
-                .get("text")
-                .ok_or_else(|| self.err("the protocol metadata record has no text"))?;
-            let p: ProtocolText = toml::from_str(text)
-                .map_err(|e| self.err(format!("the protocol metadata does not parse: {e}")))?;
-            self.protocol = Some(ProtocolInfo {
-                cycles: p.training.cycles,
-                max_pressure_n_per_m: p.training.max_pressure_n_per_m,
-                working_pressure_n_per_m: p.shear.working_pressure_n_per_m,
-                shear_rate_per_s: p.shear.rate_per_s,
-                averaging_window_s: self.window_override.unwrap_or(p.shear.averaging_window_s),
-                shear_duration_s: p.shear.duration_s,
-            });
+        let typed = |e: shearcell_format::MetadataError| self.err(e.to_string());
+        match name {
+            shearcell_format::metadata::PROTOCOL => {
+                if !entries.contains_key("text") {
+                    return Err(self.err("the protocol metadata record has no text"));
+                }
+                let text = SourceText::from_entries(entries).text;
+                let p = ProtocolSummary::parse(&text)
+                    .map_err(|e| self.err(format!("the protocol metadata does not parse: {e}")))?;
+                let missing =
+                    |field: &str| self.err(format!("the protocol metadata has no {field}"));
+                let (t, sh) = (&p.training, &p.shear);
+                self.protocol = Some(ProtocolInfo {
+                    cycles: t.cycles.ok_or_else(|| missing("training.cycles"))?,
+                    max_pressure_n_per_m: t
+                        .max_pressure_n_per_m
+                        .ok_or_else(|| missing("training.max_pressure_n_per_m"))?,
+                    working_pressure_n_per_m: sh
+                        .working_pressure_n_per_m
+                        .ok_or_else(|| missing("shear.working_pressure_n_per_m"))?,
+                    shear_rate_per_s: sh.rate_per_s.ok_or_else(|| missing("shear.rate_per_s"))?,
+                    averaging_window_s: match self.window_override {
+                        Some(w) => w,
+                        None => sh
+                            .averaging_window_s
+                            .ok_or_else(|| missing("shear.averaging_window_s"))?,
+                    },
+                    shear_duration_s: sh.duration_s.ok_or_else(|| missing("shear.duration_s"))?,
+                });
+            }
+            SampleMeta::NAME => {
+                self.sample = Some(SampleMeta::from_entries(entries).map_err(typed)?)
+            }
+            RunMeta::NAME => {
+                let id = RunMeta::from_entries(entries).map_err(typed)?.id;
+                self.run_id = (!id.is_empty()).then_some(id);
+            }
+            CampaignMeta::NAME => {
+                let t = CampaignMeta::from_entries(entries)
+                    .map_err(typed)?
+                    .trajectory;
+                self.trajectory = (!t.is_empty()).then_some(t);
+            }
+            _ => {}
         }
-        self.metadata.insert(name.to_string(), entries.clone());
         Ok(())
     }
 
@@ -242,10 +225,9 @@ impl RunBuilder {
 
     /// A message on `topic` (JSON, as logged). Topics the analysis does not use are skipped.
     pub fn message(&mut self, topic: &str, data: &[u8]) -> Result<()> {
-        let decode_err = |e: serde_json::Error| self.err(format!("{topic}: {e}"));
         match topic {
-            "/stage/position" => {
-                let g: Gap = serde_json::from_slice(data).map_err(decode_err)?;
+            StagePosition::TOPIC => {
+                let g: StagePosition = self.decode(data)?;
                 self.last_gap_m = Some(g.position_m);
                 if let Some((from, to)) = self.window() {
                     if (from..=to).contains(&g.t_s) {
@@ -254,21 +236,21 @@ impl RunBuilder {
                     }
                 }
             }
-            "/protocol/phase" => {
-                let e: Event = serde_json::from_slice(data).map_err(decode_err)?;
-                if e.event == "step" {
+            ProtocolPhase::TOPIC => {
+                let e: ProtocolPhase = self.decode(data)?;
+                if e.event == PhaseEvent::Step {
                     let gap = self
                         .last_gap_m
                         .ok_or_else(|| self.err("a pressure step before any /stage/position"))?;
-                    let compressing = match e.phase.as_str() {
-                        "compress" => Some(true),
-                        "decompress" => Some(false),
+                    let compressing = match e.phase {
+                        PhaseKind::Compress => Some(true),
+                        PhaseKind::Decompress => Some(false),
                         _ => None,
                     };
                     let cycle = if compressing.is_some() { e.cycle } else { 0 };
                     self.steps
                         .push((cycle, compressing, e.target_pressure_n_per_m, gap));
-                } else if e.phase == "shear" && e.event == "start" {
+                } else if e.phase == PhaseKind::Shear && e.event == PhaseEvent::Start {
                     if self.protocol.is_none() {
                         return Err(self.err(
                             "the shear starts before the protocol metadata record: cannot place its averaging window",
@@ -278,14 +260,14 @@ impl RunBuilder {
                     self.gap0_m = self.last_gap_m;
                 }
             }
-            "/sim/particles" => {
-                self.particles = Some(serde_json::from_slice(data).map_err(decode_err)?);
+            SimParticles::TOPIC => {
+                self.particles = Some(self.decode(data)?);
             }
-            "/sensor/displacement" => {
+            DisplacementBatch::TOPIC => {
                 let Some(start) = self.shear_start_s else {
                     return Ok(());
                 };
-                let b: Batch = serde_json::from_slice(data).map_err(decode_err)?;
+                let b: DisplacementBatch = self.decode(data)?;
                 self.rate_hz = b.sample_rate_hz;
                 let Some((from, to)) = self.window() else {
                     return Ok(());
@@ -299,12 +281,11 @@ impl RunBuilder {
                     let segment = samples.clamp(8, crate::spectrum::MAX_SEGMENT);
                     self.welch = Some(crate::spectrum::Welch::new(segment, b.sample_rate_hz));
                 }
-                for (k, v) in b.displacement_m.iter().enumerate() {
-                    let t = b.t_s + k as f64 / b.sample_rate_hz;
+                for (t, v) in b.samples() {
                     if t < start {
                         continue;
                     }
-                    let zero = *self.displacement_zero.get_or_insert(*v);
+                    let zero = *self.displacement_zero.get_or_insert(v);
                     let delta = v - zero;
                     if (from..=to).contains(&t) {
                         self.dilation.0 += delta;
@@ -332,14 +313,27 @@ impl RunBuilder {
         Ok(())
     }
 
-    fn number(&self, record: &str, key: &str) -> Result<f64> {
-        let text = self
-            .metadata
-            .get(record)
-            .and_then(|m| m.get(key))
-            .ok_or_else(|| self.err(format!("no {record}.{key} in the metadata")))?;
-        text.parse()
-            .map_err(|_| self.err(format!("{record}.{key} = {text:?} is not a number")))
+    /// A message of type `T`, decoded (the error names the run and the topic).
+    fn decode<T: Topic + serde::de::DeserializeOwned>(&self, data: &[u8]) -> Result<T> {
+        decode(&self.source, data).map_err(|e| match e {
+            shearcell_format::LogError::Message { topic, message, .. } => {
+                self.err(format!("{topic}: {message}"))
+            }
+            e => self.err(e.to_string()),
+        })
+    }
+
+    /// Φ's geometry from the sample record; the error names the first field missing.
+    fn phi_geometry(&self) -> Result<PhiGeometry> {
+        let sample = self.sample.clone().unwrap_or_default();
+        let need = |v: Option<f64>, key: &str| {
+            v.ok_or_else(|| self.err(format!("no sample.{key} in the metadata")))
+        };
+        Ok(PhiGeometry {
+            grain_area_m2: need(sample.grain_area_m2, "grain_area_m2")?,
+            free_width_m: need(sample.free_width_m, "free_width_m")?,
+            gap_offset_m: need(sample.gap_offset_m, "gap_offset_m")?,
+        })
     }
 
     /// The run, with Φ computed from the gaps.
@@ -347,17 +341,14 @@ impl RunBuilder {
         let protocol = self
             .protocol
             .ok_or_else(|| self.err("no protocol metadata record: not a protocol run"))?;
-        let area = self.number("sample", "grain_area_m2")?;
-        let width = self.number("sample", "free_width_m")?;
-        let offset = self.number("sample", "gap_offset_m")?;
+        let geometry = self.phi_geometry()?;
         let phi = |gap: f64| -> Result<f64> {
-            let free = gap - offset;
-            if !(free > 0.0 && width > 0.0 && area > 0.0) {
-                return Err(self.err(format!(
-                    "cannot compute Φ: gap {gap} m, offset {offset} m, width {width} m, grain area {area} m²"
-                )));
-            }
-            Ok(area / (width * free))
+            geometry.phi(gap).ok_or_else(|| {
+                self.err(format!(
+                    "cannot compute Φ: gap {gap} m, offset {} m, width {} m, grain area {} m²",
+                    geometry.gap_offset_m, geometry.free_width_m, geometry.grain_area_m2
+                ))
+            })
         };
         let mut loop_points = Vec::with_capacity(self.steps.len());
         let mut phi_at_max: BTreeMap<u32, f64> = BTreeMap::new();
@@ -407,12 +398,10 @@ impl RunBuilder {
             }
             _ => None,
         };
-        let meta =
-            |record: &str, key: &str| self.metadata.get(record).and_then(|m| m.get(key)).cloned();
-        let id = meta("run", "id").unwrap_or_else(|| self.source.clone());
+        let id = self.run_id.unwrap_or_else(|| self.source.clone());
         Ok(RecordedRun {
-            realization: meta("campaign", "trajectory").unwrap_or_else(|| id.clone()),
-            friction: meta("sample", "friction_coefficient").and_then(|v| v.parse().ok()),
+            realization: self.trajectory.unwrap_or_else(|| id.clone()),
+            friction: self.sample.and_then(|s| s.friction_coefficient),
             id,
             protocol,
             phi_at_max: phi_at_max.into_iter().collect(),

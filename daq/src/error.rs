@@ -1,8 +1,14 @@
 //! The one error type of the DAQ crate.
 
+use shearcell_format::LogError;
+
 /// What can go wrong recording or reading a log.
 #[derive(Debug, thiserror::Error)]
 pub enum DaqError {
+    /// Writing or reading a log failed (a full disk, a file that is not a log, a topic it
+    /// lacks, a message refused).
+    #[error(transparent)]
+    Log(LogError),
     /// The file could not be opened, read or written.
     #[error("{path}")]
     Io {
@@ -10,20 +16,6 @@ pub enum DaqError {
         path: String,
         /// The I/O error.
         source: std::io::Error,
-    },
-    /// The disk is full: the log holds what was written before (a killed recorder's file).
-    #[error("{path}: no space left on device")]
-    DiskFull {
-        /// The file being written.
-        path: String,
-    },
-    /// The MCAP layer refused a record.
-    #[error("{path}: {message}")]
-    Mcap {
-        /// Which file.
-        path: String,
-        /// What the MCAP library said.
-        message: String,
     },
     /// A message could not be encoded or decoded.
     #[error("{path}: topic {topic}: {message}")]
@@ -33,14 +25,6 @@ pub enum DaqError {
         /// Which topic.
         topic: String,
         /// What was wrong.
-        message: String,
-    },
-    /// The file holds no readable MCAP data at all.
-    #[error("{path}: not an MCAP log ({message})")]
-    NotALog {
-        /// Which file.
-        path: String,
-        /// What was found instead.
         message: String,
     },
     /// A protocol file is not valid TOML, does not match the schema, or is invalid.
@@ -96,16 +80,17 @@ pub enum DaqError {
         /// The counts, the range and the limit.
         message: String,
     },
-    /// A topic was asked for that the log does not have.
-    #[error("{path}: no topic {topic}; the log has {available}")]
-    NoSuchTopic {
-        /// Which file.
-        path: String,
-        /// The topic asked for.
-        topic: String,
-        /// The topics present.
-        available: String,
-    },
+}
+
+/// The log's errors are the format crate's, but for a stop: the station has one
+/// [`DaqError::Stopped`] whoever stops a run (ctrl-c, the controller, the dashboard's e-stop).
+impl From<LogError> for DaqError {
+    fn from(e: LogError) -> Self {
+        match e {
+            LogError::Stopped { reason } => DaqError::Stopped { reason },
+            e => DaqError::Log(e),
+        }
+    }
 }
 
 /// Result alias of the DAQ crate.

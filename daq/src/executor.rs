@@ -6,7 +6,7 @@ use crate::error::Result;
 use crate::log::LogWriter;
 use crate::protocol::{Phase, PhaseKind, Protocol};
 use crate::rig::{Rig, Sample};
-use crate::schema::{ProtocolPhase, RigState, ShearDrive};
+use crate::schema::{PhaseEvent, ProtocolPhase, RigState, ShearDrive};
 
 /// One pressure step as it ended: what the boundary held and where it was.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,17 +44,6 @@ pub struct Execution {
     pub end_t_s: f64,
 }
 
-fn phase_name(kind: PhaseKind) -> &'static str {
-    match kind {
-        PhaseKind::Prepare => "prepare",
-        PhaseKind::Compress => "compress",
-        PhaseKind::Decompress => "decompress",
-        PhaseKind::CompressToWorking => "compress_to_working",
-        PhaseKind::Clamp => "clamp",
-        PhaseKind::Shear => "shear",
-    }
-}
-
 /// Record one sample of the rig on its topic.
 pub fn record(log: &mut LogWriter, sample: &Sample) -> Result<()> {
     match sample {
@@ -62,9 +51,10 @@ pub fn record(log: &mut LogWriter, sample: &Sample) -> Result<()> {
         Sample::Stage(m) => log.log(m),
         Sample::Pressure(m) => log.log(m),
         Sample::Diagnostics(m) => log.log(m),
-        Sample::Particles(m) => log.log(m),
+        Sample::Particles(m) => log.log_particles(m),
         Sample::State(m) => log.log(m),
-    }
+    }?;
+    Ok(())
 }
 
 /// What a phase's `end` event gives as its reason when the phase ran to its end.
@@ -75,20 +65,20 @@ fn event(
     log: &mut LogWriter,
     rig: &dyn Rig,
     phase: &Phase,
-    what: &str,
+    what: PhaseEvent,
     target: f64,
     settled: bool,
     reason: &str,
 ) -> Result<()> {
-    log.log(&ProtocolPhase {
+    Ok(log.log(&ProtocolPhase {
         t_s: rig.time_s(),
         cycle: phase.cycle,
-        phase: phase_name(phase.kind).to_string(),
-        event: what.to_string(),
+        phase: phase.kind,
+        event: what,
         target_pressure_n_per_m: target,
         settled,
         reason: reason.to_string(),
-    })
+    })?)
 }
 
 /// Run `protocol` on `rig`, recording into `log`. Each pressure step is held until the
@@ -138,15 +128,15 @@ pub fn execute_phases(
     run: &mut Execution,
 ) -> Result<()> {
     for phase in phases {
-        event(log, rig, phase, "start", 0.0, false, "")?;
+        event(log, rig, phase, PhaseEvent::Start, 0.0, false, "")?;
         if let Err(e) = execute_phase(protocol, phase, rig, log, run) {
             // The phase ends with the run, saying why; best effort, as the error matters more.
             let _ = rig.flush(&mut |s| record(log, s));
-            let _ = event(log, rig, phase, "end", 0.0, false, &e.to_string());
+            let _ = event(log, rig, phase, PhaseEvent::End, 0.0, false, &e.to_string());
             return Err(e);
         }
         rig.flush(&mut |s| record(log, s))?;
-        event(log, rig, phase, "end", 0.0, false, COMPLETED)?;
+        event(log, rig, phase, PhaseEvent::End, 0.0, false, COMPLETED)?;
         run.phases += 1;
     }
     run.end_t_s = rig.time_s();
@@ -212,7 +202,7 @@ fn execute_phase(
                     packing_fraction: rig.packing_fraction(),
                     settled,
                 });
-                event(log, rig, phase, "step", target, settled, "")?;
+                event(log, rig, phase, PhaseEvent::Step, target, settled, "")?;
             }
         }
     }

@@ -1,6 +1,6 @@
 //! shearcell-daq: the device model and everything between a protocol and a log: the log format
-//! ([`schema`], [`log`]: write, read, stream, recover, export MCAP), protocol files and their
-//! executor ([`protocol`], [`executor`]), the rigs ([`rig`]: the simulated rig's kinematic,
+//! ([`schema`], [`log`]: re-exported from the format crate, `shearcell_format`), protocol files
+//! and their executor ([`protocol`], [`executor`]), the rigs ([`rig`]: the simulated rig's kinematic,
 //! analytic and DEM fidelities), simulation campaigns ([`campaign`]), recording simulated runs
 //! ([`sim_record`]), and the serial rig's frames ([`serial`]; its backend and interlocks come with
 //! the serial-rig issue).

@@ -213,23 +213,8 @@ impl Default for Sampling {
     }
 }
 
-/// What a phase does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PhaseKind {
-    /// Close the cell at the initial pressure and settle.
-    Prepare,
-    /// Raise the pressure step by step to P_max.
-    Compress,
-    /// Lower it step by step to 0.
-    Decompress,
-    /// Raise it to P_w for the shear.
-    CompressToWorking,
-    /// Clamp the compression boundary.
-    Clamp,
-    /// Shear at the prescribed rate.
-    Shear,
-}
+/// What a phase does (the format crate's: the names `/protocol/phase` records).
+pub use shearcell_format::PhaseKind;
 
 /// One phase of the plan.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

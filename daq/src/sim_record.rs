@@ -1,7 +1,6 @@
 //! Recording a simulation into the log: the run, sample, scene and protocol metadata of a
 //! simulated run, the engine's diagnostics in SI, and the CSV export of its observables.
 
-use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -9,6 +8,8 @@ use shearcell_sim::scene::spec::Fidelity;
 use shearcell_sim::{Observables, Scene, WallRole};
 
 use crate::error::{DaqError, Result};
+use shearcell_format::metadata::{RunMeta, SampleMeta, SourceText, PROTOCOL, SCENE};
+
 use crate::log::LogWriter;
 use crate::schema::SimDiagnostics;
 
@@ -26,26 +27,9 @@ pub fn diagnostics(scene: &Scene, obs: &Observables) -> SimDiagnostics {
     }
 }
 
-/// What Φ = grain_area_m2 / (free_width_m × (L_y − gap_offset_m)) needs, in SI: the `sample`
-/// metadata fields, also handed to the live dashboard.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PhiGeometry {
-    /// Area of the grains, m².
-    pub grain_area_m2: f64,
-    /// Width between the side walls (the cell's when periodic), m.
-    pub free_width_m: f64,
-    /// The gap less the grains' free height, m.
-    pub gap_offset_m: f64,
-}
-
-impl PhiGeometry {
-    /// Φ at the gap `gap_m`, where it makes sense (a free height and a width above 0).
-    pub fn phi(&self, gap_m: f64) -> Option<f64> {
-        let free = gap_m - self.gap_offset_m;
-        (free > 0.0 && self.free_width_m > 0.0)
-            .then(|| self.grain_area_m2 / (self.free_width_m * free))
-    }
-}
+/// What Φ needs, in SI: the `sample` metadata's fields, also handed to the live dashboard (the
+/// format crate's, where the one formula is).
+pub use shearcell_format::PhiGeometry;
 
 /// The Φ geometry of a scene, as its engine counts Φ.
 pub fn phi_geometry(scene: &Scene) -> PhiGeometry {
@@ -134,13 +118,11 @@ pub fn create_log_with(
         .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
     metadata(&mut log, &run_id, start_unix_nanos)?;
     if let Some(protocol) = protocol {
-        log.write_metadata(
-            "protocol",
-            &BTreeMap::from([
-                ("source".to_string(), protocol.source.to_string()),
-                ("text".to_string(), protocol.text.to_string()),
-            ]),
-        )?;
+        let record = SourceText {
+            source: protocol.source.to_string(),
+            text: protocol.text.to_string(),
+        };
+        log.write_metadata(PROTOCOL, &record.to_entries())?;
     }
     log.flush()?;
     Ok(log)
@@ -154,64 +136,40 @@ pub fn write_run_metadata(
     run_id: &str,
     start_unix_nanos: u64,
 ) -> Result<()> {
-    let s = |v: &str| v.to_string();
-    let run = BTreeMap::from([
-        (s("id"), s(run_id)),
-        (s("start_unix_nanos"), start_unix_nanos.to_string()),
-        (s("software_version"), s(env!("CARGO_PKG_VERSION"))),
-        (
-            s("rig_backend"),
-            s(match scene.spec.rig.fidelity {
-                Fidelity::Kinematic => "simulated/kinematic",
-                Fidelity::Analytic => "simulated/analytic",
-                Fidelity::Dem => "simulated/dem",
-            }),
-        ),
-        (s("operator"), std::env::var("USER").unwrap_or_default()),
-        (s("notes"), scene.spec.name.clone()),
-    ]);
-    w.write_metadata("run", &run)?;
-    let phi = phi_geometry(scene);
+    w.write_record(&RunMeta {
+        id: run_id.to_string(),
+        start_unix_nanos,
+        software_version: env!("CARGO_PKG_VERSION").to_string(),
+        rig_backend: match scene.spec.rig.fidelity {
+            Fidelity::Kinematic => "simulated/kinematic",
+            Fidelity::Analytic => "simulated/analytic",
+            Fidelity::Dem => "simulated/dem",
+        }
+        .to_string(),
+        operator: std::env::var("USER").unwrap_or_default(),
+        notes: scene.spec.name.clone(),
+    })?;
     let p = &scene.state.particles;
     let mut diameters: Vec<f64> = p.radius[..p.n_grains].iter().map(|r| 2.0 * r).collect();
     diameters.sort_by(f64::total_cmp);
     diameters.dedup();
     let u = &scene.spec.units;
-    let sample = BTreeMap::from([
-        (s("grains"), p.n_grains.to_string()),
-        (
-            s("diameters_m"),
-            diameters
-                .iter()
-                .map(|d| format!("{}", u.length_m(*d)))
-                .collect::<Vec<_>>()
-                .join(" "),
-        ),
-        (s("friction_coefficient"), scene.config.law.mu.to_string()),
-        // What Φ = grain_area_m2 / (free_width_m × (L_y − gap_offset_m)) needs (docs/log-format.md).
-        (s("grain_area_m2"), phi.grain_area_m2.to_string()),
-        (s("free_width_m"), phi.free_width_m.to_string()),
-        (s("gap_offset_m"), phi.gap_offset_m.to_string()),
-        (
-            s("cell_width_m"),
-            u.length_m(scene.config.width).to_string(),
-        ),
-        (
-            s("cell_height_m"),
-            u.length_m(scene.config.height).to_string(),
-        ),
-        (s("unit_length_m"), u.diameter_m.to_string()),
-        (s("unit_mass_kg"), u.mass_kg.to_string()),
-        (s("unit_time_s"), u.time_s().to_string()),
-    ]);
-    w.write_metadata("sample", &sample)?;
-    w.write_metadata(
-        "scene",
-        &BTreeMap::from([
-            (s("source"), scene.source.clone()),
-            (s("text"), s(scene_text)),
-        ]),
-    )
+    w.write_record(&SampleMeta {
+        grains: Some(p.n_grains as u64),
+        diameters_m: Some(diameters.iter().map(|d| u.length_m(*d)).collect()),
+        friction_coefficient: Some(scene.config.law.mu),
+        cell_width_m: Some(u.length_m(scene.config.width)),
+        cell_height_m: Some(u.length_m(scene.config.height)),
+        unit_length_m: Some(u.diameter_m),
+        unit_mass_kg: Some(u.mass_kg),
+        unit_time_s: Some(u.time_s()),
+        ..SampleMeta::of_geometry(phi_geometry(scene), None)
+    })?;
+    let record = SourceText {
+        source: scene.source.clone(),
+        text: scene_text.to_string(),
+    };
+    Ok(w.write_metadata(SCENE, &record.to_entries())?)
 }
 
 /// DIR/observables.csv (the engine's observables in its own units, one row per sample),

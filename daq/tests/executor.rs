@@ -42,7 +42,7 @@ fn a_protocol_on_the_kinematic_rig_logs_exactly_its_phases_and_cycles() {
     let starts: Vec<(String, u32)> = events
         .iter()
         .filter(|e| e.event == "start")
-        .map(|e| (e.phase.clone(), e.cycle))
+        .map(|e| (e.phase.to_string(), e.cycle))
         .collect();
     let mut expect = vec![("prepare".to_string(), 0)];
     for c in 1..=9 {

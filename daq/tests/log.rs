@@ -324,7 +324,7 @@ fn a_full_disk_says_no_space_left_and_names_the_file() {
         "{text}"
     );
     assert!(
-        matches!(err, shearcell_daq::DaqError::DiskFull { .. }),
+        matches!(err, shearcell_format::LogError::DiskFull { .. }),
         "{err:?}"
     );
     // Finishing fails the same way rather than claiming a whole file.

@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use shearcell_daq::log::{read_log, recover, stream_log, LogMessage, LogOptions, LogWriter};
 use shearcell_daq::schema::{DisplacementBatch, Pressure, SimDiagnostics, StagePosition};
-use shearcell_daq::Result;
+use shearcell_format::Result;
 
 /// Counts the bytes allocated on each thread, to measure a read's peak.
 struct Counting;

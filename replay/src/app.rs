@@ -10,14 +10,15 @@ use ratatui::DefaultTerminal;
 
 use crate::clock::{Clock, TimeSource, WallClock};
 use crate::dashboard::{draw, View};
+use crate::error::Result;
 use crate::player::Player;
 use crate::timeline::Timeline;
 
 /// Seek step of the arrow keys, s.
 const SEEK_S: f64 = 10.0;
 
-fn load(path: &Path) -> Result<Timeline, shearcell_daq::DaqError> {
-    let log = shearcell_daq::log::read_log(path)?;
+fn load(path: &Path) -> Result<Timeline> {
+    let log = shearcell_format::read_log(path)?;
     Timeline::from_log(&log, &path.display().to_string())
 }
 
@@ -116,7 +117,7 @@ pub fn perform(
 }
 
 /// Play `path` at `speed` in the terminal until the user quits.
-pub fn replay(path: &Path, speed: f64) -> Result<(), Box<dyn std::error::Error>> {
+pub fn replay(path: &Path, speed: f64) -> Result<()> {
     crate::require_terminal()?;
     let timeline = load(path)?;
     let mut terminal = ratatui::try_init()?;
@@ -125,12 +126,7 @@ pub fn replay(path: &Path, speed: f64) -> Result<(), Box<dyn std::error::Error>>
     result
 }
 
-fn run(
-    terminal: &mut DefaultTerminal,
-    path: &Path,
-    timeline: Timeline,
-    speed: f64,
-) -> Result<(), Box<dyn std::error::Error>> {
+fn run(terminal: &mut DefaultTerminal, path: &Path, timeline: Timeline, speed: f64) -> Result<()> {
     let source = WallClock::default();
     let mut clock = Clock::new(&source, 0.0, speed);
     let mut player = Player::new(timeline);

@@ -10,11 +10,10 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use crossterm::event::{self, Event, KeyCode, KeyEventKind};
-use shearcell_daq::log::Tap;
+use shearcell_format::{PhiGeometry, Tap};
 
 use crate::dashboard::{draw, View};
 use crate::state::State;
-use shearcell_daq::sim_record::PhiGeometry;
 
 use crate::timeline::decode_record;
 

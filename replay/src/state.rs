@@ -5,9 +5,8 @@
 
 use std::collections::VecDeque;
 
-use shearcell_daq::schema::{SimDiagnostics, SimParticles};
-
-use shearcell_daq::sim_record::PhiGeometry;
+use shearcell_format::messages::{RigState, SimDiagnostics, SimParticles};
+use shearcell_format::{PhaseEvent, PhaseKind, PhiGeometry};
 
 use crate::timeline::Record;
 
@@ -45,7 +44,7 @@ pub struct State {
     /// Whether the compression boundary is clamped.
     pub clamped: bool,
     /// The rig's last state report (interlock, link counters).
-    pub rig: shearcell_daq::schema::RigState,
+    pub rig: RigState,
     /// Shear drive speed, m/s.
     pub drive_m_per_s: f64,
     /// Φ when shear started, and the running mean of Φ since.
@@ -134,24 +133,24 @@ impl State {
                     self.loop_now.push((p.pressure_n_per_m, f));
                 }
             }
-            Record::Phase(e) => match e.event.as_str() {
-                "start" => {
-                    if e.phase == "compress" {
+            Record::Phase(e) => match e.event {
+                PhaseEvent::Start => {
+                    if e.phase == PhaseKind::Compress {
                         self.loop_before = std::mem::take(&mut self.loop_now);
                     }
-                    if e.phase == "shear" {
+                    if e.phase == PhaseKind::Shear {
                         // The sensor reads δ from the shear's start.
                         self.displacement_zero = None;
                         let before = self.last_gap().and_then(|g| phi.and_then(|s| s.phi(g)));
                         self.shear_phi = before.map(|b| (b, 0.0, 0));
                     }
-                    self.phase = Some((e.phase.clone(), e.cycle, e.t_s));
+                    self.phase = Some((e.phase.to_string(), e.cycle, e.t_s));
                 }
-                "step" => {
+                PhaseEvent::Step => {
                     self.steps += 1;
                     self.unsettled += usize::from(!e.settled);
                 }
-                _ => {}
+                PhaseEvent::End => {}
             },
             Record::Rig(s) => {
                 self.clamped = s.compression_clamped;

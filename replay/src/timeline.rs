@@ -1,13 +1,14 @@
 //! A recorded run as a time-ordered list of records on the rig's clock, for playback.
 
-use shearcell_daq::log::Log;
-use shearcell_daq::schema::{
-    DisplacementBatch, Pressure, ProtocolPhase, RigState, ShearDrive, SimDiagnostics, SimParticles,
-    StagePosition, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE, RIG_STATE, SHEAR_DRIVE, SIM_DIAGNOSTICS,
-    SIM_PARTICLES, STAGE_POSITION,
+use shearcell_format::messages::{
+    decode, DisplacementBatch, Pressure, ProtocolPhase, RigState, ShearDrive, SimDiagnostics,
+    SimParticles, StagePosition, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE, RIG_STATE, SHEAR_DRIVE,
+    SIM_DIAGNOSTICS, SIM_PARTICLES, STAGE_POSITION,
 };
-use shearcell_daq::sim_record::PhiGeometry;
-use shearcell_daq::DaqError;
+use shearcell_format::metadata::{ProtocolSummary, SampleMeta, PROTOCOL};
+use shearcell_format::{Log, PhaseEvent, PhiGeometry};
+
+use crate::error::Result;
 
 /// One record of the run.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,33 +50,17 @@ pub struct Timeline {
     pub truncated: Option<String>,
 }
 
-fn decode<T: serde::de::DeserializeOwned>(
-    source: &str,
-    topic: &str,
-    data: &[u8],
-) -> Result<T, DaqError> {
-    serde_json::from_slice(data).map_err(|e| DaqError::Message {
-        path: source.to_string(),
-        topic: topic.to_string(),
-        message: e.to_string(),
-    })
-}
-
 /// One logged message as a record with its time; None for topics playback does not use.
-pub fn decode_record(
-    source: &str,
-    topic: &str,
-    d: &[u8],
-) -> Result<Option<(f64, Record)>, DaqError> {
+pub fn decode_record(source: &str, topic: &str, d: &[u8]) -> Result<Option<(f64, Record)>> {
     let r = match topic {
-        DISPLACEMENT => Record::Displacement(decode(source, DISPLACEMENT, d)?),
-        STAGE_POSITION => Record::Gap(decode(source, STAGE_POSITION, d)?),
-        PRESSURE => Record::Pressure(decode(source, PRESSURE, d)?),
-        PROTOCOL_PHASE => Record::Phase(decode(source, PROTOCOL_PHASE, d)?),
-        RIG_STATE => Record::Rig(decode(source, RIG_STATE, d)?),
-        SHEAR_DRIVE => Record::Drive(decode(source, SHEAR_DRIVE, d)?),
-        SIM_PARTICLES => Record::Particles(decode(source, SIM_PARTICLES, d)?),
-        SIM_DIAGNOSTICS => Record::Diagnostics(decode(source, SIM_DIAGNOSTICS, d)?),
+        DISPLACEMENT => Record::Displacement(decode(source, d)?),
+        STAGE_POSITION => Record::Gap(decode(source, d)?),
+        PRESSURE => Record::Pressure(decode(source, d)?),
+        PROTOCOL_PHASE => Record::Phase(decode(source, d)?),
+        RIG_STATE => Record::Rig(decode(source, d)?),
+        SHEAR_DRIVE => Record::Drive(decode(source, d)?),
+        SIM_PARTICLES => Record::Particles(decode(source, d)?),
+        SIM_DIAGNOSTICS => Record::Diagnostics(decode(source, d)?),
         _ => return Ok(None),
     };
     let t = match &r {
@@ -93,7 +78,7 @@ pub fn decode_record(
 
 impl Timeline {
     /// The records of `log` (read from `source`), in time order.
-    pub fn from_log(log: &Log, source: &str) -> Result<Timeline, DaqError> {
+    pub fn from_log(log: &Log, source: &str) -> Result<Timeline> {
         let mut records = Vec::with_capacity(log.messages.len());
         for m in &log.messages {
             records.extend(decode_record(source, &m.topic, &m.data)?);
@@ -101,43 +86,23 @@ impl Timeline {
         // Stable: records of one instant keep the order they were written in.
         records.sort_by(|a, b| a.0.total_cmp(&b.0));
         let end_s = records.last().map_or(0.0, |r| r.0);
-        let protocol: Option<toml::Table> = log
-            .metadata("protocol")
+        // What playback shows of the protocol and the sample, where the records give it: a
+        // record that does not read costs its fields, not the replay.
+        let protocol = log
+            .metadata(PROTOCOL)
             .and_then(|m| m.get("text"))
-            .and_then(|t| t.parse().ok());
-        let get = |table: &str, key: &str| {
-            protocol
-                .as_ref()
-                .and_then(|p| p.get(table))
-                .and_then(|t| t.get(key))
-                .cloned()
-        };
-        let sample = |key: &str| -> Option<f64> {
-            log.metadata("sample")
-                .and_then(|m| m.get(key))
-                .and_then(|v| v.parse().ok())
-        };
-        let phi = match (
-            sample("grain_area_m2"),
-            sample("free_width_m"),
-            sample("gap_offset_m"),
-        ) {
-            (Some(grain_area_m2), Some(free_width_m), Some(gap_offset_m)) => Some(PhiGeometry {
-                grain_area_m2,
-                free_width_m,
-                gap_offset_m,
-            }),
-            _ => None,
-        };
+            .and_then(|t| ProtocolSummary::parse(t).ok())
+            .unwrap_or_default();
+        let phi = log
+            .record::<SampleMeta>()
+            .and_then(|r| r.ok())
+            .and_then(|s| s.phi_geometry());
         Ok(Timeline {
             source: source.to_string(),
             records,
             end_s,
-            cycles: get("training", "cycles")
-                .and_then(|v| v.as_integer())
-                .and_then(|v| u32::try_from(v).ok()),
-            shear_duration_s: get("shear", "duration_s")
-                .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64))),
+            cycles: protocol.training.cycles,
+            shear_duration_s: protocol.shear.duration_s,
             phi,
             truncated: log.truncated.clone(),
         })
@@ -148,7 +113,9 @@ impl Timeline {
         self.records
             .iter()
             .filter_map(|(t, r)| match r {
-                Record::Phase(e) if e.event == "start" => Some((*t, e.phase.clone(), e.cycle)),
+                Record::Phase(e) if e.event == PhaseEvent::Start => {
+                    Some((*t, e.phase.to_string(), e.cycle))
+                }
                 _ => None,
             })
             .collect()

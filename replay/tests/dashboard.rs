@@ -239,7 +239,7 @@ fn a_lagging_live_view_drops_its_messages_never_the_recordings() {
         position_m: 0.1,
     });
     assert!(
-        matches!(stopped, Err(shearcell_daq::DaqError::Stopped { .. })),
+        matches!(stopped, Err(shearcell_format::LogError::Stopped { .. })),
         "{stopped:?}"
     );
     log.finish().unwrap();

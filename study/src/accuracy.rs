@@ -362,7 +362,7 @@ fn run_protocol(
         return Ok(Measured::refused(id, wall_s, e.to_string()));
     }
     std::fs::rename(&partial, &path).map_err(io(&path))?;
-    let loaded = shearcell_replay::runs::load_run(&path, None).map_err(|e| e.to_string())?;
+    let loaded = shearcell_analysis::load_run(&path, None).map_err(|e| e.to_string())?;
     let r = loaded.run;
     let shear = r.shear.as_ref();
     Ok(Measured {

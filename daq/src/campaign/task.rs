@@ -2,7 +2,6 @@
 //! branching from a snapshot. Each writes its log and a JSON summary of what the run measured
 //! directly (the analysis computes the rest from the logs).
 
-use std::collections::BTreeMap;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -18,6 +17,7 @@ use crate::rig::dem::DemRig;
 use crate::rig::Rig;
 use crate::schema::{SimDiagnostics, StagePosition, SIM_DIAGNOSTICS, STAGE_POSITION};
 use crate::sim_record::{create_run_log, ProtocolSource};
+use shearcell_format::metadata::{CampaignMeta, CampaignTask};
 
 /// One training cycle at its two turning points.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -98,37 +98,24 @@ pub fn read_summary<T: for<'de> Deserialize<'de>>(path: &std::path::Path) -> Res
 }
 
 /// The campaign metadata record of a task's log.
-fn campaign_metadata(
-    c: &Campaign,
-    t: &Trajectory,
-    role: &str,
-    m: Option<&Measurement>,
-) -> BTreeMap<String, String> {
-    let s = |v: &str| v.to_string();
-    let mut e = BTreeMap::from([
-        (s("name"), c.spec.name.clone()),
-        (s("file"), c.file.display().to_string()),
-        (s("role"), s(role)),
-        (s("trajectory"), t.id.clone()),
-        (s("realization"), t.realization.to_string()),
-        (s("seed"), t.seed.to_string()),
-    ]);
-    if let Some(mu) = t.friction {
-        e.insert(s("friction_coefficient"), mu.to_string());
+fn campaign_metadata(c: &Campaign, t: &Trajectory, m: Option<&Measurement>) -> CampaignMeta {
+    CampaignMeta {
+        name: c.spec.name.clone(),
+        file: c.file.display().to_string(),
+        trajectory: t.id.clone(),
+        realization: t.realization,
+        seed: t.seed,
+        friction_coefficient: t.friction,
+        task: match m {
+            Some(m) => CampaignTask::Measurement {
+                id: m.id.clone(),
+                n: m.n,
+                shear_rate_per_s: m.shear_rate_per_s,
+                working_pressure_n_per_m: m.working_pressure_n_per_m,
+            },
+            None => CampaignTask::Training { cycles: t.cycles },
+        },
     }
-    if let Some(m) = m {
-        e.insert(s("measurement"), m.id.clone());
-        e.insert(s("n"), m.n.to_string());
-        e.insert(s("branch_after_cycles"), (m.n - 1).to_string());
-        e.insert(s("shear_rate_per_s"), m.shear_rate_per_s.to_string());
-        e.insert(
-            s("working_pressure_n_per_m"),
-            m.working_pressure_n_per_m.to_string(),
-        );
-    } else {
-        e.insert(s("cycles"), t.cycles.to_string());
-    }
-    e
 }
 
 /// Open a task's log (at its `.partial`) with the scene and protocol as this task runs them.
@@ -152,12 +139,7 @@ fn open_log(
             text: &protocol_text,
         }),
     )?;
-    let role = if m.is_some() {
-        "measurement"
-    } else {
-        "training"
-    };
-    log.write_metadata("campaign", &campaign_metadata(c, t, role, m))?;
+    log.write_record(&campaign_metadata(c, t, m))?;
     log.flush()?;
     Ok(log)
 }
@@ -186,7 +168,7 @@ pub fn train(c: &Campaign, t: &Trajectory, out: &Layout) -> Result<TrainingSumma
         layout::commit(&file)
     };
     let end = Campaign::branch_phase(t.cycles);
-    let result = (|| {
+    let result = (|| -> Result<()> {
         for phase in &protocol.plan[..end] {
             execute_phases(
                 &protocol,

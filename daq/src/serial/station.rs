@@ -795,36 +795,24 @@ pub fn create_cell_log(
     config_text: &str,
     protocol: &crate::sim_record::ProtocolSource<'_>,
 ) -> Result<crate::log::LogWriter> {
-    use std::collections::BTreeMap;
+    use shearcell_format::metadata::{RunMeta, SampleMeta, SourceText, RIG};
     crate::sim_record::create_log_with(path, Some(protocol), |log, run_id, start| {
-        let s = |v: &str| v.to_string();
-        log.write_metadata(
-            "run",
-            &BTreeMap::from([
-                (s("id"), s(run_id)),
-                (s("start_unix_nanos"), start.to_string()),
-                (s("software_version"), s(env!("CARGO_PKG_VERSION"))),
-                (s("rig_backend"), s("serial")),
-                (s("operator"), std::env::var("USER").unwrap_or_default()),
-                (s("notes"), config.name.clone()),
-            ]),
-        )?;
-        let mut sample = BTreeMap::new();
-        if let Some(geometry) = config.sample {
-            sample.insert(s("grain_area_m2"), geometry.grain_area_m2.to_string());
-            sample.insert(s("free_width_m"), geometry.free_width_m.to_string());
-            sample.insert(s("gap_offset_m"), geometry.gap_offset_m.to_string());
-            if let Some(mu) = geometry.friction_coefficient {
-                sample.insert(s("friction_coefficient"), mu.to_string());
-            }
-        }
-        log.write_metadata("sample", &sample)?;
-        log.write_metadata(
-            "rig",
-            &BTreeMap::from([
-                (s("source"), config.source.clone()),
-                (s("text"), s(config_text)),
-            ]),
-        )
+        log.write_record(&RunMeta {
+            id: run_id.to_string(),
+            start_unix_nanos: start,
+            software_version: env!("CARGO_PKG_VERSION").to_string(),
+            rig_backend: "serial".to_string(),
+            operator: std::env::var("USER").unwrap_or_default(),
+            notes: config.name.clone(),
+        })?;
+        let sample = config.sample.map_or_else(SampleMeta::default, |geometry| {
+            SampleMeta::of_geometry(geometry.phi_geometry(), geometry.friction_coefficient)
+        });
+        log.write_record(&sample)?;
+        let record = SourceText {
+            source: config.source.clone(),
+            text: config_text.to_string(),
+        };
+        Ok(log.write_metadata(RIG, &record.to_entries())?)
     })
 }
