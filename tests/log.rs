@@ -94,6 +94,25 @@ fn python_mcap_decodes_every_topic_schema_and_metadata_record_as_written() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// Every message of `log` validates against the JSON Schema its channel records (the schemas
+/// generated from the message types; Foxglove's own for `/sim/particles/scene`): a struct whose
+/// fields drift from its schema fails here.
+fn every_message_validates_against_its_channels_schema(log: &shearcell_daq::log::Log) {
+    assert!(log.channels.contains_key("/sim/particles/scene"));
+    for (topic, channel) in &log.channels {
+        let schema: serde_json::Value = serde_json::from_slice(&channel.schema).unwrap();
+        let validator = jsonschema::validator_for(&schema).unwrap();
+        for m in log.topic(topic) {
+            let message: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let errors: Vec<String> = validator
+                .iter_errors(&message)
+                .map(|e| e.to_string())
+                .collect();
+            assert!(errors.is_empty(), "{topic}: {errors:?}");
+        }
+    }
+}
+
 /// Decode `run` with python `mcap` and check it holds exactly what the Rust reader read: same
 /// topics and channels, the same messages in the same order at the same log times, the same
 /// metadata. Returns what python saw.
@@ -374,6 +393,7 @@ fn run_on_the_dem_rig_holds_each_pressure_step_at_equilibrium() {
         String::from_utf8_lossy(&result.stdout)
     );
     let log = read_log(&out).unwrap();
+    every_message_validates_against_its_channels_schema(&log);
     let value = |m: &shearcell_daq::log::LogMessage| {
         serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()
     };
