@@ -13,6 +13,7 @@ use std::io::Write;
 use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
 use shearcell_daq::log::{export, read_log};
 use shearcell_daq::{protocol, scene_run, session, DaqError};
+use shearcell_format::LogError;
 use shearcell_sim::{bench_scene, Scene, SimError};
 use shearcell_study::StudyError;
 
@@ -45,6 +46,9 @@ impl From<anyhow::Error> for Failure {
             || error
                 .downcast_ref::<DaqError>()
                 .is_some_and(DaqError::is_bad_input)
+            || error
+                .downcast_ref::<LogError>()
+                .is_some_and(LogError::is_bad_input)
             || error
                 .downcast_ref::<StudyError>()
                 .is_some_and(StudyError::is_bad_input);
@@ -481,15 +485,15 @@ fn analyze_runs(
     shearcell_analysis::Analysis,
     Vec<shearcell_analysis::RecordedRun>,
 )> {
-    let logs = shearcell_replay::runs::find_logs(paths)?;
+    let logs = shearcell_analysis::find_logs(paths)?;
     if logs.is_empty() {
         return Err(UsageError(format!("no .mcap log under {paths:?}")).into());
     }
     let mut runs = Vec::with_capacity(logs.len());
     for log in &logs {
-        let loaded = shearcell_replay::runs::load_run(log, window).map_err(|e| match e {
-            shearcell_replay::runs::LoadError::Log(e) => anyhow::Error::from(e),
-            shearcell_replay::runs::LoadError::Analysis(e) => UsageError(e.to_string()).into(),
+        let loaded = shearcell_analysis::load_run(log, window).map_err(|e| match e {
+            shearcell_analysis::LoadError::Log(e) => anyhow::Error::from(e),
+            shearcell_analysis::LoadError::Analysis(e) => UsageError(e.to_string()).into(),
         })?;
         if let Some(why) = &loaded.truncated {
             eprintln!(
@@ -556,7 +560,7 @@ fn replay(file: &Path, speed: f64) -> anyhow::Result<()> {
     }
     // Read (and refuse a bad log) before the terminal is taken over.
     shearcell_daq::log::read_log(file)?;
-    shearcell_replay::require_terminal().map_err(UsageError)?;
+    shearcell_replay::require_terminal().map_err(|e| UsageError(e.to_string()))?;
     shearcell_replay::app::replay(file, speed).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
@@ -600,14 +604,14 @@ fn export(file: &Path, topic: &str, format: ExportFormat) -> anyhow::Result<()> 
     let written =
         export::export(&log, &file.display().to_string(), topic, format, &mut out).map(|_| ());
     let flushed = written.and_then(|()| {
-        out.flush().map_err(|source| DaqError::Io {
+        out.flush().map_err(|source| LogError::Io {
             path: "<output>".to_string(),
             source,
         })
     });
     match flushed {
         // A reader that stopped early (`| head`) is not a failure.
-        Err(DaqError::Io { source, .. }) if source.kind() == std::io::ErrorKind::BrokenPipe => {
+        Err(LogError::Io { source, .. }) if source.kind() == std::io::ErrorKind::BrokenPipe => {
             Ok(())
         }
         other => Ok(other?),

@@ -138,7 +138,7 @@ pub fn run_scene(
                 file.display(),
                 summary.messages
             )),
-            Err(e) => errors.push(e),
+            Err(e) => errors.push(e.into()),
         }
     }
     if errors.is_empty() {

@@ -160,7 +160,7 @@ impl Session {
     /// finished whatever happened.
     pub fn run(mut self) -> Finished {
         let execution = executor::execute_safely(&self.protocol, self.rig.as_mut(), &mut self.log);
-        let log = self.log.finish();
+        let log = self.log.finish().map_err(DaqError::from);
         Finished {
             execution,
             log,

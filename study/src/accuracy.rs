@@ -392,17 +392,17 @@ fn run_protocol(
     let started = Instant::now();
     let run = shearcell_daq::executor::execute(&protocol, &mut rig, &mut log);
     let wall_s = started.elapsed().as_secs_f64();
-    log.finish().map_err(daq_error(id))?;
+    log.finish()
+        .map_err(|e| daq_error(id)(shearcell_daq::DaqError::from(e)))?;
     if let Err(e) = run {
         // An unstable run is a result of the study, not its failure.
         return Ok(Measured::refused(id, wall_s, e.to_string()));
     }
     std::fs::rename(&partial, &path).map_err(write_error(&path))?;
-    let loaded =
-        shearcell_replay::runs::load_run(&path, None).map_err(|source| StudyError::Load {
-            path: path.clone(),
-            source: Box::new(source),
-        })?;
+    let loaded = shearcell_analysis::load_run(&path, None).map_err(|source| StudyError::Load {
+        path: path.clone(),
+        source: Box::new(source),
+    })?;
     let r = loaded.run;
     let shear = r.shear.as_ref();
     Ok(Measured {

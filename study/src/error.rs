@@ -6,8 +6,8 @@
 
 use std::path::PathBuf;
 
+use shearcell_analysis::LoadError;
 use shearcell_daq::DaqError;
-use shearcell_replay::runs::LoadError;
 use shearcell_sim::SimError;
 
 /// What can go wrong running a study.

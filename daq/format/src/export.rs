@@ -2,9 +2,9 @@
 
 use std::io::Write;
 
-use super::reader::Log;
-use crate::error::{DaqError, Result};
-use crate::schema::{DisplacementBatch, Topic};
+use crate::error::{LogError, Result};
+use crate::messages::{DisplacementBatch, Topic};
+use crate::reader::Log;
 
 /// Output formats of [`export`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,17 +25,17 @@ pub fn export(
     out: &mut impl Write,
 ) -> Result<u64> {
     let Some(channel) = log.channels.get(topic) else {
-        return Err(DaqError::NoSuchTopic {
+        return Err(LogError::NoSuchTopic {
             path: path.to_string(),
             topic: topic.to_string(),
             available: log.channels.keys().cloned().collect::<Vec<_>>().join(", "),
         });
     };
-    let io = |source| DaqError::Io {
+    let io = |source| LogError::Io {
         path: "<output>".to_string(),
         source,
     };
-    let bad = |message: String| DaqError::Message {
+    let bad = |message: String| LogError::Message {
         path: path.to_string(),
         topic: topic.to_string(),
         message,

@@ -1,14 +1,18 @@
-//! Writing a log. One JSON channel per topic, created on first use; log time = run start + t_s.
+//! Writing a log over any `Write + Seek` (a file, a `Cursor<Vec<u8>>` in tests; a pipe through
+//! [`LogWriter::to_stream`]). One JSON channel per topic, created on first use; log time = run
+//! start + t_s.
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use super::reader::ChannelInfo;
-use crate::error::{DaqError, Result};
-use crate::schema::Topic;
+use crate::error::{io_error, mcap_error, LogError, Result};
+use crate::messages::{SimParticles, Topic};
+use crate::metadata::{Entries, MetadataRecord};
+use crate::reader::ChannelInfo;
+use crate::scene::SceneUpdate;
 
 /// How a log is written.
 #[derive(Debug, Clone, Copy)]
@@ -31,21 +35,9 @@ impl Default for LogOptions {
     }
 }
 
-/// An open log. Call [`LogWriter::finish`]; dropping it unfinished finishes it too but can only
-/// print an error.
-pub struct LogWriter {
-    path: String,
-    writer: Option<mcap::Writer<BufWriter<File>>>,
-    channels: BTreeMap<String, u16>,
-    options: LogOptions,
-    last_flush: Instant,
-    sequence: u32,
-    tap: Option<Tap>,
-}
-
 /// The recorder's live stream: called with each message's topic and JSON after it is written
-/// (the dashboard's feed). Its error stops the recording there (an e-stop from the dashboard);
-/// everything written so far stays in the file.
+/// (the dashboard's feed). Its error stops the recording there (an e-stop from the dashboard,
+/// [`LogError::Stopped`]); everything written so far stays in the file.
 pub type Tap = Box<dyn FnMut(&str, &[u8]) -> std::result::Result<(), String> + Send>;
 
 /// What a finished log holds.
@@ -57,19 +49,51 @@ pub struct LogSummary {
     pub chunks: u64,
 }
 
+/// An open log. Call [`LogWriter::finish`]; dropping it unfinished finishes it too but can only
+/// print an error.
+pub struct LogWriter<W: Write + Seek = BufWriter<File>> {
+    path: String,
+    writer: Option<mcap::Writer<W>>,
+    channels: BTreeMap<String, u16>,
+    options: LogOptions,
+    last_flush: Instant,
+    sequence: u32,
+    tap: Option<Tap>,
+}
+
 impl LogWriter {
     /// Create (or truncate) `path`.
     pub fn create(path: &Path, options: LogOptions) -> Result<LogWriter> {
         let name = path.display().to_string();
         let file = File::create(path).map_err(|source| io_error(&name, source))?;
+        LogWriter::new(BufWriter::new(file), &name, options)
+    }
+}
+
+impl<W: Write> LogWriter<mcap::write::NoSeek<W>> {
+    /// A log written to a stream that cannot seek (a pipe, a socket): the same records, each
+    /// chunk held in memory until it closes.
+    pub fn to_stream(w: W, name: &str, options: LogOptions) -> Result<Self> {
+        LogWriter::with(mcap::write::NoSeek::new(w), name, options, true)
+    }
+}
+
+impl<W: Write + Seek> LogWriter<W> {
+    /// A log written to `w`; `name` names it in errors.
+    pub fn new(w: W, name: &str, options: LogOptions) -> Result<LogWriter<W>> {
+        LogWriter::with(w, name, options, false)
+    }
+
+    fn with(w: W, name: &str, options: LogOptions, no_seek: bool) -> Result<LogWriter<W>> {
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(options.chunk_size))
             .profile("shearcell")
-            .create(BufWriter::new(file))
-            .map_err(|e| mcap_error(&name, e))?;
+            .disable_seeking(no_seek)
+            .create(w)
+            .map_err(|e| mcap_error(name, e))?;
         Ok(LogWriter {
-            path: name,
+            path: name.to_string(),
             writer: Some(writer),
             channels: BTreeMap::new(),
             options,
@@ -79,20 +103,25 @@ impl LogWriter {
         })
     }
 
-    fn mcap_err(&self, e: mcap::McapError) -> DaqError {
+    /// The log's wall-clock time of t_s = 0, ns since the Unix epoch.
+    pub fn start_unix_nanos(&self) -> u64 {
+        self.options.start_unix_nanos
+    }
+
+    fn mcap_err(&self, e: mcap::McapError) -> LogError {
         mcap_error(&self.path, e)
     }
 
-    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>> {
+    fn writer(&mut self) -> Result<&mut mcap::Writer<W>> {
         let path = self.path.clone();
-        self.writer.as_mut().ok_or(DaqError::Mcap {
+        self.writer.as_mut().ok_or(LogError::Mcap {
             path,
             message: "write after finish".to_string(),
         })
     }
 
-    /// Write a metadata record (run, sample, protocol, scene).
-    pub fn write_metadata(&mut self, name: &str, entries: &BTreeMap<String, String>) -> Result<()> {
+    /// Write a metadata record (run, sample, protocol, scene) from its entries.
+    pub fn write_metadata(&mut self, name: &str, entries: &Entries) -> Result<()> {
         let record = mcap::records::Metadata {
             name: name.to_string(),
             metadata: entries.clone(),
@@ -101,10 +130,15 @@ impl LogWriter {
         r.map_err(|e| self.mcap_err(e))
     }
 
+    /// Write a typed metadata record under its name.
+    pub fn write_record<R: MetadataRecord>(&mut self, record: &R) -> Result<()> {
+        self.write_metadata(R::NAME, &record.to_entries())
+    }
+
     /// Log a message on its topic at its device time. Refused: a NaN or infinite field (JSON
     /// has no such numbers), a negative time.
     pub fn log<T: Topic>(&mut self, message: &T) -> Result<()> {
-        let refuse = |what: String| DaqError::Message {
+        let refuse = |what: String| LogError::Message {
             path: self.path.clone(),
             topic: T::TOPIC.to_string(),
             message: what,
@@ -126,18 +160,29 @@ impl LogWriter {
             )));
         };
         let data = serde_json::to_vec(message).map_err(|e| refuse(e.to_string()))?;
-        let channel = ChannelInfo {
-            topic: T::TOPIC.to_string(),
-            schema_name: T::SCHEMA_NAME.to_string(),
-            schema_encoding: "jsonschema".to_string(),
-            schema: T::JSON_SCHEMA.as_bytes().to_vec(),
-            message_encoding: "json".to_string(),
-        };
-        self.write_raw(&channel, log_time, &data)?;
+        self.write_with(
+            T::TOPIC,
+            || ChannelInfo {
+                topic: T::TOPIC.to_string(),
+                schema_name: T::SCHEMA_NAME.to_string(),
+                schema_encoding: "jsonschema".to_string(),
+                schema: T::channel_schema(),
+                message_encoding: "json".to_string(),
+            },
+            log_time,
+            &data,
+        )?;
         match self.tap.as_mut() {
-            Some(tap) => tap(T::TOPIC, &data).map_err(|reason| DaqError::Stopped { reason }),
+            Some(tap) => tap(T::TOPIC, &data).map_err(|reason| LogError::Stopped { reason }),
             None => Ok(()),
         }
+    }
+
+    /// Log a picture of the packing: `/sim/particles` (what the analysis and the dashboard
+    /// read) and `/sim/particles/scene` (the same disks for Foxglove's 3D panel).
+    pub fn log_particles(&mut self, particles: &SimParticles) -> Result<()> {
+        self.log(particles)?;
+        self.log(&SceneUpdate::packing(particles))
     }
 
     /// Send every message from now on to `tap` too (see [`Tap`]).
@@ -152,11 +197,24 @@ impl LogWriter {
         log_time_nanos: u64,
         data: &[u8],
     ) -> Result<()> {
+        self.write_with(&channel.topic, || channel.clone(), log_time_nanos, data)
+    }
+
+    /// Write an encoded message on `topic`, adding its channel (`channel()`, asked only then)
+    /// the first time.
+    fn write_with(
+        &mut self,
+        topic: &str,
+        channel: impl FnOnce() -> ChannelInfo,
+        log_time_nanos: u64,
+        data: &[u8],
+    ) -> Result<()> {
         // Close the chunk first if it is due, so that what was written before is safe now.
         self.flush_if_due()?;
-        let id = match self.channels.get(&channel.topic) {
+        let id = match self.channels.get(topic) {
             Some(&id) => id,
             None => {
+                let channel = channel();
                 let w = self.writer()?;
                 let schema = w.add_schema(
                     &channel.schema_name,
@@ -172,7 +230,7 @@ impl LogWriter {
                     )
                 });
                 let id = id.map_err(|e| self.mcap_err(e))?;
-                self.channels.insert(channel.topic.clone(), id);
+                self.channels.insert(topic.to_string(), id);
                 id
             }
         };
@@ -206,77 +264,43 @@ impl LogWriter {
 
     /// Finish the file: last chunk, summary, indexes, footer.
     pub fn finish(mut self) -> Result<LogSummary> {
-        self.finish_inner()
+        self.finish_inner().map(|(summary, _)| summary)
     }
 
-    fn finish_inner(&mut self) -> Result<LogSummary> {
+    /// Finish, and hand back the writer (a `Cursor<Vec<u8>>`'s bytes, say).
+    pub fn finish_into_inner(mut self) -> Result<(LogSummary, W)> {
+        let (summary, w) = self.finish_inner()?;
+        w.ok_or_else(|| LogError::Mcap {
+            path: self.path.clone(),
+            message: "already finished".to_string(),
+        })
+        .map(|w| (summary, w))
+    }
+
+    fn finish_inner(&mut self) -> Result<(LogSummary, Option<W>)> {
         let Some(mut w) = self.writer.take() else {
-            return Err(DaqError::Mcap {
+            return Err(LogError::Mcap {
                 path: self.path.clone(),
                 message: "already finished".to_string(),
             });
         };
         let summary = w.finish().map_err(|e| self.mcap_err(e))?;
         let mut inner = w.into_inner();
-        std::io::Write::flush(&mut inner).map_err(|source| io_error(&self.path, source))?;
+        inner
+            .flush()
+            .map_err(|source| io_error(&self.path, source))?;
         let stats = summary.stats.unwrap_or_default();
-        Ok(LogSummary {
-            messages: stats.message_count,
-            chunks: u64::from(stats.chunk_count),
-        })
+        Ok((
+            LogSummary {
+                messages: stats.message_count,
+                chunks: u64::from(stats.chunk_count),
+            },
+            Some(inner),
+        ))
     }
 }
 
-/// An MCAP error writing `path`. mcap reports every I/O failure as "I/O error from writing, or
-/// reading a compression stream": the underlying error is looked at so that a full disk says so.
-pub(crate) fn mcap_error(path: &str, e: mcap::McapError) -> DaqError {
-    match e {
-        mcap::McapError::Io(source) => io_error(path, source),
-        e => DaqError::Mcap {
-            path: path.to_string(),
-            message: e.to_string(),
-        },
-    }
-}
-
-/// An I/O error writing `path`, a full disk named as [`DaqError::DiskFull`].
-pub(crate) fn io_error(path: &str, source: std::io::Error) -> DaqError {
-    if is_disk_full(&source) {
-        DaqError::DiskFull {
-            path: path.to_string(),
-        }
-    } else {
-        DaqError::Io {
-            path: path.to_string(),
-            source,
-        }
-    }
-}
-
-/// ENOSPC (28 on Linux and macOS) or a quota, also when wrapped in another I/O error (a
-/// compression stream's).
-fn is_disk_full(e: &std::io::Error) -> bool {
-    const ENOSPC: i32 = 28;
-    let mut e = e;
-    loop {
-        if matches!(
-            e.kind(),
-            std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded
-        ) || (cfg!(unix) && e.raw_os_error() == Some(ENOSPC))
-        {
-            return true;
-        }
-        match e
-            .get_ref()
-            .and_then(|inner| inner.downcast_ref::<std::io::Error>())
-        {
-            Some(inner) => e = inner,
-            None => return false,
-        }
-    }
-}
-
-impl Drop for LogWriter {
+impl<W: Write + Seek> Drop for LogWriter<W> {
     fn drop(&mut self) {
         if self.writer.is_some() {
             if let Err(e) = self.finish_inner() {

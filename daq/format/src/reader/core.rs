@@ -1,93 +1,15 @@
-//! Reading a log, whole, truncated or corrupt.
-//!
-//! Every length in the file is untrusted: a record's length is checked against the bytes left in
-//! the file, and every string, map and byte-array length inside a record against the record,
-//! before anything is allocated for it. After a corrupt record the reader scans forward to the
-//! next chunk whose CRC holds (resynchronisation), so one bad byte costs one chunk, not the rest
-//! of the file.
+//! The reading algorithm behind [`super::LogParser`] and [`super::SalvageParser`]: the
+//! summary, the linear walk with its resynchronisation, the salvage, every length checked. It
+//! reads only through [`Source::read_at`], which waits for the parser's caller to hand the bytes
+//! over: no I/O here.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::{Read, Seek, SeekFrom};
-use std::path::Path;
+use std::io::Read;
 
 use mcap::records::{op, Record};
 
-use crate::error::{DaqError, Result};
-
-/// The channel a message came on.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ChannelInfo {
-    /// Topic.
-    pub topic: String,
-    /// Schema name.
-    pub schema_name: String,
-    /// Schema encoding (`jsonschema`).
-    pub schema_encoding: String,
-    /// Schema text.
-    pub schema: Vec<u8>,
-    /// Message encoding (`json`).
-    pub message_encoding: String,
-}
-
-/// One message.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LogMessage {
-    /// Its topic.
-    pub topic: String,
-    /// MCAP log time, ns.
-    pub log_time_nanos: u64,
-    /// The encoded message (JSON).
-    pub data: Vec<u8>,
-}
-
-/// Everything readable in a log file.
-#[derive(Debug, Clone, Default)]
-pub struct Log {
-    /// Channels by topic.
-    pub channels: BTreeMap<String, ChannelInfo>,
-    /// Messages in file order.
-    pub messages: Vec<LogMessage>,
-    /// Metadata records: name and entries.
-    pub metadata: Vec<(String, BTreeMap<String, String>)>,
-    /// Why the file ends early, if it does: it was read up to its last complete chunk.
-    pub truncated: Option<String>,
-}
-
-impl Log {
-    /// The messages of one topic.
-    pub fn topic<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a LogMessage> + 'a {
-        self.messages.iter().filter(move |m| m.topic == topic)
-    }
-    /// The entries of the metadata record `name`.
-    pub fn metadata(&self, name: &str) -> Option<&BTreeMap<String, String>> {
-        self.metadata
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, e)| e)
-    }
-}
-
-/// A stretch of the file that could not be read, and why.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Skipped {
-    /// First byte skipped.
-    pub start: u64,
-    /// One past the last byte skipped.
-    pub end: u64,
-    /// What was wrong at `start`.
-    pub why: String,
-}
-
-/// What [`salvage`] read of a damaged log.
-#[derive(Debug, Clone, Default)]
-pub struct Salvage {
-    /// Everything readable, messages in file order.
-    pub log: Log,
-    /// How many messages the file says it holds (its summary statistics), if readable.
-    pub claimed: Option<u64>,
-    /// The byte ranges of the data section that were unreadable.
-    pub skipped: Vec<Skipped>,
-}
+use super::{ChannelInfo, Log, LogMessage, ReadEvent, Salvage, Skipped, Source};
+use crate::error::{LogError, Result};
 
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 /// Opcode and length prefix of every record.
@@ -101,69 +23,20 @@ const CHUNK_HEAD: usize = CHUNK_FIXED + 4 + 8;
 /// no more: a corrupt uncompressed size cannot make the reader allocate beyond it.
 const INFLATE_SLACK: u64 = 64 << 20;
 
-/// What a pass over a log's records reports to its caller, record by record.
-pub trait Visitor {
-    /// A metadata record.
-    fn metadata(&mut self, name: &str, entries: &BTreeMap<String, String>) -> Result<()>;
-    /// A channel, before its first message.
-    fn channel(&mut self, _info: &ChannelInfo) -> Result<()> {
-        Ok(())
-    }
-    /// A message, in file order.
-    fn message(&mut self, topic: &str, log_time_nanos: u64, data: &[u8]) -> Result<()>;
-}
-
-/// Collects everything into a [`Log`].
-struct Collect<'a>(&'a mut Log);
-
-impl Visitor for Collect<'_> {
-    fn metadata(&mut self, name: &str, entries: &BTreeMap<String, String>) -> Result<()> {
-        self.0.metadata.push((name.to_string(), entries.clone()));
-        Ok(())
-    }
-    fn channel(&mut self, info: &ChannelInfo) -> Result<()> {
-        self.0
-            .channels
-            .entry(info.topic.clone())
-            .or_insert_with(|| info.clone());
-        Ok(())
-    }
-    fn message(&mut self, topic: &str, log_time_nanos: u64, data: &[u8]) -> Result<()> {
-        self.0.messages.push(LogMessage {
-            topic: topic.to_string(),
-            log_time_nanos,
-            data: data.to_vec(),
-        });
-        Ok(())
-    }
-}
-
-/// Read `path`. A file cut short (a killed recorder, a full disk) is read up to its last complete
-/// chunk, and [`Log::truncated`] says why it ends. Corrupt bytes cost the chunk they fall in
-/// (chunk CRCs are checked before a chunk's messages are taken): the read goes on at the next
-/// intact chunk and [`Log::truncated`] names the bytes skipped. Never a panic.
-pub fn read_log(path: &Path) -> Result<Log> {
-    let mut log = Log::default();
-    log.truncated = stream_log(path, &mut Collect(&mut log))?;
-    Ok(log)
-}
-
-/// Pass every record of `path` to `visitor`, reading the file piece by piece (memory bounded by
-/// the largest chunk, whatever the file's size). Returns why the file is incomplete, if it is
-/// (read as far as it is readable, as [`read_log`]); a visitor's error ends the pass with it.
-pub fn stream_log(path: &Path, visitor: &mut dyn Visitor) -> Result<Option<String>> {
-    let (mut file, magic) = LogFile::open(path)?;
-    if !magic {
+/// The linear pass ([`super::LogParser`]): every record in file order to the parser's caller.
+pub(super) async fn stream(mut file: Core) -> Result<Option<String>> {
+    if !file.magic().await {
         return Err(file.not_a_log("the MCAP magic bytes are missing"));
     }
-    guarded(&file.name.clone(), || {
-        let mut channels = Channels::default();
-        let summary = file.summary()?;
-        if let Some(s) = &summary {
-            s.items.iter().for_each(|item| channels.add(item));
-        }
-        let mut dropped = 0u64;
-        let walk = file.walk(&BTreeMap::new(), &mut |_, _, found| {
+    let mut channels = Channels::default();
+    let summary = file.summary().await?;
+    if let Some(s) = &summary {
+        s.items.iter().for_each(|item| channels.add(item));
+    }
+    let mut dropped = 0u64;
+    let source = file.source.clone();
+    let walk = file
+        .walk(&BTreeMap::new(), &mut |_, _, found| {
             let Found::Items(items) = found else {
                 return Ok(());
             };
@@ -172,7 +45,7 @@ pub fn stream_log(path: &Path, visitor: &mut dyn Visitor) -> Result<Option<Strin
                 match item {
                     Item::Channel { id, .. } => {
                         if let Some(info) = channels.first_sight(id) {
-                            visitor.channel(info)?;
+                            source.emit(ReadEvent::Channel(info.clone()));
                         }
                     }
                     Item::Message {
@@ -181,137 +54,132 @@ pub fn stream_log(path: &Path, visitor: &mut dyn Visitor) -> Result<Option<Strin
                         data,
                     } => {
                         if let Some(info) = channels.first_sight(channel_id) {
-                            visitor.channel(info)?;
+                            source.emit(ReadEvent::Channel(info.clone()));
                         }
                         match channels.info(channel_id) {
-                            Some(info) => visitor.message(&info.topic, log_time, &data)?,
+                            Some(info) => source.emit(ReadEvent::Message(LogMessage {
+                                topic: info.topic.clone(),
+                                log_time_nanos: log_time,
+                                data,
+                            })),
                             None => dropped += 1,
                         }
                     }
-                    Item::Metadata { name, entries } => visitor.metadata(&name, &entries)?,
+                    Item::Metadata { name, entries } => {
+                        source.emit(ReadEvent::Metadata { name, entries });
+                    }
                     Item::Schema { .. } => {}
                 }
             }
             Ok(())
-        })?;
-        let mut why: Vec<String> = Vec::new();
-        if let Some(e) = &walk.read_error {
-            why.push(e.clone());
-        }
-        why.extend(walk.skipped.iter().map(describe));
-        if dropped > 0 {
-            why.push(format!("{dropped} messages on unknown channels dropped"));
-        }
-        if why.is_empty() && !(walk.finished && file.ends_with_magic()?) {
-            why.push("the file has no footer: the writer did not finish it".to_string());
-        }
-        Ok((!why.is_empty()).then(|| why.join("; ")))
-    })
+        })
+        .await?;
+    let mut why: Vec<String> = Vec::new();
+    if let Some(e) = &walk.read_error {
+        why.push(e.clone());
+    }
+    why.extend(walk.skipped.iter().map(describe));
+    if dropped > 0 {
+        why.push(format!("{dropped} messages on unknown channels dropped"));
+    }
+    if why.is_empty() && !(walk.finished && file.ends_with_magic().await?) {
+        why.push("the file has no footer: the writer did not finish it".to_string());
+    }
+    Ok((!why.is_empty()).then(|| why.join("; ")))
 }
 
-/// Read everything recoverable of `path`, however damaged: the chunks its chunk index points to
-/// where the summary is intact, and every chunk a forward scan finds, each taken only if its CRC
-/// holds. Schemas and channels are taken wherever found (the summary repeats them), metadata from
-/// the data section and the metadata index. A bad magic is tolerated; a file where nothing at all
-/// is readable is refused as [`DaqError::NotALog`].
-pub fn salvage(path: &Path) -> Result<Salvage> {
-    let (mut file, magic) = LogFile::open(path)?;
+/// The salvage ([`super::SalvageParser`]): the chunks the chunk index points to where the
+/// summary is intact, and every chunk a forward scan finds, each taken only if its CRC holds.
+/// Schemas and channels are taken wherever found (the summary repeats them), metadata from the
+/// data section and the metadata index. A bad magic is tolerated; a file where nothing at all is
+/// readable is refused as [`LogError::NotALog`].
+pub(super) async fn salvage(mut file: Core) -> Result<Salvage> {
+    let magic = file.magic().await;
     let name = file.name.clone();
-    let io = |source| DaqError::Io {
+    let io = |source| LogError::Io {
         path: name.clone(),
         source,
     };
-    guarded(&name, || {
-        let summary = file.summary()?.unwrap_or_default();
-        let mut found: BTreeMap<u64, (u64, Vec<Item>)> = BTreeMap::new();
-        // A chunk the index points to in vain is not reported here: if its bytes are bad, the
-        // linear pass below fails there too and says why.
-        for &offset in &summary.chunks {
-            if let Ok((Found::Items(items), end)) = file.record_at(offset, true).map_err(io)? {
+    let summary = file.summary().await?.unwrap_or_default();
+    let mut found: BTreeMap<u64, (u64, Vec<Item>)> = BTreeMap::new();
+    // A chunk the index points to in vain is not reported here: if its bytes are bad, the
+    // linear pass below fails there too and says why.
+    for &offset in &summary.chunks {
+        if let Ok((Found::Items(items), end)) = file.record_at(offset, true).await.map_err(io)? {
+            found.insert(offset, (end, items));
+        }
+    }
+    for &offset in &summary.metadata {
+        if let Ok((Found::Items(items), end)) = file.record_at(offset, false).await.map_err(io)? {
+            if matches!(items.as_slice(), [Item::Metadata { .. }]) {
                 found.insert(offset, (end, items));
             }
         }
-        for &offset in &summary.metadata {
-            if let Ok((Found::Items(items), end)) = file.record_at(offset, false).map_err(io)? {
-                if matches!(items.as_slice(), [Item::Metadata { .. }]) {
-                    found.insert(offset, (end, items));
-                }
-            }
-        }
-        let known: BTreeMap<u64, u64> = found.iter().map(|(&o, &(e, _))| (o, e)).collect();
-        let walk = file.walk(&known, &mut |offset, end, found_here| {
+    }
+    let known: BTreeMap<u64, u64> = found.iter().map(|(&o, &(e, _))| (o, e)).collect();
+    let walk = file
+        .walk(&known, &mut |offset, end, found_here| {
             if let Found::Items(items) = found_here {
                 found.insert(offset, (end, items));
             }
             Ok(())
-        })?;
-        let data_end = summary.start.unwrap_or(file.len);
-        let mut skipped = Vec::new();
-        for gap in &walk.skipped {
-            uncovered(gap, &found, data_end, &mut skipped);
-        }
-
-        let mut channels = Channels::default();
-        summary.items.iter().for_each(|item| channels.add(item));
-        found
-            .values()
-            .flat_map(|(_, items)| items)
-            .for_each(|item| channels.add(item));
-        let mut log = Log::default();
-        let mut dropped = 0u64;
-        for item in found.into_values().flat_map(|(_, items)| items) {
-            match item {
-                Item::Message {
-                    channel_id,
-                    log_time,
-                    data,
-                } => match channels.info(channel_id) {
-                    Some(info) => {
-                        log.channels
-                            .entry(info.topic.clone())
-                            .or_insert_with(|| info.clone());
-                        log.messages.push(LogMessage {
-                            topic: info.topic.clone(),
-                            log_time_nanos: log_time,
-                            data,
-                        });
-                    }
-                    None => dropped += 1,
-                },
-                Item::Metadata { name, entries } => log.metadata.push((name, entries)),
-                Item::Schema { .. } | Item::Channel { .. } => {}
-            }
-        }
-        if !magic && log.messages.is_empty() && log.metadata.is_empty() {
-            return Err(file.not_a_log("the MCAP magic bytes are missing"));
-        }
-        let mut why: Vec<String> = skipped.iter().map(describe).collect();
-        if let Some(e) = walk.read_error {
-            why.push(e);
-        }
-        if dropped > 0 {
-            why.push(format!("{dropped} messages on unknown channels dropped"));
-        }
-        if why.is_empty() && summary.start.is_none() {
-            why.push("the file has no footer: the writer did not finish it".to_string());
-        }
-        log.truncated = (!why.is_empty()).then(|| why.join("; "));
-        Ok(Salvage {
-            log,
-            claimed: summary.message_count,
-            skipped,
         })
-    })
-}
+        .await?;
+    let data_end = summary.start.unwrap_or(file.len);
+    let mut skipped = Vec::new();
+    for gap in &walk.skipped {
+        uncovered(gap, &found, data_end, &mut skipped);
+    }
 
-/// The MCAP parser is third-party code reading untrusted bytes: should it panic despite the
-/// length checks, that becomes an error naming the file, not a crashed station.
-fn guarded<T>(name: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|_| {
-        Err(DaqError::NotALog {
-            path: name.to_string(),
-            message: "the MCAP parser failed on corrupt data".to_string(),
-        })
+    let mut channels = Channels::default();
+    summary.items.iter().for_each(|item| channels.add(item));
+    found
+        .values()
+        .flat_map(|(_, items)| items)
+        .for_each(|item| channels.add(item));
+    let mut log = Log::default();
+    let mut dropped = 0u64;
+    for item in found.into_values().flat_map(|(_, items)| items) {
+        match item {
+            Item::Message {
+                channel_id,
+                log_time,
+                data,
+            } => match channels.info(channel_id) {
+                Some(info) => {
+                    log.channels
+                        .entry(info.topic.clone())
+                        .or_insert_with(|| info.clone());
+                    log.messages.push(LogMessage {
+                        topic: info.topic.clone(),
+                        log_time_nanos: log_time,
+                        data,
+                    });
+                }
+                None => dropped += 1,
+            },
+            Item::Metadata { name, entries } => log.metadata.push((name, entries)),
+            Item::Schema { .. } | Item::Channel { .. } => {}
+        }
+    }
+    if !magic && log.messages.is_empty() && log.metadata.is_empty() {
+        return Err(file.not_a_log("the MCAP magic bytes are missing"));
+    }
+    let mut why: Vec<String> = skipped.iter().map(describe).collect();
+    if let Some(e) = walk.read_error {
+        why.push(e);
+    }
+    if dropped > 0 {
+        why.push(format!("{dropped} messages on unknown channels dropped"));
+    }
+    if why.is_empty() && summary.start.is_none() {
+        why.push("the file has no footer: the writer did not finish it".to_string());
+    }
+    log.truncated = (!why.is_empty()).then(|| why.join("; "));
+    Ok(Salvage {
+        log,
+        claimed: summary.message_count,
+        skipped,
     })
 }
 
@@ -481,96 +349,71 @@ struct Walk {
     read_error: Option<String>,
 }
 
-/// A log file read by offset, every length checked against its size.
-struct LogFile {
-    file: std::io::BufReader<std::fs::File>,
-    /// Where the buffered reader stands.
-    at: u64,
+/// A log read by offset through the parser's caller, every length checked against its size.
+pub(super) struct Core {
+    source: Source,
     len: u64,
     name: String,
     /// The chunk index: uncompressed and compressed size of the chunk at each offset.
     index: BTreeMap<u64, (u64, u64)>,
 }
 
-impl LogFile {
-    /// Open `path`; also says whether it starts with the MCAP magic.
-    fn open(path: &Path) -> Result<(LogFile, bool)> {
-        let name = path.display().to_string();
-        let io = |source| DaqError::Io {
-            path: name.clone(),
+impl Core {
+    /// The log `name` of `len` bytes, read through `source`.
+    pub(super) fn new(source: Source, len: u64, name: String) -> Core {
+        Core {
             source,
-        };
-        let file = std::fs::File::open(path).map_err(io)?;
-        let metadata = file.metadata().map_err(io)?;
-        if metadata.is_dir() {
-            // A folder opens on Linux; say what it is rather than "not a log".
-            return Err(io(std::io::Error::from(std::io::ErrorKind::IsADirectory)));
-        }
-        let len = metadata.len();
-        let mut log = LogFile {
-            file: std::io::BufReader::with_capacity(1 << 20, file),
-            at: 0,
             len,
-            name: name.clone(),
+            name,
             index: BTreeMap::new(),
-        };
-        let mut head = [0u8; 8];
-        let magic = len >= 8 && log.read_at(0, &mut head).is_ok() && head == *MAGIC;
-        Ok((log, magic))
+        }
     }
 
-    fn not_a_log(&self, message: &str) -> DaqError {
-        DaqError::NotALog {
+    /// Whether it starts with the MCAP magic.
+    async fn magic(&mut self) -> bool {
+        let mut head = [0u8; 8];
+        self.len >= 8 && self.read_at(0, &mut head).await.is_ok() && head == *MAGIC
+    }
+
+    fn not_a_log(&self, message: &str) -> LogError {
+        LogError::NotALog {
             path: self.name.clone(),
             message: message.to_string(),
         }
     }
 
-    fn io(&self, source: std::io::Error) -> DaqError {
-        DaqError::Io {
+    fn io(&self, source: std::io::Error) -> LogError {
+        LogError::Io {
             path: self.name.clone(),
             source,
         }
     }
 
     /// Fill `buf` from `pos`; the caller has checked that the file holds it.
-    fn read_at(&mut self, pos: u64, buf: &mut [u8]) -> std::io::Result<()> {
-        if pos != self.at {
-            // Within the buffer if near (a chunk's header, then its body): no refill.
-            match (i64::try_from(pos), i64::try_from(self.at)) {
-                (Ok(to), Ok(from)) if self.at != u64::MAX => self.file.seek_relative(to - from)?,
-                _ => {
-                    self.file.seek(SeekFrom::Start(pos))?;
-                }
-            }
-        }
-        self.at = pos.saturating_add(buf.len() as u64);
-        let r = self.file.read_exact(buf);
-        if r.is_err() {
-            self.at = u64::MAX; // unknown: seek next time
-        }
-        r
+    async fn read_at(&mut self, pos: u64, buf: &mut [u8]) -> std::io::Result<()> {
+        self.source.read_at(pos, buf).await
     }
 
-    fn chunk_opcode_at(&mut self, pos: u64) -> std::io::Result<bool> {
+    async fn chunk_opcode_at(&mut self, pos: u64) -> std::io::Result<bool> {
         let mut opcode = [0u8];
-        self.read_at(pos, &mut opcode)?;
+        self.read_at(pos, &mut opcode).await?;
         Ok(opcode[0] == op::CHUNK)
     }
 
-    fn ends_with_magic(&mut self) -> Result<bool> {
+    async fn ends_with_magic(&mut self) -> Result<bool> {
         let mut tail = [0u8; 8];
         if self.len < 16 {
             return Ok(false);
         }
         self.read_at(self.len - 8, &mut tail)
+            .await
             .map_err(|e| self.io(e))?;
         Ok(tail == *MAGIC)
     }
 
     /// The record at `pos`, parsed, and where it ends; `Err(why)` if it is corrupt. With
     /// `chunk`, it is read as a chunk whatever its opcode (the chunk index says it is one).
-    fn record_at(
+    async fn record_at(
         &mut self,
         pos: u64,
         chunk: bool,
@@ -582,10 +425,10 @@ impl LogFile {
             )));
         }
         let mut prefix = [0u8; PREFIX as usize];
-        self.read_at(pos, &mut prefix)?;
+        self.read_at(pos, &mut prefix).await?;
         let opcode = if chunk { op::CHUNK } else { prefix[0] };
         if opcode == op::CHUNK {
-            return self.chunk_at(pos);
+            return self.chunk_at(pos).await;
         }
         let length = u64::from_le_bytes(prefix[1..].try_into().unwrap_or_default());
         if length > left - PREFIX {
@@ -598,7 +441,7 @@ impl LogFile {
         let found = match opcode {
             op::SCHEMA | op::CHANNEL | op::MESSAGE | op::METADATA => {
                 let mut body = vec![0u8; length as usize];
-                self.read_at(pos + PREFIX, &mut body)?;
+                self.read_at(pos + PREFIX, &mut body).await?;
                 match item(opcode, &body) {
                     Ok(item) => Found::Items(item.into_iter().collect()),
                     Err(why) => return Ok(Err(format!("at byte {pos}: {why}"))),
@@ -607,7 +450,7 @@ impl LogFile {
             op::DATA_END | op::FOOTER => Found::End,
             op::HEADER..=op::DATA_END => {
                 let mut body = vec![0u8; length as usize];
-                self.read_at(pos + PREFIX, &mut body)?;
+                self.read_at(pos + PREFIX, &mut body).await?;
                 let parsed = check_lengths(opcode, &body)
                     .and_then(|()| mcap::parse_record(opcode, &body).map_err(|e| e.to_string()));
                 match parsed {
@@ -629,16 +472,19 @@ impl LogFile {
     /// The chunk at `pos`, whatever its opcode and length field say: its length follows from its
     /// header, and its CRC vouches for the content. Should it fail and the chunk index know this
     /// chunk, it is tried again with the index's sizes (a flipped size byte costs nothing then).
-    fn chunk_at(&mut self, pos: u64) -> std::io::Result<std::result::Result<(Found, u64), String>> {
-        let first = self.try_chunk(pos, None)?;
+    async fn chunk_at(
+        &mut self,
+        pos: u64,
+    ) -> std::io::Result<std::result::Result<(Found, u64), String>> {
+        let first = self.try_chunk(pos, None).await?;
         match (first, self.index.get(&pos).copied()) {
-            (Err(why), Some(sizes)) => Ok(self.try_chunk(pos, Some(sizes))?.map_err(|_| why)),
+            (Err(why), Some(sizes)) => Ok(self.try_chunk(pos, Some(sizes)).await?.map_err(|_| why)),
             (read, _) => Ok(read),
         }
     }
 
     /// The chunk at `pos`, its uncompressed and compressed sizes replaced by `sizes` if given.
-    fn try_chunk(
+    async fn try_chunk(
         &mut self,
         pos: u64,
         sizes: Option<(u64, u64)>,
@@ -648,7 +494,7 @@ impl LogFile {
         if left < CHUNK_HEAD as u64 {
             return Ok(Err(format!("the file ends inside the chunk at byte {pos}")));
         }
-        self.read_at(pos + PREFIX, &mut head)?;
+        self.read_at(pos + PREFIX, &mut head).await?;
         if let Some(sizes) = sizes {
             set_sizes(&mut head, sizes);
         }
@@ -662,7 +508,7 @@ impl LogFile {
             )));
         }
         let mut body = vec![0u8; length as usize];
-        self.read_at(pos + PREFIX, &mut body)?;
+        self.read_at(pos + PREFIX, &mut body).await?;
         if let Some(sizes) = sizes {
             set_sizes(&mut body, sizes);
         }
@@ -674,7 +520,7 @@ impl LogFile {
 
     /// The first chunk at or after `from` that reads whole with its CRC: where to go on after a
     /// corrupt record. Returns it, read, and where it ends.
-    fn resync(&mut self, from: u64) -> std::io::Result<Option<(u64, Found, u64)>> {
+    async fn resync(&mut self, from: u64) -> std::io::Result<Option<(u64, Found, u64)>> {
         const WINDOW: u64 = 1 << 16;
         const LOOK: u64 = PREFIX + CHUNK_HEAD as u64;
         let limit = self.len.saturating_add(INFLATE_SLACK);
@@ -682,7 +528,7 @@ impl LogFile {
         while start.saturating_add(LOOK) <= self.len {
             let n = (self.len - start).min(WINDOW + LOOK) as usize;
             let mut buf = vec![0u8; n];
-            self.read_at(start, &mut buf)?;
+            self.read_at(start, &mut buf).await?;
             let scan = n.saturating_sub(LOOK as usize - 1).min(WINDOW as usize);
             for i in 0..scan {
                 if buf[i] != op::CHUNK {
@@ -693,7 +539,7 @@ impl LogFile {
                 if plausible_chunk(head, limit).is_none_or(|l| l > self.len - q - PREFIX) {
                     continue;
                 }
-                if let Ok((found, end)) = self.record_at(q, false)? {
+                if let Ok((found, end)) = self.record_at(q, false).await? {
                     return Ok(Some((q, found, end)));
                 }
             }
@@ -705,7 +551,7 @@ impl LogFile {
     /// Every record of the data section from the start, in file order, to `f` (with where it
     /// starts and ends); a record at an offset in `known` (already read) is stepped over to its
     /// known end. After a corrupt record the pass goes on at the next intact chunk.
-    fn walk(
+    async fn walk(
         &mut self,
         known: &BTreeMap<u64, u64>,
         f: &mut dyn FnMut(u64, u64, Found) -> Result<()>,
@@ -721,13 +567,17 @@ impl LogFile {
                 pos = end;
                 continue;
             }
-            let read = self.record_at(pos, false).and_then(|r| match r {
+            let read = match self.record_at(pos, false).await {
                 // Perhaps a chunk whose opcode byte is what is corrupt.
-                r @ (Err(_) | Ok((Found::Bad(_), _))) if !self.chunk_opcode_at(pos)? => {
-                    Ok(self.record_at(pos, true)?.or(r))
+                Ok(r @ (Err(_) | Ok((Found::Bad(_), _)))) => {
+                    match self.chunk_opcode_at(pos).await {
+                        Ok(false) => self.record_at(pos, true).await.map(|c| c.or(r)),
+                        Ok(true) => Ok(r),
+                        Err(e) => Err(e),
+                    }
                 }
-                r => Ok(r),
-            });
+                other => other,
+            };
             let read = match read {
                 Ok(r) => r,
                 Err(e) => {
@@ -750,10 +600,11 @@ impl LogFile {
                 }
                 Ok((found, end)) => {
                     f(pos, end, found)?;
+                    self.source.handed_out().await;
                     pos = end;
                 }
                 Err(why) => {
-                    let next = match self.resync(pos + 1) {
+                    let next = match self.resync(pos + 1).await {
                         Ok(next) => next,
                         Err(e) => {
                             walk.read_error = Some(format!("read error after byte {pos}: {e}"));
@@ -771,6 +622,7 @@ impl LogFile {
                         break;
                     }
                     f(q, end, found)?;
+                    self.source.handed_out().await;
                     pos = end;
                 }
             }
@@ -779,15 +631,16 @@ impl LogFile {
     }
 
     /// The summary section, as far as it reads: none if the footer is not there.
-    fn summary(&mut self) -> Result<Option<Summary>> {
+    async fn summary(&mut self) -> Result<Option<Summary>> {
         // Footer record: prefix and three fields (20 bytes), then the closing magic.
         const FOOTER: u64 = PREFIX + 20 + 8;
-        if self.len < 8 + FOOTER || !self.ends_with_magic()? {
+        if self.len < 8 + FOOTER || !self.ends_with_magic().await? {
             return Ok(None);
         }
         let footer_at = self.len - FOOTER;
         let mut footer = [0u8; FOOTER as usize - 8];
         self.read_at(footer_at, &mut footer)
+            .await
             .map_err(|e| self.io(e))?;
         let Some(Record::Footer(f)) = (footer[0] == op::FOOTER)
             .then(|| mcap::parse_record(op::FOOTER, &footer[PREFIX as usize..]).ok())
@@ -805,7 +658,9 @@ impl LogFile {
         let mut pos = f.summary_start;
         while pos + PREFIX <= footer_at {
             let mut prefix = [0u8; PREFIX as usize];
-            self.read_at(pos, &mut prefix).map_err(|e| self.io(e))?;
+            self.read_at(pos, &mut prefix)
+                .await
+                .map_err(|e| self.io(e))?;
             let opcode = prefix[0];
             let length = u64::from_le_bytes(prefix[1..].try_into().unwrap_or_default());
             if length > footer_at - pos - PREFIX {
@@ -817,6 +672,7 @@ impl LogFile {
             ) {
                 let mut body = vec![0u8; length as usize];
                 self.read_at(pos + PREFIX, &mut body)
+                    .await
                     .map_err(|e| self.io(e))?;
                 if check_lengths(opcode, &body).is_err() {
                     break;
