@@ -12,7 +12,9 @@ use std::io::Write;
 
 use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
 use shearcell_daq::log::{export, read_log};
-use shearcell_daq::{protocol, scene_run, session, DaqError};
+use shearcell_daq::run::{protocol, session};
+use shearcell_daq::simulated::scene_run;
+use shearcell_daq::DaqError;
 use shearcell_format::LogError;
 use shearcell_sim::{bench_scene, Scene, SimError};
 use shearcell_study::StudyError;
@@ -310,7 +312,7 @@ fn simrig(
     let scene = Scene::load(scene_file)?;
     // Announced to the station (`describe`), which compares it with rig.toml's [sample].
     let sample = shearcell_daq::serial::config::SampleConfig::of_scene(&scene);
-    let rig = shearcell_daq::rig::for_scene(scene, protocol::Sampling::default(), None)?;
+    let rig = shearcell_daq::simulated::for_scene(scene, protocol::Sampling::default(), None)?;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     // Ctrl-C (or SIGTERM from a test) ends serving; the link is removed on the way out.

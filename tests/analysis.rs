@@ -77,12 +77,12 @@ fn a_protocol_run_on_the_analytic_rig_is_analysed_to_its_model_s_law() {
     let v = common::analyze_json(&log, &dir.join("report"));
     let t = &v["training"][0];
     assert_eq!(t["x"].as_array().unwrap().len(), 8);
-    // The model's X_n = (1 + P/K) ln((n+2)/(n+1)) / C_model (daq/src/rig/analytic.rs; its own test
+    // The model's X_n = (1 + P/K) ln((n+2)/(n+1)) / C_model (daq/src/simulated/analytic.rs; its own test
     // checks the rig against it to 2%): the same fits on the exact law must agree with what the
     // analysis read from the log to a few per cent. (Over n = 1..8 this law's log-log slope is
     // about 0.65, not 1: X_n ≈ 1/(C (n + 3/2)).)
     use shearcell_analysis::fit::{fixed_exponent, power_law, recursion_law, Point};
-    use shearcell_daq::rig::analytic::{BULK_MODULUS, C_TRAINING};
+    use shearcell_daq::simulated::analytic::{BULK_MODULUS, C_TRAINING};
     let exact: Vec<Point> = (1..=8)
         .map(|n| Point {
             n: f64::from(n),

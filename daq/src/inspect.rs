@@ -9,7 +9,7 @@ use shearcell_sim::{Scene, SimError};
 
 use crate::campaign::Campaign;
 use crate::error::{DaqError, Result};
-use crate::protocol;
+use crate::run::protocol;
 use crate::serial::config::RigConfig;
 
 /// The table that marks each kind of file, in the order they are told apart (a campaign names

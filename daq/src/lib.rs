@@ -1,23 +1,20 @@
-//! shearcell-daq: the device model and everything between a protocol and a log: the log format
-//! ([`schema`], [`log`]: re-exported from the format crate, `shearcell_format`), protocol files
-//! and their executor ([`protocol`], [`executor`]), the rigs ([`rig`]: the simulated rig's kinematic,
-//! analytic and DEM fidelities), simulation campaigns ([`campaign`]), recording simulated runs
-//! ([`sim_record`]), and the serial rig's frames ([`serial`]; its backend and interlocks come with
-//! the serial-rig issue).
+//! shearcell-daq: the station, by layer. [`run`]: a protocol run on any rig (the rig trait, the
+//! protocol, the executor, the interlocks, `shearcell run`'s session). [`simulated`]: the cell in
+//! process (kinematic, analytic and DEM fidelities; recording a simulation; `shearcell sim`).
+//! [`serial`]: the physical cell over its ports (frames, rig.toml, the tokio link, the station's
+//! rig) and its twin behind a pseudo-terminal (`shearcell simrig`). [`campaign`]: simulation
+//! campaigns (realizations × axes, resumable, Slurm). The log format is the `shearcell_format`
+//! crate, re-exported as [`schema`] and [`log`]; [`output`] is how every output file is written,
+//! [`inspect`] what `shearcell check` says of an input.
 
 pub mod campaign;
 pub mod error;
-pub mod executor;
 pub mod inspect;
 pub mod log;
 pub mod output;
-pub mod protocol;
-pub mod rig;
-pub mod scene_run;
+pub mod run;
 pub mod schema;
 pub mod serial;
-#[cfg(feature = "serial")]
-pub mod session;
-pub mod sim_record;
+pub mod simulated;
 
 pub use error::{DaqError, Result};

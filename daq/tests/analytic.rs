@@ -5,11 +5,13 @@
 
 use std::path::Path;
 
-use shearcell_daq::executor::execute;
 use shearcell_daq::log::{read_log, LogOptions, LogWriter};
-use shearcell_daq::protocol::{self, PhaseKind};
-use shearcell_daq::rig::analytic::{AnalyticRig, BULK_MODULUS, C_TRAINING, D_SHEAR, PHI_LOOSE};
+use shearcell_daq::run::executor::execute;
+use shearcell_daq::run::protocol::{self, PhaseKind};
 use shearcell_daq::schema::{StagePosition, STAGE_POSITION};
+use shearcell_daq::simulated::analytic::{
+    AnalyticRig, BULK_MODULUS, C_TRAINING, D_SHEAR, PHI_LOOSE,
+};
 use shearcell_sim::Scene;
 
 #[test]

@@ -12,11 +12,11 @@ use std::path::{Path, PathBuf};
 use shearcell_daq::campaign::layout::Layout;
 use shearcell_daq::campaign::schedule::{run_all, Progress};
 use shearcell_daq::campaign::Campaign;
-use shearcell_daq::executor::execute;
 use shearcell_daq::log::{read_log, Log};
-use shearcell_daq::rig::dem::DemRig;
+use shearcell_daq::run::executor::execute;
 use shearcell_daq::schema::{ProtocolPhase, StagePosition, PROTOCOL_PHASE, STAGE_POSITION};
-use shearcell_daq::sim_record::{create_run_log, ProtocolSource};
+use shearcell_daq::simulated::dem::DemRig;
+use shearcell_daq::simulated::record::{create_run_log, ProtocolSource};
 use shearcell_daq::DaqError;
 
 fn stage_samples(log: &Log) -> Vec<StagePosition> {

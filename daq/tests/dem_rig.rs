@@ -10,14 +10,14 @@ use common::{data, decode};
 
 use std::path::Path;
 
-use shearcell_daq::executor::execute;
 use shearcell_daq::log::{read_log, Log, LogOptions, LogWriter};
-use shearcell_daq::protocol::{self, Protocol};
-use shearcell_daq::rig::dem::DemRig;
+use shearcell_daq::run::executor::execute;
+use shearcell_daq::run::protocol::{self, Protocol};
 use shearcell_daq::schema::{
     Pressure, ProtocolPhase, RigState, StagePosition, PRESSURE, PROTOCOL_PHASE, RIG_STATE,
     STAGE_POSITION,
 };
+use shearcell_daq::simulated::dem::DemRig;
 use shearcell_daq::DaqError;
 use shearcell_sim::Scene;
 
@@ -142,7 +142,7 @@ fn a_top_wall_that_does_not_fit_the_protocols_control_is_refused() {
 /// 1 m g/d is 0.981 N/m, so short-protocol's 9.81 N/m is 10 m g/d, the scene's max_pressure.
 #[test]
 fn a_protocol_pressing_harder_than_the_scene_was_made_for_is_refused() {
-    use shearcell_daq::rig::{check_protocol_pressure, PRESSURE_AGREEMENT};
+    use shearcell_daq::simulated::{check_protocol_pressure, PRESSURE_AGREEMENT};
     let text = std::fs::read_to_string(data("short-protocol.toml")).unwrap();
     let scene = shearcell_sim::scene::parse(
         &std::fs::read_to_string(data("dem-rig-small.toml")).unwrap(),

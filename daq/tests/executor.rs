@@ -5,14 +5,14 @@
 
 use std::path::Path;
 
-use shearcell_daq::executor::execute;
 use shearcell_daq::log::{read_log, LogOptions, LogWriter};
-use shearcell_daq::protocol::parse;
-use shearcell_daq::rig::kinematic::KinematicRig;
-use shearcell_daq::rig::DISPLACEMENT_BATCH;
+use shearcell_daq::run::executor::execute;
+use shearcell_daq::run::protocol::parse;
+use shearcell_daq::run::rig::DISPLACEMENT_BATCH;
 use shearcell_daq::schema::{
     DisplacementBatch, ProtocolPhase, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE,
 };
+use shearcell_daq::simulated::kinematic::KinematicRig;
 
 #[test]
 fn a_protocol_on_the_kinematic_rig_logs_exactly_its_phases_and_cycles() {

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use shearcell_daq::protocol::{load, parse, PhaseKind};
+use shearcell_daq::run::protocol::{load, parse, PhaseKind};
 
 fn shipped(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

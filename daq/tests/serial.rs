@@ -16,10 +16,10 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use shearcell_daq::executor::{execute_safely, Execution};
 use shearcell_daq::log::{read_log, Log};
-use shearcell_daq::protocol::{self, Protocol, Sampling};
-use shearcell_daq::rig::{self, Rig};
+use shearcell_daq::run::executor::{execute_safely, Execution};
+use shearcell_daq::run::protocol::{self, Protocol, Sampling};
+use shearcell_daq::run::rig::Rig;
 use shearcell_daq::schema::{
     DisplacementBatch, ProtocolPhase, RigState, ShearDrive, DISPLACEMENT, PROTOCOL_PHASE,
     RIG_STATE, SHEAR_DRIVE,
@@ -27,7 +27,8 @@ use shearcell_daq::schema::{
 use shearcell_daq::serial::config::{RigConfig, SampleConfig};
 use shearcell_daq::serial::simrig::{self, ServeOptions, ServeSummary};
 use shearcell_daq::serial::station::{create_cell_log, LinkReport, SensorTally, SerialRig};
-use shearcell_daq::sim_record::ProtocolSource;
+use shearcell_daq::simulated;
+use shearcell_daq::simulated::record::ProtocolSource;
 use shearcell_daq::{DaqError, Result};
 use shearcell_sim::Scene;
 
@@ -46,7 +47,7 @@ impl Served {
     fn announcing(scene: &str, link: &Path, faults: &str, pace: f64, announce: bool) -> Served {
         let scene = Scene::load(&data(scene)).unwrap();
         let sample = announce.then(|| SampleConfig::of_scene(&scene));
-        let rig = rig::for_scene(scene, Sampling::default(), None).unwrap();
+        let rig = simulated::for_scene(scene, Sampling::default(), None).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let options = ServeOptions {
             pace,
@@ -173,13 +174,14 @@ fn the_kinematic_rig_runs_the_protocol_over_a_pty_like_in_process() {
     );
     let run = o.result.unwrap();
     assert_eq!(run.unsettled_steps, 0);
-    let mut in_process = rig::kinematic::KinematicRig::new(protocol.spec.sampling);
+    let mut in_process = simulated::kinematic::KinematicRig::new(protocol.spec.sampling);
     let mut log = shearcell_daq::log::LogWriter::create(
         &std::env::temp_dir().join(format!("serial-in-process-{}.mcap", std::process::id())),
         shearcell_daq::log::LogOptions::default(),
     )
     .unwrap();
-    let reference = shearcell_daq::executor::execute(&protocol, &mut in_process, &mut log).unwrap();
+    let reference =
+        shearcell_daq::run::executor::execute(&protocol, &mut in_process, &mut log).unwrap();
     log.finish().unwrap();
     assert_eq!((run.phases, run.steps), (reference.phases, reference.steps));
     let phases: Vec<ProtocolPhase> = decode(&o.log, PROTOCOL_PHASE);
@@ -226,7 +228,7 @@ fn one_port_per_device_runs_like_one_controller() {
         })
         .collect();
     let scene = Scene::load(&data("../../scenes/kinematic-rig.toml")).unwrap();
-    let rig = rig::for_scene(scene, Sampling::default(), None).unwrap();
+    let rig = simulated::for_scene(scene, Sampling::default(), None).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let options = ServeOptions {
         pace: PACE,
@@ -652,8 +654,10 @@ fn an_announced_sample_that_disagrees_with_rig_toml_is_warned_of() {
             }
             assert!(!w.contains("free_width_m"), "{w}");
             let (path, mut log) = cell_log(dir.path(), &c);
-            rig.advance(0.05, &mut |s| shearcell_daq::executor::record(&mut log, s))
-                .unwrap();
+            rig.advance(0.05, &mut |s| {
+                shearcell_daq::run::executor::record(&mut log, s)
+            })
+            .unwrap();
             log.finish().unwrap();
             let first = decode::<RigState>(&read_log(&path).unwrap(), RIG_STATE)
                 .into_iter()

@@ -18,9 +18,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use shearcell_analysis::plot::{write_tradeoff_plot, TradeoffSeries};
-use shearcell_daq::protocol::{self, Criterion, ProtocolSpec};
-use shearcell_daq::rig::dem::DemRig;
-use shearcell_daq::sim_record::{create_run_log, ProtocolSource};
+use shearcell_daq::run::protocol::{self, Criterion, ProtocolSpec};
+use shearcell_daq::simulated::dem::DemRig;
+use shearcell_daq::simulated::record::{create_run_log, ProtocolSource};
 use shearcell_sim::scene::spec::{EffectSpec, SceneSpec};
 use shearcell_sim::{Scene, World};
 
@@ -390,7 +390,7 @@ fn run_protocol(
     )
     .map_err(daq_error(id))?;
     let started = Instant::now();
-    let run = shearcell_daq::executor::execute(&protocol, &mut rig, &mut log);
+    let run = shearcell_daq::run::executor::execute(&protocol, &mut rig, &mut log);
     let wall_s = started.elapsed().as_secs_f64();
     log.finish()
         .map_err(|e| daq_error(id)(shearcell_daq::DaqError::from(e)))?;

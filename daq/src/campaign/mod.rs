@@ -21,7 +21,7 @@ use shearcell_sim::scene::spec::{EffectSpec, Fidelity};
 use shearcell_sim::{Scene, SceneSpec};
 
 use crate::error::{DaqError, Result};
-use crate::protocol::{self, Protocol, ProtocolSpec};
+use crate::run::protocol::{self, Protocol, ProtocolSpec};
 pub use spec::CampaignSpec;
 
 /// A training trajectory: one realization at one μ.
@@ -121,7 +121,7 @@ impl Campaign {
             measurements: Vec::new(),
         };
         campaign.plan_tasks(&name)?;
-        crate::rig::check_protocol_pressure(
+        crate::simulated::check_protocol_pressure(
             &campaign.scene_spec,
             &campaign.protocol,
             &protocol_source,

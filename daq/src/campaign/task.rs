@@ -10,13 +10,13 @@ use shearcell_sim::Snapshot;
 use super::layout::{self, Layout};
 use super::{Campaign, Measurement, Trajectory};
 use crate::error::{DaqError, Result};
-use crate::executor::{execute_phases, Execution};
 use crate::log::{read_log, LogWriter};
-use crate::protocol::{PhaseKind, Protocol};
-use crate::rig::dem::DemRig;
-use crate::rig::Rig;
+use crate::run::executor::{execute_phases, Execution};
+use crate::run::protocol::{PhaseKind, Protocol};
+use crate::run::rig::Rig;
 use crate::schema::{SimDiagnostics, StagePosition, SIM_DIAGNOSTICS, STAGE_POSITION};
-use crate::sim_record::{create_run_log, ProtocolSource};
+use crate::simulated::dem::DemRig;
+use crate::simulated::record::{create_run_log, ProtocolSource};
 use shearcell_format::metadata::{CampaignMeta, CampaignTask};
 
 /// One training cycle at its two turning points.

@@ -4,8 +4,8 @@
 
 use crate::error::Result;
 use crate::log::LogWriter;
-use crate::protocol::{Phase, PhaseKind, Protocol};
-use crate::rig::{Rig, Sample};
+use crate::run::protocol::{Phase, PhaseKind, Protocol};
+use crate::run::rig::{Rig, Sample};
 use crate::schema::{PhaseEvent, ProtocolPhase, RigState, ShearDrive};
 
 /// One pressure step as it ended: what the boundary held and where it was.

@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::config::SafetyConfig;
+use crate::serial::config::SafetyConfig;
 
 /// The limits in force for a run.
 #[derive(Debug, Clone, Copy, PartialEq)]

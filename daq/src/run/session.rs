@@ -7,15 +7,15 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::error::{DaqError, Result};
-use crate::executor::{self, Execution};
 use crate::log::writer::LogSummary;
 use crate::log::{LogWriter, Tap};
 use crate::output::check_output;
-use crate::protocol::{self, Protocol};
-use crate::rig::Rig;
+use crate::run::executor::{self, Execution};
+use crate::run::protocol::{self, Protocol};
+use crate::run::rig::Rig;
 use crate::serial::config::RigConfig;
 use crate::serial::station::{self, SensorTally, SerialRig};
-use crate::sim_record::{self, PhiGeometry, ProtocolSource};
+use crate::simulated::record::{self, PhiGeometry, ProtocolSource};
 
 /// Which rig a run drives.
 #[derive(Debug, Clone, Copy)]
@@ -106,10 +106,10 @@ impl Session {
                 let scene_text = read_text(scene_file)?;
                 let scene = shearcell_sim::Scene::from_toml(&scene_text, &scene_name)
                     .map_err(DaqError::Scene)?;
-                crate::rig::check_protocol_fits(&scene, &protocol, &protocol_name)?;
-                let log = sim_record::create_run_log(out, &scene, &scene_text, Some(&source))?;
-                info.phi = Some(sim_record::phi_geometry(&scene));
-                let rig = crate::rig::for_scene(
+                crate::simulated::check_protocol_fits(&scene, &protocol, &protocol_name)?;
+                let log = record::create_run_log(out, &scene, &scene_text, Some(&source))?;
+                info.phi = Some(record::phi_geometry(&scene));
+                let rig = crate::simulated::for_scene(
                     scene,
                     protocol.spec.sampling,
                     Some(protocol.spec.training.control),

@@ -9,7 +9,7 @@ use serde::Deserialize;
 
 use super::payload::{device, sample};
 use crate::error::{DaqError, Result};
-use crate::sim_record::PhiGeometry;
+use crate::simulated::record::PhiGeometry;
 
 /// The limits within which rig.toml's values keep the cell safe (docs/rig-protocol.md,
 /// "rig.toml's limits"): a value beyond them would disable the interlock it configures.
@@ -163,7 +163,7 @@ impl SampleConfig {
     /// The sample of a simulated rig's scene, as its engine counts Φ and with its μ: what
     /// `shearcell simrig` announces.
     pub fn of_scene(scene: &shearcell_sim::Scene) -> SampleConfig {
-        let phi = crate::sim_record::phi_geometry(scene);
+        let phi = crate::simulated::record::phi_geometry(scene);
         SampleConfig {
             grain_area_m2: phi.grain_area_m2,
             free_width_m: phi.free_width_m,

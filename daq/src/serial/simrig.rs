@@ -18,7 +18,7 @@ use super::config::{PortPlan, SampleConfig};
 use super::frame::{Decoded, Decoder, Frame, Kind, VERSION};
 use super::payload::{device, reason, sample, DeviceInfo, Event, Message, Op, Reading, Status};
 use crate::error::{DaqError, Result};
-use crate::rig::{Rig, Sample};
+use crate::run::rig::{Rig, Sample};
 
 /// The rig's clock advances in chunks of this, s (one displacement frame).
 const CHUNK_S: f64 = 0.01;

@@ -11,12 +11,12 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::config::RigConfig;
-use super::interlock::{digits_for, Interlocks};
 use super::link::{Inbound, Link, LinkCounters};
 use super::payload::{device, reason, sample, DeviceInfo, Event, Message, Op, Reading, Status};
 use crate::error::{DaqError, Result};
-use crate::protocol::{Control, Criterion, Protocol};
-use crate::rig::{GaugeHistory, Rig, Sample, STAGE_BAND};
+use crate::run::interlock::{digits_for, Interlocks};
+use crate::run::protocol::{Control, Criterion, Protocol};
+use crate::run::rig::{GaugeHistory, Rig, Sample, STAGE_BAND};
 use crate::schema::{DisplacementBatch, Pressure, RigState, StagePosition};
 
 /// How often `/rig/state` is recorded with the link's counters, s of the rig's clock.
@@ -793,10 +793,10 @@ pub fn create_cell_log(
     path: &std::path::Path,
     config: &RigConfig,
     config_text: &str,
-    protocol: &crate::sim_record::ProtocolSource<'_>,
+    protocol: &crate::simulated::record::ProtocolSource<'_>,
 ) -> Result<crate::log::LogWriter> {
     use shearcell_format::metadata::{RunMeta, SampleMeta, SourceText, RIG};
-    crate::sim_record::create_log_with(path, Some(protocol), |log, run_id, start| {
+    crate::simulated::record::create_log_with(path, Some(protocol), |log, run_id, start| {
         log.write_record(&RunMeta {
             id: run_id.to_string(),
             start_unix_nanos: start,

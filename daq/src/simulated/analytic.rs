@@ -25,9 +25,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use shearcell_sim::Scene;
 
-use super::{DisplacementBatcher, Rig, Sample};
 use crate::error::Result;
-use crate::protocol::{Criterion, Sampling};
+use crate::run::protocol::{Criterion, Sampling};
+use crate::run::rig::{DisplacementBatcher, Rig, Sample};
 use crate::schema::{Pressure, StagePosition};
 
 /// Response time of the boundary, √(d/g).

@@ -15,9 +15,9 @@
 use shearcell_sim::state::BodyMotion;
 use shearcell_sim::{Scene, Snapshot, WallRole, World};
 
-use super::{DisplacementBatcher, GaugeHistory, Rig, Sample, STAGE_BAND};
 use crate::error::{DaqError, Result};
-use crate::protocol::{Control, Criterion, Sampling};
+use crate::run::protocol::{Control, Criterion, Sampling};
+use crate::run::rig::{DisplacementBatcher, GaugeHistory, Rig, Sample, STAGE_BAND};
 use crate::schema::{Pressure, SimParticles, StagePosition};
 
 /// Diagnostics rate, Hz of simulated time.
@@ -301,7 +301,8 @@ impl DemRig {
                 }
             }
             2 => {
-                let mut d = crate::sim_record::diagnostics(&self.scene, &self.world.observe());
+                let mut d =
+                    crate::simulated::record::diagnostics(&self.scene, &self.world.observe());
                 d.t_s = t_s;
                 sink(&Sample::Diagnostics(d))?;
             }

@@ -2,9 +2,9 @@
 //! are synthetic (a linear elastic gap, a sinusoidal dilation while shearing). For plumbing tests:
 //! it runs a whole protocol in milliseconds and produces every topic at its sampling rate.
 
-use super::{DisplacementBatcher, Rig, Sample};
 use crate::error::Result;
-use crate::protocol::{Criterion, Sampling};
+use crate::run::protocol::{Criterion, Sampling};
+use crate::run::rig::{DisplacementBatcher, Rig, Sample};
 use crate::schema::{Pressure, StagePosition};
 
 /// The kinematic rig's state.

@@ -7,12 +7,13 @@ use std::path::Path;
 use shearcell_sim::{Observables, Scene};
 
 use crate::error::{DaqError, Result};
+use crate::log::LogWriter;
 use crate::output::check_output;
-use crate::protocol::Sampling;
-use crate::rig::dem::DemRig;
-use crate::rig::{Rig, Sample};
-use crate::sim_record::{self, CsvSink};
-use crate::{executor, log::LogWriter};
+use crate::run::executor;
+use crate::run::protocol::Sampling;
+use crate::run::rig::{Rig, Sample};
+use crate::simulated::dem::DemRig;
+use crate::simulated::record::{self, CsvSink};
 
 /// Where a scene run writes.
 #[derive(Debug, Clone, Copy, Default)]
@@ -99,7 +100,7 @@ pub fn run_scene(
     let mut rig = DemRig::free(scene.clone(), Sampling::default())?;
     let mut csv = outputs.csv_dir.map(CsvSink::create).transpose()?;
     let mut log = match outputs.log {
-        Some(file) => Some((file, sim_record::create_run_log(file, &scene, &text, None)?)),
+        Some(file) => Some((file, record::create_run_log(file, &scene, &text, None)?)),
         None => None,
     };
     let mut sink_errors: Vec<DaqError> = Vec::new();
