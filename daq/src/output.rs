@@ -3,16 +3,12 @@
 //! written as `NAME.partial` and renamed to `NAME` when complete, so a killed process never
 //! leaves a file that looks finished.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::error::{DaqError, Result};
 
 /// `path` with `.partial` appended: where an output is written until it is complete.
-pub fn partial(path: &Path) -> PathBuf {
-    let mut p = path.as_os_str().to_owned();
-    p.push(".partial");
-    PathBuf::from(p)
-}
+pub use shearcell_format::partial_path as partial;
 
 /// Rename a completed `NAME.partial` to `NAME`.
 pub fn commit(path: &Path) -> Result<()> {

@@ -12,8 +12,6 @@
 //! the base size is reported beside the errors as the floor below which an error is noise.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -375,8 +373,8 @@ fn run_protocol(
 ) -> Result<Measured> {
     let protocol_text = toml::to_string(spec).map_err(toml_ser_error(id, "protocol"))?;
     let protocol = protocol::from_spec(spec.clone(), "study").map_err(daq_error(id))?;
-    let partial = runs.join(format!("{id}.mcap.partial"));
     let path = runs.join(format!("{id}.mcap"));
+    let partial = shearcell_daq::output::partial(&path);
     let source = ProtocolSource {
         source: "study",
         text: &protocol_text,
@@ -398,7 +396,7 @@ fn run_protocol(
         // An unstable run is a result of the study, not its failure.
         return Ok(Measured::refused(id, wall_s, e.to_string()));
     }
-    std::fs::rename(&partial, &path).map_err(write_error(&path))?;
+    shearcell_daq::output::commit(&path).map_err(daq_error(id))?;
     let loaded = shearcell_analysis::load_run(&path, None).map_err(|source| StudyError::Load {
         path: path.clone(),
         source: Box::new(source),
@@ -472,29 +470,14 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
             distinct.push(s.clone());
         }
     }
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<Measured>)>> = Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..options.jobs.max(1) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::SeqCst);
-                let Some(s) = distinct.get(k) else { return };
-                eprintln!("study: {} = {} ({})", s.knob.name(), s.label, s.id());
-                let m = measure(s, &runs, options.quick);
-                if let Ok(mut r) = results.lock() {
-                    r.push((k, m));
-                }
-            });
-        }
+    let results = shearcell_daq::campaign::pool::run_each(&distinct, options.jobs, |s| {
+        eprintln!("study: {} = {} ({})", s.knob.name(), s.label, s.id());
+        measure(s, &runs, options.quick)
     });
-    let mut results = results.into_inner().map_err(|_| StudyError::Panicked)?;
     // The first failure in the order of the settings, not of the threads, stops the study.
-    results.sort_by_key(|(k, _)| *k);
     let mut measured = std::collections::BTreeMap::new();
-    for (k, m) in results {
-        if let Some(s) = distinct.get(k) {
-            measured.insert(s.id(), m?);
-        }
+    for (s, m) in distinct.iter().zip(results) {
+        measured.insert(s.id(), m?);
     }
     let lookup = |id: &str| -> Result<Measured> {
         measured.get(id).cloned().ok_or_else(|| StudyError::NotRun {

@@ -88,9 +88,6 @@ pub enum StudyError {
         /// dt as a fraction of the collision time.
         dt_fraction: f64,
     },
-    /// A thread running the study's settings panicked.
-    #[error("a study run panicked")]
-    Panicked,
     /// A setting's run is missing from the results (a bug of the study).
     #[error("{run}: not run")]
     NotRun {

@@ -16,6 +16,7 @@ pub mod error;
 pub mod export;
 pub mod messages;
 pub mod metadata;
+pub mod partial;
 pub mod phi;
 pub mod reader;
 pub mod scene;
@@ -23,6 +24,7 @@ pub mod writer;
 
 pub use error::{LogError, MetadataError, Result};
 pub use messages::{PhaseEvent, PhaseKind, Topic};
+pub use partial::partial_path;
 pub use phi::PhiGeometry;
 pub use reader::{
     read_log, read_log_bytes, recover, salvage, stream_log, ChannelInfo, Log, LogFileReader,

@@ -10,6 +10,7 @@
 
 pub mod demo;
 pub mod layout;
+pub mod pool;
 pub mod schedule;
 pub mod slurm;
 pub mod spec;

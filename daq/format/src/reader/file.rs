@@ -213,9 +213,7 @@ pub fn salvage(path: &Path) -> Result<Salvage> {
 pub fn recover(broken: &Path, fixed: &Path) -> Result<Salvage> {
     let saved = salvage(broken)?;
     let log = &saved.log;
-    let mut partial = fixed.as_os_str().to_owned();
-    partial.push(".partial");
-    let partial = std::path::PathBuf::from(partial);
+    let partial = crate::partial_path(fixed);
     let mut out = LogWriter::create(&partial, LogOptions::default())?;
     for (name, entries) in &log.metadata {
         out.write_metadata(name, entries)?;
