@@ -52,6 +52,9 @@ impl From<anyhow::Error> for Failure {
                 .downcast_ref::<LogError>()
                 .is_some_and(LogError::is_bad_input)
             || error
+                .downcast_ref::<shearcell_analysis::LoadError>()
+                .is_some_and(shearcell_analysis::LoadError::is_bad_input)
+            || error
                 .downcast_ref::<StudyError>()
                 .is_some_and(StudyError::is_bad_input);
         Failure {
@@ -479,50 +482,23 @@ fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Load every run under `paths` and analyse them.
-fn analyze_runs(
-    paths: &[PathBuf],
-    window: Option<[f64; 2]>,
-) -> anyhow::Result<(
-    shearcell_analysis::Analysis,
-    Vec<shearcell_analysis::RecordedRun>,
-)> {
-    let logs = shearcell_analysis::find_logs(paths)?;
-    if logs.is_empty() {
-        return Err(UsageError(format!("no .mcap log under {paths:?}")).into());
-    }
-    let mut runs = Vec::with_capacity(logs.len());
-    for log in &logs {
-        let loaded = shearcell_analysis::load_run(log, window).map_err(|e| match e {
-            shearcell_analysis::LoadError::Log(e) => anyhow::Error::from(e),
-            shearcell_analysis::LoadError::Analysis(e) => UsageError(e.to_string()).into(),
-        })?;
-        if let Some(why) = &loaded.truncated {
-            eprintln!(
-                "warning: {}: {why}; analysed as far as it goes",
-                log.display()
-            );
-        }
-        runs.push(loaded.run);
-    }
-    let analysis = shearcell_analysis::analyze(&runs);
-    if analysis.training.is_empty() && analysis.shear.is_empty() {
-        return Err(UsageError(format!(
-            "{} runs, but neither training cycles nor a shear to analyse",
-            runs.len()
-        ))
-        .into());
-    }
-    Ok((analysis, runs))
-}
-
 fn analyze(
     paths: &[PathBuf],
     out: &Path,
     json: bool,
     window: Option<[f64; 2]>,
 ) -> anyhow::Result<shearcell_analysis::Analysis> {
-    let (analysis, runs) = analyze_runs(paths, window)?;
+    let shearcell_analysis::Analyzed {
+        analysis,
+        runs,
+        truncated,
+    } = shearcell_analysis::analyze_logs(paths, window)?;
+    for (log, why) in &truncated {
+        eprintln!(
+            "warning: {}: {why}; analysed as far as it goes",
+            log.display()
+        );
+    }
     let mut files =
         shearcell_analysis::report::write_files(&analysis, out).map_err(|source| DaqError::Io {
             path: out.display().to_string(),

@@ -23,4 +23,4 @@ pub mod tradeoff;
 pub use error::{AnalysisError, Result};
 pub use pipeline::{analyze, Analysis};
 pub use run::{RecordedRun, RunBuilder};
-pub use runs::{find_logs, load_run, LoadError, Loaded};
+pub use runs::{analyze_logs, find_logs, load_run, Analyzed, LoadError, Loaded};

@@ -18,6 +18,75 @@ pub enum LoadError {
     /// The log does not hold what the analysis needs.
     #[error(transparent)]
     Analysis(#[from] AnalysisError),
+    /// The folders named could not be searched for logs.
+    #[error("searching for logs: {0}")]
+    Search(std::io::Error),
+    /// No log under the paths named.
+    #[error("no .mcap log under {paths}")]
+    NoLogs {
+        /// The paths, as named.
+        paths: String,
+    },
+    /// Runs, but nothing in them to analyse.
+    #[error("{runs} runs, but neither training cycles nor a shear to analyse")]
+    NothingToAnalyse {
+        /// How many runs were read.
+        runs: usize,
+    },
+}
+
+impl LoadError {
+    /// True when the input is at fault (exit status 2): a log that is not one or lacks what the
+    /// analysis needs, no log at all, nothing to analyse. False for a failure while reading.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            LoadError::Log(e) => e.is_bad_input(),
+            LoadError::Analysis(_)
+            | LoadError::NoLogs { .. }
+            | LoadError::NothingToAnalyse { .. } => true,
+            LoadError::Search(_) => false,
+        }
+    }
+}
+
+/// Recorded runs and their analysis, with the logs that end early.
+#[derive(Debug)]
+pub struct Analyzed {
+    /// The analysis of all the runs together.
+    pub analysis: crate::Analysis,
+    /// The runs, in the logs' order.
+    pub runs: Vec<RecordedRun>,
+    /// Each log that ends early, and why (analysed as far as it goes).
+    pub truncated: Vec<(PathBuf, String)>,
+}
+
+/// Load every log under `paths` ([`find_logs`]) and analyse them together; `window_s`
+/// overrides each protocol's averaging window.
+pub fn analyze_logs(paths: &[PathBuf], window_s: Option<[f64; 2]>) -> Result<Analyzed, LoadError> {
+    let logs = find_logs(paths).map_err(LoadError::Search)?;
+    if logs.is_empty() {
+        return Err(LoadError::NoLogs {
+            paths: format!("{paths:?}"),
+        });
+    }
+    let mut runs = Vec::with_capacity(logs.len());
+    let mut truncated = Vec::new();
+    for log in logs {
+        let loaded = load_run(&log, window_s)?;
+        if let Some(why) = loaded.truncated {
+            truncated.push((log, why));
+        }
+        runs.push(loaded.run);
+    }
+    let analysis = crate::analyze(&runs);
+    if analysis.training.is_empty() && analysis.shear.is_empty() {
+        return Err(LoadError::NothingToAnalyse { runs: runs.len() });
+    }
+    Ok(Analyzed {
+        analysis,
+        runs,
+        truncated,
+    })
 }
 
 /// A loaded run, and why its log ends early if it does.
