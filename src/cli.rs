@@ -47,7 +47,8 @@ pub(crate) enum Command {
         /// Which rig: the simulated one (in process) or the cell over serial ports.
         #[arg(long, value_enum)]
         rig: RigKind,
-        /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic, analytic or dem).
+        /// The simulated rig's file: a scene, whose `[rig] fidelity` picks analytic or dem (the
+        /// default), or `[rig] fidelity = "kinematic"` alone (no pack; scenes/kinematic-rig.toml).
         #[arg(long, value_name = "SCENE.toml")]
         scene: Option<PathBuf>,
         /// The serial rig's ports, interlocks and sample (docs/rig-protocol.md).
@@ -73,7 +74,8 @@ pub(crate) enum Command {
     /// Serve the simulated rig on a pseudo-terminal, speaking the rig protocol, until stopped:
     /// `shearcell run --rig serial --port PATH ...` drives it.
     Simrig {
-        /// The scene of the simulated rig (its `[rig] fidelity` picks kinematic, analytic or dem).
+        /// The simulated rig's file: a scene, whose `[rig] fidelity` picks analytic or dem (the
+        /// default), or `[rig] fidelity = "kinematic"` alone (no pack; scenes/kinematic-rig.toml).
         #[arg(long, value_name = "SCENE.toml")]
         scene: PathBuf,
         /// Where the pseudo-terminal appears (a symlink to it); with --per-device, a folder

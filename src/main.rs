@@ -16,7 +16,7 @@ use shearcell_daq::run::{protocol, session};
 use shearcell_daq::simulated::scene_run;
 use shearcell_daq::DaqError;
 use shearcell_format::LogError;
-use shearcell_sim::{bench_scene, Scene, SimError};
+use shearcell_sim::{bench_scene, SimError};
 use shearcell_study::StudyError;
 
 /// An error and the exit status it maps to.
@@ -312,10 +312,13 @@ fn simrig(
     if !(pace.is_finite() && pace >= 0.0) {
         return Err(UsageError(format!("--pace {pace}: expected a number ≥ 0")).into());
     }
-    let scene = Scene::load(scene_file)?;
-    // Announced to the station (`describe`), which compares it with rig.toml's [sample].
-    let sample = shearcell_daq::serial::config::SampleConfig::of_scene(&scene);
-    let rig = shearcell_daq::simulated::for_scene(scene, protocol::Sampling::default(), None)?;
+    let cell = shearcell_daq::simulated::cell::load(scene_file)?;
+    // Announced to the station (`describe`), which compares it with rig.toml's [sample]; the
+    // kinematic rig simulates no pack and announces none.
+    let sample = cell
+        .scene()
+        .map(shearcell_daq::serial::config::SampleConfig::of_scene);
+    let rig = shearcell_daq::simulated::for_cell(cell, protocol::Sampling::default(), None)?;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     // Ctrl-C (or SIGTERM from a test) ends serving; the link is removed on the way out.
@@ -343,7 +346,7 @@ fn simrig(
             faults,
             stop,
             until_s,
-            sample: Some(sample),
+            sample,
         },
     )?;
     eprintln!(

@@ -14,7 +14,7 @@ use crate::serial::config::RigConfig;
 
 /// The table that marks each kind of file, in the order they are told apart (a campaign names
 /// a scene's tables too).
-const KINDS: [&str; 4] = ["axes", "link", "training", "cell"];
+const KINDS: [&str; 5] = ["axes", "link", "training", "rig", "cell"];
 
 /// A file that passed its checks, with what `check` reports of it.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,6 +57,13 @@ pub enum Checked {
         log_bytes: f64,
         /// The log's limit, GB.
         max_log_gb: f64,
+    },
+    /// A simulated rig's file: its fidelity, and its scene where it has one.
+    SimulatedRig {
+        /// The fidelity its `[rig]` table names.
+        fidelity: crate::simulated::Fidelity,
+        /// The scene it runs (none for the kinematic rig).
+        scene: Option<Box<Checked>>,
     },
     /// A scene: its particles and its timestep.
     Scene {
@@ -137,6 +144,13 @@ pub fn check_file(file: &Path) -> Result<Checked> {
                 max_log_gb: p.spec.sampling.max_log_gb,
             }
         }
+        "rig" => {
+            let cell = crate::simulated::cell::parse(&text, &name)?;
+            Checked::SimulatedRig {
+                fidelity: cell.fidelity(),
+                scene: cell.scene().map(|s| Box::new(scene_summary(s))),
+            }
+        }
         _ => {
             let scene = Scene::from_toml(&text, &name).map_err(DaqError::Scene)?;
             scene_summary(&scene)
@@ -198,6 +212,10 @@ impl fmt::Display for Checked {
                  at most {rig_time_s:.0} s of rig time (every step to its time-out) and a log of at most {:.1} MB (limit sampling.max_log_gb = {max_log_gb} GB)",
                 log_bytes / 1e6
             ),
+            Checked::SimulatedRig { fidelity, scene } => match scene {
+                Some(scene) => write!(f, "simulated rig ({}): {scene}", fidelity.backend()),
+                None => write!(f, "simulated rig ({}): no pack", fidelity.backend()),
+            },
             Checked::Scene {
                 grains,
                 wall_particles,

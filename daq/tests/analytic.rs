@@ -17,7 +17,9 @@ use shearcell_sim::Scene;
 #[test]
 fn the_analytic_pack_trains_as_one_over_n_with_open_loops_and_dilates_under_shear() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let scene = Scene::load(&root.join("scenes/analytic-rig.toml")).unwrap();
+    let cell =
+        shearcell_daq::simulated::cell::load(&root.join("scenes/analytic-rig.toml")).unwrap();
+    let scene = cell.scene().unwrap().clone();
     let u = scene.spec.units;
     let protocol = protocol::load(&root.join("protocols/paper-sim.toml")).unwrap();
     let dir = tempfile::tempdir().unwrap();

@@ -45,9 +45,11 @@ impl Served {
 
     /// With `announce`, the simulated rig answers `describe` with its scene's sample.
     fn announcing(scene: &str, link: &Path, faults: &str, pace: f64, announce: bool) -> Served {
-        let scene = Scene::load(&data(scene)).unwrap();
-        let sample = announce.then(|| SampleConfig::of_scene(&scene));
-        let rig = simulated::for_scene(scene, Sampling::default(), None).unwrap();
+        let cell = simulated::cell::load(&data(scene)).unwrap();
+        let sample = announce
+            .then(|| cell.scene().map(SampleConfig::of_scene))
+            .flatten();
+        let rig = simulated::for_cell(cell, Sampling::default(), None).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let options = ServeOptions {
             pace,
@@ -227,8 +229,8 @@ fn one_port_per_device_runs_like_one_controller() {
             devices: vec![d],
         })
         .collect();
-    let scene = Scene::load(&data("../../scenes/kinematic-rig.toml")).unwrap();
-    let rig = simulated::for_scene(scene, Sampling::default(), None).unwrap();
+    let cell = simulated::cell::load(&data("../../scenes/kinematic-rig.toml")).unwrap();
+    let rig = simulated::for_cell(cell, Sampling::default(), None).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let options = ServeOptions {
         pace: PACE,
@@ -614,8 +616,10 @@ fn a_gap_outside_the_soft_limits_is_refused_before_anything_moves() {
 /// `shearcell run`, and the first `/rig/state`'s note); one that agrees is silent.
 #[test]
 fn an_announced_sample_that_disagrees_with_rig_toml_is_warned_of() {
-    let scene = "../../scenes/kinematic-rig.toml";
-    let twin = SampleConfig::of_scene(&Scene::load(&data(scene)).unwrap());
+    // The analytic rig: a pack to announce (the kinematic rig simulates none).
+    let scene = "../../scenes/analytic-rig.toml";
+    let cell = shearcell_daq::simulated::cell::load(&data(scene)).unwrap();
+    let twin = SampleConfig::of_scene(cell.scene().unwrap());
     for (ours, warned) in [
         (twin, false),
         (

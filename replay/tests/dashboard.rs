@@ -87,7 +87,7 @@ fn recording(
 
 /// The kinematic rig (deterministic, no physics).
 fn kinematic_recording(dir: &Path) -> Timeline {
-    recording(dir, "scenes/kinematic-rig.toml", |_, p| {
+    recording(dir, "tests/data/kinematic-sample.toml", |_, p| {
         Box::new(KinematicRig::new(p.spec.sampling))
     })
 }

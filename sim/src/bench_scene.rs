@@ -79,7 +79,6 @@ fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec {
             ..Default::default()
         },
         run: RunSpec::default(),
-        rig: Default::default(),
     }
 }
 

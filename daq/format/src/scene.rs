@@ -14,9 +14,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::messages::{SimParticles, Topic, SIM_PARTICLES_SCENE};
 
-/// Foxglove's published JSON Schema of `foxglove.SceneUpdate` (schemas/foxglove/README.md).
-pub const FOXGLOVE_SCENE_UPDATE_SCHEMA: &str = include_str!("../schemas/foxglove/SceneUpdate.json");
-
 /// The frame the packing is drawn in.
 pub const FRAME_ID: &str = "cell";
 /// The entity every picture replaces.
@@ -25,7 +22,7 @@ pub const ENTITY_ID: &str = "packing";
 pub const DISK_HEIGHT_PER_DIAMETER: f64 = 0.02;
 
 /// `foxglove.SceneUpdate`: entities to add or replace, and deletions.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct SceneUpdate {
     /// Entities to delete (none: each picture replaces the last by id).
     pub deletions: Vec<serde_json::Value>,
@@ -34,7 +31,9 @@ pub struct SceneUpdate {
 }
 
 /// `foxglove.Time` / `foxglove.Duration`: seconds and nanoseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
 pub struct Time {
     /// Whole seconds.
     pub sec: u32,
@@ -59,7 +58,7 @@ impl Time {
 }
 
 /// `foxglove.SceneEntity`, with only cylinders (the other primitive lists are empty).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct SceneEntity {
     /// The device time of the picture (`t_s`, s since run start, as every message's).
     pub timestamp: Time,
@@ -92,7 +91,7 @@ pub struct SceneEntity {
 }
 
 /// `foxglove.Vector3`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Vector3 {
     /// x, m.
     pub x: f64,
@@ -103,7 +102,7 @@ pub struct Vector3 {
 }
 
 /// `foxglove.Quaternion`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Quaternion {
     /// x.
     pub x: f64,
@@ -116,7 +115,7 @@ pub struct Quaternion {
 }
 
 /// `foxglove.Pose`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Pose {
     /// The centre, m.
     pub position: Vector3,
@@ -125,7 +124,7 @@ pub struct Pose {
 }
 
 /// `foxglove.Color`, each component in [0, 1].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Color {
     /// Red.
     pub r: f64,
@@ -138,7 +137,7 @@ pub struct Color {
 }
 
 /// `foxglove.CylinderPrimitive`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct CylinderPrimitive {
     /// Centre and orientation.
     pub pose: Pose,
@@ -228,8 +227,10 @@ impl SceneUpdate {
 impl Topic for SceneUpdate {
     const TOPIC: &'static str = SIM_PARTICLES_SCENE;
     const SCHEMA_NAME: &'static str = "foxglove.SceneUpdate";
+    /// Generated from these types, as every topic's; Foxglove knows the message by its schema
+    /// name. A test validates the messages against Foxglove's published schema too.
     fn channel_schema() -> Vec<u8> {
-        FOXGLOVE_SCENE_UPDATE_SCHEMA.as_bytes().to_vec()
+        crate::messages::generated_schema::<SceneUpdate>()
     }
     fn t_s(&self) -> f64 {
         self.entities.first().map_or(0.0, |e| e.timestamp.as_secs())

@@ -1,15 +1,19 @@
 //! Every message type, written to a log and read back, validates against the JSON Schema its
-//! channel records (generated from the Rust types; Foxglove's published schema for the
-//! `foxglove.SceneUpdate` of `/sim/particles/scene`). A field renamed, retyped or made optional
-//! in a struct changes the schema with it, and a schema that does not match what is written
-//! fails here, not in Foxglove or a python reader.
+//! channel records (generated from the Rust types), and the `foxglove.SceneUpdate` of
+//! `/sim/particles/scene` also against Foxglove's published schema. A field renamed, retyped or
+//! made optional in a struct changes the schema with it, and a schema that does not match what is
+//! written fails here, not in Foxglove or a python reader.
+//!
+//! Foxglove's schema is not committed: scripts/foxglove-schemas.sh fetches it from the npm
+//! registry (@foxglove/schemas) into target/foxglove-schemas/, or where `FOXGLOVE_SCHEMAS` says;
+//! .ci/run does, and CI fails without it.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::io::Cursor;
 
 use shearcell_format::messages::*;
-use shearcell_format::scene::{SceneUpdate, FOXGLOVE_SCENE_UPDATE_SCHEMA};
+use shearcell_format::scene::SceneUpdate;
 use shearcell_format::{read_log_bytes, LogOptions, LogWriter, PhaseEvent, PhaseKind};
 
 fn particles() -> SimParticles {
@@ -94,6 +98,30 @@ fn every_message() -> Vec<u8> {
     w.finish_into_inner().unwrap().1.into_inner()
 }
 
+/// Foxglove's published JSON Schema of `foxglove.SceneUpdate`, if fetched (see the header). In
+/// CI (`CI` set) a missing schema is a failure; elsewhere the Foxglove checks say they are
+/// skipped and how to run them.
+fn foxglove_scene_update_schema() -> Option<Vec<u8>> {
+    let dir = std::env::var_os("FOXGLOVE_SCHEMAS").map_or_else(
+        || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/foxglove-schemas"),
+        std::path::PathBuf::from,
+    );
+    let file = dir.join("SceneUpdate.json");
+    match std::fs::read(&file) {
+        Ok(bytes) => Some(bytes),
+        Err(e) if std::env::var_os("CI").is_some() => {
+            panic!("{}: {e}; run scripts/foxglove-schemas.sh", file.display())
+        }
+        Err(e) => {
+            eprintln!(
+                "skipped: Foxglove's schema {}: {e}; run scripts/foxglove-schemas.sh",
+                file.display()
+            );
+            None
+        }
+    }
+}
+
 fn validator(schema: &[u8]) -> jsonschema::Validator {
     let schema: serde_json::Value = serde_json::from_slice(schema).unwrap();
     jsonschema::validator_for(&schema).unwrap()
@@ -134,7 +162,22 @@ fn every_message_written_validates_against_its_channels_schema() {
     // The scene is on Foxglove's own schema, under its well-known name.
     let scene = &log.channels[SIM_PARTICLES_SCENE];
     assert_eq!(scene.schema_name, "foxglove.SceneUpdate");
-    assert_eq!(scene.schema, FOXGLOVE_SCENE_UPDATE_SCHEMA.as_bytes());
+    assert_eq!(scene.schema, SceneUpdate::channel_schema());
+    // And on Foxglove's published schema, which its 3D panel expects.
+    if let Some(published) = foxglove_scene_update_schema() {
+        let v = validator(&published);
+        let mut scenes = 0;
+        for m in log.topic(SIM_PARTICLES_SCENE) {
+            let message: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let errors: Vec<String> = v.iter_errors(&message).map(|e| e.to_string()).collect();
+            assert!(
+                errors.is_empty(),
+                "Foxglove's schema: {errors:?} in {message}"
+            );
+            scenes += 1;
+        }
+        assert!(scenes > 0);
+    }
 }
 
 #[test]
@@ -150,11 +193,15 @@ fn the_schemas_catch_what_drifts() {
     assert!(!v.is_valid(&phase("squeeze")));
     let v = validator(&RigState::channel_schema());
     assert!(!v.is_valid(&serde_json::json!({"t_s": 0.0, "compression_clamped": "yes"})));
-    let v = validator(FOXGLOVE_SCENE_UPDATE_SCHEMA.as_bytes());
-    let mut scene = serde_json::to_value(SceneUpdate::packing(&particles())).unwrap();
-    assert!(v.is_valid(&scene));
-    scene["entities"][0]["cylinders"][0]["size"] = serde_json::json!({"x": 1.0});
-    assert!(!v.is_valid(&scene));
+    let scene = serde_json::to_value(SceneUpdate::packing(&particles())).unwrap();
+    let mut broken = scene.clone();
+    broken["entities"][0]["cylinders"][0]["size"] = serde_json::json!({"x": 1.0});
+    let ours = validator(&SceneUpdate::channel_schema());
+    assert!(ours.is_valid(&scene) && !ours.is_valid(&broken));
+    if let Some(published) = foxglove_scene_update_schema() {
+        let v = validator(&published);
+        assert!(v.is_valid(&scene) && !v.is_valid(&broken));
+    }
 }
 
 #[test]

@@ -18,7 +18,8 @@ pub mod task;
 
 use std::path::{Path, PathBuf};
 
-use shearcell_sim::scene::spec::{EffectSpec, Fidelity};
+use crate::simulated::Fidelity;
+use shearcell_sim::scene::spec::EffectSpec;
 use shearcell_sim::{Scene, SceneSpec};
 
 use crate::error::{DaqError, Result};
@@ -106,6 +107,19 @@ impl Campaign {
         let scene_text = read(&scene_file, "scene")?;
         let protocol_text = read(&protocol_file, "protocol")?;
         let scene_source = scene_file.display().to_string();
+        // A scene file may name its simulated rig's fidelity ([rig]): campaigns run the DEM rig.
+        let (fidelity, scene_text) = crate::simulated::cell::split_rig(&scene_text, &scene_source)
+            .map_err(|e| DaqError::invalid(&name, "scene", e.to_string()))?;
+        if fidelity != Fidelity::Dem {
+            return Err(DaqError::invalid(
+                &name,
+                "scene",
+                format!(
+                    "{scene_source}: campaigns branch measurements from snapshots of the DEM rig: \
+                     expected rig.fidelity = \"dem\""
+                ),
+            ));
+        }
         let scene_spec = shearcell_sim::scene::parse(&scene_text, &scene_source)
             .map_err(|e| DaqError::invalid(&name, "scene", e.to_string()))?;
         let protocol_source = protocol_file.display().to_string();
@@ -193,16 +207,6 @@ impl Campaign {
                 "axes.friction",
                 format!(
                     "the scene {} declares no friction effect to vary",
-                    self.scene_file.display()
-                ),
-            ));
-        }
-        if self.scene_spec.rig.fidelity != Fidelity::Dem {
-            return Err(invalid(
-                "scene",
-                format!(
-                    "{}: campaigns branch measurements from snapshots of the DEM rig: \
-                     expected rig.fidelity = \"dem\"",
                     self.scene_file.display()
                 ),
             ));

@@ -15,6 +15,7 @@ use crate::run::protocol::{self, Protocol};
 use crate::run::rig::Rig;
 use crate::serial::config::RigConfig;
 use crate::serial::station::{self, SensorTally, SerialRig};
+use crate::simulated;
 use crate::simulated::record::{self, PhiGeometry, ProtocolSource};
 
 /// Which rig a run drives.
@@ -104,13 +105,17 @@ impl Session {
             RigChoice::Sim { scene: scene_file } => {
                 let scene_name = scene_file.display().to_string();
                 let scene_text = read_text(scene_file)?;
-                let scene = shearcell_sim::Scene::from_toml(&scene_text, &scene_name)
-                    .map_err(DaqError::Scene)?;
-                crate::simulated::check_protocol_fits(&scene, &protocol, &protocol_name)?;
-                let log = record::create_run_log(out, &scene, &scene_text, Some(&source))?;
-                info.phi = Some(record::phi_geometry(&scene));
-                let rig = crate::simulated::for_scene(
-                    scene,
+                let cell = simulated::cell::parse(&scene_text, &scene_name)?;
+                if let Some(scene) = cell.scene() {
+                    if cell.fidelity() == simulated::Fidelity::Dem {
+                        simulated::check_protocol_fits(scene, &protocol, &protocol_name)?;
+                    }
+                    info.phi = Some(record::phi_geometry(scene));
+                }
+                let log =
+                    record::create_cell_log(out, &cell, &scene_name, &scene_text, Some(&source))?;
+                let rig = simulated::for_cell(
+                    cell,
                     protocol.spec.sampling,
                     Some(protocol.spec.training.control),
                 )?;

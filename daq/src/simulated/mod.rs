@@ -1,9 +1,11 @@
-//! The simulated rig: the cell in process, at the fidelity a scene asks for — [`kinematic`] (no
-//! physics: commands echoed, synthetic signals), [`analytic`] (a phenomenological pack) or
-//! [`dem`] (the engine) — with what checks a protocol against the scene it runs on, how a
-//! simulation is recorded ([`record`]) and `shearcell sim`'s free run ([`scene_run`]).
+//! The simulated rig: the cell in process, at the fidelity its file's `[rig]` table asks for
+//! ([`cell`]): [`kinematic`] (no physics: commands echoed, synthetic signals), [`analytic`] (a
+//! phenomenological pack) or [`dem`] (the engine); what checks a protocol against the scene it
+//! runs on, how a simulation is recorded ([`record`]) and `shearcell sim`'s free run
+//! ([`scene_run`]).
 
 pub mod analytic;
+pub mod cell;
 pub mod dem;
 pub mod kinematic;
 pub mod record;
@@ -11,6 +13,7 @@ pub mod scene_run;
 
 use crate::error::Result;
 use crate::run::rig::Rig;
+pub use cell::{Fidelity, SimulatedCell};
 
 /// How far a protocol's P_max may exceed the scene's `[integration] max_pressure` (relative):
 /// the two are written in different units (N/m and m g/d), so a rounded conversion must pass.
@@ -27,9 +30,8 @@ pub fn check_protocol_pressure(
     protocol: &crate::run::protocol::Protocol,
     protocol_file: &str,
 ) -> Result<()> {
-    use shearcell_sim::scene::spec::Fidelity;
     let integration = &scene.integration;
-    if scene.rig.fidelity != Fidelity::Dem || integration.max_expected_force.is_some() {
+    if integration.max_expected_force.is_some() {
         return Ok(());
     }
     let p_max_n_per_m = protocol.spec.training.max_pressure_n_per_m;
@@ -61,10 +63,7 @@ pub fn check_protocol_fits(
     protocol: &crate::run::protocol::Protocol,
     protocol_file: &str,
 ) -> Result<()> {
-    use shearcell_sim::scene::{limits, spec::Fidelity};
-    if scene.spec.rig.fidelity != Fidelity::Dem {
-        return Ok(());
-    }
+    use shearcell_sim::scene::limits;
     check_protocol_pressure(&scene.spec, protocol, protocol_file)?;
     let dt_s = scene.spec.units.t_s(scene.config.timestep.dt);
     let steps = protocol.bounds.rig_time_s / dt_s;
@@ -83,21 +82,25 @@ pub fn check_protocol_fits(
     ))
 }
 
-/// The simulated rig of a scene at its `[rig] fidelity`, sampling at `sampling`. `control` is
+/// The simulated rig of a cell at its fidelity, sampling at `sampling`. `control` is
 /// the protocol's training control (the DEM rig's boundary must match it); without one (the
 /// simulated controller of `shearcell simrig`, which is told its feedback by command) the
 /// control follows the scene's top wall.
-pub fn for_scene(
-    scene: shearcell_sim::Scene,
+pub fn for_cell(
+    cell: SimulatedCell,
     sampling: crate::run::protocol::Sampling,
     control: Option<crate::run::protocol::Control>,
 ) -> Result<Box<dyn Rig + Send>> {
     use crate::run::protocol::Control;
-    use shearcell_sim::scene::spec::Fidelity;
-    Ok(match scene.spec.rig.fidelity {
-        Fidelity::Kinematic => Box::new(kinematic::KinematicRig::new(sampling)),
-        Fidelity::Analytic => Box::new(analytic::AnalyticRig::new(scene, sampling)),
-        Fidelity::Dem => {
+    Ok(match cell {
+        SimulatedCell::Kinematic => Box::new(kinematic::KinematicRig::new(sampling)),
+        SimulatedCell::Scene {
+            fidelity: Fidelity::Analytic,
+            scene,
+            ..
+        } => Box::new(analytic::AnalyticRig::new(*scene, sampling)),
+        SimulatedCell::Scene { scene, .. } => {
+            let scene = *scene;
             let control = control.unwrap_or_else(|| {
                 let stage = scene
                     .state

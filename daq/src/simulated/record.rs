@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use shearcell_sim::scene::spec::Fidelity;
+use super::cell::{Fidelity, SimulatedCell};
 use shearcell_sim::{Observables, Scene, WallRole};
 
 use crate::error::{DaqError, Result};
@@ -91,8 +91,54 @@ pub fn create_run_log(
     protocol: Option<&ProtocolSource<'_>>,
 ) -> Result<LogWriter> {
     create_log_with(path, protocol, |log, run_id, start_unix_nanos| {
-        write_run_metadata(log, scene, scene_text, run_id, start_unix_nanos)
+        write_run_metadata(
+            log,
+            Fidelity::Dem,
+            scene,
+            scene_text,
+            run_id,
+            start_unix_nanos,
+        )
     })
+}
+
+/// Create the log of a protocol run on the simulated rig of `cell`, read from the file `source`
+/// whose text is `text`: the DEM and analytic rigs record their scene (run, sample and scene
+/// records); the kinematic rig, which simulates no pack, records the run and its file only.
+pub fn create_cell_log(
+    path: &Path,
+    cell: &SimulatedCell,
+    source: &str,
+    text: &str,
+    protocol: Option<&ProtocolSource<'_>>,
+) -> Result<LogWriter> {
+    create_log_with(path, protocol, |log, run_id, start_unix_nanos| match cell {
+        SimulatedCell::Scene {
+            fidelity,
+            scene,
+            text,
+        } => write_run_metadata(log, *fidelity, scene, text, run_id, start_unix_nanos),
+        SimulatedCell::Kinematic => {
+            log.write_record(&run_meta(Fidelity::Kinematic, run_id, start_unix_nanos, ""))?;
+            let record = SourceText {
+                source: source.to_string(),
+                text: text.to_string(),
+            };
+            Ok(log.write_metadata(SCENE, &record.to_entries())?)
+        }
+    })
+}
+
+/// The `run` record of a simulated run.
+fn run_meta(fidelity: Fidelity, run_id: &str, start_unix_nanos: u64, notes: &str) -> RunMeta {
+    RunMeta {
+        id: run_id.to_string(),
+        start_unix_nanos,
+        software_version: env!("CARGO_PKG_VERSION").to_string(),
+        rig_backend: fidelity.backend().to_string(),
+        operator: std::env::var("USER").unwrap_or_default(),
+        notes: notes.to_string(),
+    }
 }
 
 /// Create a run's log at `path`: `metadata` writes the records that say what ran (given the
@@ -131,24 +177,18 @@ pub fn create_log_with(
 /// Write the `run`, `sample` and `scene` metadata records of a simulated run.
 pub fn write_run_metadata(
     w: &mut LogWriter,
+    fidelity: Fidelity,
     scene: &Scene,
     scene_text: &str,
     run_id: &str,
     start_unix_nanos: u64,
 ) -> Result<()> {
-    w.write_record(&RunMeta {
-        id: run_id.to_string(),
+    w.write_record(&run_meta(
+        fidelity,
+        run_id,
         start_unix_nanos,
-        software_version: env!("CARGO_PKG_VERSION").to_string(),
-        rig_backend: match scene.spec.rig.fidelity {
-            Fidelity::Kinematic => "simulated/kinematic",
-            Fidelity::Analytic => "simulated/analytic",
-            Fidelity::Dem => "simulated/dem",
-        }
-        .to_string(),
-        operator: std::env::var("USER").unwrap_or_default(),
-        notes: scene.spec.name.clone(),
-    })?;
+        &scene.spec.name,
+    ))?;
     let p = &scene.state.particles;
     let mut diameters: Vec<f64> = p.radius[..p.n_grains].iter().map(|r| 2.0 * r).collect();
     diameters.sort_by(f64::total_cmp);

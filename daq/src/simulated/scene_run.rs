@@ -95,6 +95,16 @@ pub fn run_scene(
         path: name.clone(),
         source,
     })?;
+    // A simulated rig's file runs its scene on the engine, whatever fidelity its [rig] names.
+    let (fidelity, text) = super::cell::split_rig(&text, &name)?;
+    if fidelity == super::Fidelity::Kinematic {
+        return Err(DaqError::invalid(
+            &name,
+            "rig.fidelity",
+            "the kinematic rig simulates no pack: there is no scene to run (try `shearcell run --rig sim`)",
+        )
+        .into());
+    }
     let scene = Scene::from_toml(&text, &name).map_err(DaqError::Scene)?;
     // The run goes through the simulated rig: the log gets the cell's devices at their rates.
     let mut rig = DemRig::free(scene.clone(), Sampling::default())?;

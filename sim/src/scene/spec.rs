@@ -38,9 +38,6 @@ pub struct SceneSpec {
     /// How long to run and how often to sample, for `shearcell sim`.
     #[serde(default)]
     pub run: RunSpec,
-    /// How the simulated rig runs this scene under a protocol (`shearcell run --rig sim`).
-    #[serde(default)]
-    pub rig: RigSpec,
 }
 
 fn default_seed() -> u64 {
@@ -261,29 +258,6 @@ impl Default for IntegrationSpec {
             threads: default_threads(),
         }
     }
-}
-
-/// How the simulated rig runs a scene. The engine itself ignores this; the DAQ's simulated rig
-/// reads it.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RigSpec {
-    /// Fidelity of the simulated rig. Default `dem`.
-    #[serde(default)]
-    pub fidelity: Fidelity,
-}
-
-/// Fidelities of the simulated rig.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Fidelity {
-    /// No physics: commands echoed, synthetic signals (plumbing tests).
-    Kinematic,
-    /// A cheap phenomenological pack.
-    Analytic,
-    /// The full engine.
-    #[default]
-    Dem,
 }
 
 /// What `shearcell sim` runs.
