@@ -12,7 +12,6 @@ use shearcell_daq::schema::{StagePosition, STAGE_POSITION};
 use shearcell_daq::simulated::analytic::{
     AnalyticRig, BULK_MODULUS, C_TRAINING, D_SHEAR, PHI_LOOSE,
 };
-use shearcell_sim::Scene;
 
 #[test]
 fn the_analytic_pack_trains_as_one_over_n_with_open_loops_and_dilates_under_shear() {
