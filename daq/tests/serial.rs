@@ -30,7 +30,6 @@ use shearcell_daq::serial::station::{create_cell_log, LinkReport, SensorTally, S
 use shearcell_daq::simulated;
 use shearcell_daq::simulated::record::ProtocolSource;
 use shearcell_daq::{DaqError, Result};
-use shearcell_sim::Scene;
 
 /// The simulated rig of `scene`, served at `link` on a thread.
 struct Served {
