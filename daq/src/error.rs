@@ -142,12 +142,7 @@ impl DaqError {
             DaqError::Invalid { .. } | DaqError::Refused { .. } => true,
             DaqError::Log(e) => e.is_bad_input(),
             DaqError::Engine { source, .. } | DaqError::Scene(source) => source.is_bad_input(),
-            DaqError::Io { source, .. } => matches!(
-                source.kind(),
-                std::io::ErrorKind::NotFound
-                    | std::io::ErrorKind::IsADirectory
-                    | std::io::ErrorKind::InvalidData
-            ),
+            DaqError::Io { source, .. } => shearcell_format::error::is_bad_input_file(source),
             _ => false,
         }
     }

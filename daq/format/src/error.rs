@@ -71,18 +71,23 @@ pub enum LogError {
     },
 }
 
+/// True when reading an input failed because of the input: missing, a folder, or not text.
+pub fn is_bad_input_file(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::NotFound
+            | std::io::ErrorKind::IsADirectory
+            | std::io::ErrorKind::InvalidData
+    )
+}
+
 impl LogError {
     /// True when the input is at fault (exit status 2): a file that is missing, a folder, not
     /// text, not a log; a topic the log lacks. False for a failure while reading or writing.
     pub fn is_bad_input(&self) -> bool {
         match self {
             LogError::NotALog { .. } | LogError::NoSuchTopic { .. } => true,
-            LogError::Io { source, .. } => matches!(
-                source.kind(),
-                std::io::ErrorKind::NotFound
-                    | std::io::ErrorKind::IsADirectory
-                    | std::io::ErrorKind::InvalidData
-            ),
+            LogError::Io { source, .. } => is_bad_input_file(source),
             _ => false,
         }
     }
