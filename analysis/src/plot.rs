@@ -239,6 +239,10 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Decades added above a log chart's data, as a fraction of its range, so that a legend in the
+/// upper corner sits clear of the points (it takes about a quarter of the chart's height).
+const LEGEND_HEADROOM: f64 = 0.45;
+
 fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| *v > 0.0 && v.is_finite())
@@ -636,6 +640,8 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
             .flat_map(|s| s.points.iter().map(|p| p.y))
             .chain([1.18, 1.18 * n_max.powf(-1.03)]),
     );
+    // Room above the data for the legend (upper right), which covered the last points.
+    let hi = hi * (hi / lo).powf(LEGEND_HEADROOM);
     let mut chart = log_log_chart(root, "A[D_(n+1) − D_n]", hidden, n_max, (lo, hi))?;
     axes(&mut chart, "n", "A[D_(n+1) − D_n]")?;
     for (k, s) in a.scaling.iter().enumerate() {
