@@ -109,3 +109,26 @@ assert not diff, f"results differ: {diff}"
 print(f"== {len(local)} tasks run as Slurm job arrays: every result equals the local run's")
 PY
 [ "$failed" = 0 ] || { echo "$failed Slurm jobs did not complete"; sacct -X; exit 1; }
+
+echo "== one training fails: the other trajectory's measurements still run"
+# The first trajectory's training log cannot be created (a folder is in its way), so its task
+# fails; its measurements are cancelled, not left pending, and the second trajectory's run.
+broken="$scratch/broken"
+"$bin" campaign "$campaign" --out "$broken" --slurm > /dev/null
+first=$(ls "$scratch/local/training" | grep '\.mcap$' | sort | head -1)
+first="${first%.mcap}"
+mkdir -p "$broken/training/$first.mcap.partial/blocked"
+bash "$broken/slurm/submit.sh"
+for _ in $(seq 900); do
+  [ -z "$(squeue -h -o %i)" ] && break
+  sleep 1
+done
+[ -z "$(squeue -h -o %i)" ] || { echo "jobs still queued after 15 minutes"; squeue; exit 1; }
+healthy=$(ls "$scratch/local/runs" | grep '\.mcap$' | grep -vc "^$first-" || true)
+ran=$(ls "$broken/runs" 2> /dev/null | grep '\.mcap$' | grep -vc "^$first-" || true)
+blocked=$(ls "$broken/runs" 2> /dev/null | grep -c "^$first-" || true)
+[ "$ran" = "$healthy" ] && [ "$blocked" = 0 ] || {
+  echo "expected the $healthy measurements of the healthy training and none of $first; got $ran and $blocked"
+  sacct -X; exit 1
+}
+echo "== $first failed; the other trajectory's $ran measurements ran, $first's none"

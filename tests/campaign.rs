@@ -181,10 +181,15 @@ fn the_slurm_scripts_run_task_by_task_give_the_local_results() {
     let slurm = cluster.join("slurm");
     let submit = std::fs::read_to_string(slurm.join("submit.sh")).unwrap();
     assert!(submit.contains("--array=0-1 "), "{submit}");
-    assert!(
-        submit.contains("--dependency=afterok:$train --array=0-3 "),
-        "{submit}"
-    );
+    // Each trajectory's two measurements wait for its own training task only.
+    for (k, offset) in [(0, 0), (1, 2)] {
+        assert!(
+            submit.contains(&format!(
+                "--export=ALL,OFFSET={offset} --dependency=afterok:${{train_0}}_{k} --kill-on-invalid-dep=yes --array=0-1 "
+            )),
+            "{submit}"
+        );
+    }
     let train = std::fs::read_to_string(slurm.join("train.sbatch")).unwrap();
     assert!(train.contains("#SBATCH --time=00:10:00"), "{train}");
     // Nothing is run by writing the scripts.

@@ -236,3 +236,36 @@ fn a_campaign_folder_is_locked_and_says_who_holds_it() {
     assert!(layout.lock(true).is_ok(), "released when dropped");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The campaign file's `[slurm] sbatch_options` reach every script; an option that would break
+/// out of its `#SBATCH` line is refused, from the file and from the command line.
+#[test]
+fn sbatch_options_from_the_campaign_file_are_checked_and_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = data("dem-rig-small.toml");
+    let body =
+        "realizations = 1\n[axes]\nn = [1]\n[slurm]\nsbatch_options = [\"--partition=short\"]\n";
+    let path = campaign_file(dir.path(), &scene, body);
+    let c = Campaign::load(&path).unwrap();
+    let out = Layout::new(&dir.path().join("out"));
+    let bin = std::path::Path::new("/usr/bin/true");
+    let s =
+        shearcell_daq::campaign::slurm::write_scripts(&c, &out, bin, &["--qos=low".to_string()])
+            .unwrap();
+    let train = std::fs::read_to_string(s.submit.with_file_name("train.sbatch")).unwrap();
+    assert!(
+        train.contains("#SBATCH --partition=short\n#SBATCH --qos=low\n"),
+        "{train}"
+    );
+    let err = shearcell_daq::campaign::slurm::write_scripts(&c, &out, bin, &["--a\nrm x".into()])
+        .unwrap_err();
+    assert!(err.to_string().contains("a line break is refused"), "{err}");
+    let bad = body.replace("--partition=short", "partition short");
+    match Campaign::load(&campaign_file(dir.path(), &scene, &bad)) {
+        Err(DaqError::Invalid { field, message, .. }) => {
+            assert_eq!(field, "slurm.sbatch_options");
+            assert!(message.contains("expected an sbatch option"), "{message}");
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+}

@@ -136,6 +136,10 @@ impl Campaign {
             measurements: Vec::new(),
         };
         campaign.plan_tasks(&name)?;
+        for o in &campaign.spec.slurm.sbatch_options {
+            slurm::check_sbatch_option(o)
+                .map_err(|m| DaqError::invalid(&name, "slurm.sbatch_options", m))?;
+        }
         crate::simulated::check_protocol_pressure(
             &campaign.scene_spec,
             &campaign.protocol,

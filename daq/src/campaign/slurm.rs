@@ -1,7 +1,9 @@
-//! A campaign as Slurm job arrays: one array task per training trajectory, then (once all have
-//! finished) one array task per measurement, then one job that writes the manifest. Tasks share
-//! nothing but the output folder; each runs `shearcell campaign … --task train:K | measure:K`,
-//! which skips a finished output and writes only its own files.
+//! A campaign as Slurm job arrays: one array task per training trajectory; for each trajectory,
+//! an array of its measurements that starts once that trajectory's own training task has
+//! finished (so one failed training holds back only its own measurements, which Slurm then
+//! cancels); then one job that writes the manifest once every measurement array has ended. Tasks
+//! share nothing but the output folder; each runs `shearcell campaign … --task train:K |
+//! measure:K`, which skips a finished output and writes only its own files.
 //!
 //! Arrays are submitted in blocks of at most [`MAX_ARRAY`] tasks (Slurm's default MaxArraySize is
 //! 1001), each block shifting the array index by its offset.
@@ -32,13 +34,19 @@ pub struct SlurmScripts {
 }
 
 /// Write the scripts that run campaign `c` into `out` on Slurm, calling `binary`.
-/// `sbatch_options` are extra `#SBATCH` lines' contents (e.g. `--partition=short`).
+/// `sbatch_options` are extra `#SBATCH` lines' contents (e.g. `--partition=short`), after the
+/// campaign file's `[slurm] sbatch_options`; each is checked by [`check_sbatch_option`].
 pub fn write_scripts(
     c: &Campaign,
     out: &Layout,
     binary: &Path,
     sbatch_options: &[String],
 ) -> Result<SlurmScripts> {
+    // The campaign file's are checked when it is loaded.
+    for o in sbatch_options {
+        check_sbatch_option(o)
+            .map_err(|message| DaqError::invalid("<command line>", "--sbatch-option", message))?;
+    }
     let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
     let dir = abs(&out.dir);
     let slurm = dir.join("slurm");
@@ -70,7 +78,7 @@ pub fn write_scripts(
             })
             .display()
         );
-        for o in sbatch_options {
+        for o in c.spec.slurm.sbatch_options.iter().chain(sbatch_options) {
             h += &format!("#SBATCH {o}\n");
         }
         h += "set -euo pipefail\n";
@@ -105,29 +113,19 @@ pub fn write_scripts(
                 quote(&dir.display().to_string()),
             ),
     )?;
-    let blocks = |n: usize, script: &str, after: &str| {
-        let mut s = String::new();
-        for offset in (0..n).step_by(MAX_ARRAY) {
-            let last = (n - offset).min(MAX_ARRAY) - 1;
-            s += &format!(
-                "ids+=:$(OFFSET={offset} sbatch --parsable --export=ALL,OFFSET={offset} {after}--array=0-{last} \"$here/{script}\")\n"
-            );
-        }
-        s
-    };
     let submit = format!(
-        "#!/bin/bash\n# Submit the campaign {} to Slurm: training array, then measurement array, then the manifest.\n\
-         set -euo pipefail\nhere=$(cd \"$(dirname \"$0\")\" && pwd)\n\
-         ids=\"\"\n{}train=${{ids#:}}\nids=\"\"\n{}measure=${{ids#:}}\n\
-         collect=$(sbatch --parsable --dependency=afterany:$measure \"$here/collect.sbatch\")\n\
-         echo \"training: $train; measurements: $measure; manifest: $collect\"\n",
+        "#!/bin/bash\n# Submit the campaign {} to Slurm: the training array; each trajectory's measurements\n\
+         # after its own training task; then the manifest.\n\
+         set -euo pipefail\nhere=$(cd \"$(dirname \"$0\")\" && pwd)\n{}measure=\"\"\n{}\
+         collect=$(sbatch --parsable --dependency=afterany:${{measure#:}} \"$here/collect.sbatch\")\n\
+         echo \"training: {}; measurements: ${{measure#:}}; manifest: $collect\"\n",
         c.file.display(),
-        blocks(c.trajectories.len(), "train.sbatch", ""),
-        blocks(
-            c.measurements.len(),
-            "measure.sbatch",
-            "--dependency=afterok:$train "
-        ),
+        submit_trainings(c.trajectories.len()),
+        submit_measurements(c),
+        (0..c.trajectories.len().div_ceil(MAX_ARRAY))
+            .map(|b| format!("$train_{b}"))
+            .collect::<Vec<_>>()
+            .join(" "),
     );
     write("submit.sh", submit)?;
     Ok(SlurmScripts {
@@ -135,4 +133,57 @@ pub fn write_scripts(
         train_tasks: c.trajectories.len(),
         measure_tasks: c.measurements.len(),
     })
+}
+
+/// submit.sh's lines for the training array, in blocks: block b's job id in `$train_b`.
+fn submit_trainings(trajectories: usize) -> String {
+    (0..trajectories)
+        .step_by(MAX_ARRAY)
+        .enumerate()
+        .map(|(b, offset)| {
+            let last = (trajectories - offset).min(MAX_ARRAY) - 1;
+            format!(
+                "train_{b}=$(sbatch --parsable --export=ALL,OFFSET={offset} --array=0-{last} \"$here/train.sbatch\")\n"
+            )
+        })
+        .collect()
+}
+
+/// submit.sh's lines for the measurements: for each trajectory, its measurements (contiguous in
+/// the campaign's order) as arrays of at most [`MAX_ARRAY`], each after that trajectory's
+/// training task (`afterok:JOB_TASK`; a failed training's are cancelled, not left pending). The
+/// arrays' job ids gather in `$measure`.
+fn submit_measurements(c: &Campaign) -> String {
+    let mut lines = String::new();
+    let mut first = 0;
+    while first < c.measurements.len() {
+        let k = c.measurements[first].trajectory;
+        let end = (first..c.measurements.len())
+            .find(|&j| c.measurements[j].trajectory != k || j - first == MAX_ARRAY)
+            .unwrap_or(c.measurements.len());
+        lines += &format!(
+            "measure=\"$measure:$(sbatch --parsable --export=ALL,OFFSET={first} --dependency=afterok:${{train_{}}}_{} --kill-on-invalid-dep=yes --array=0-{} \"$here/measure.sbatch\")\"\n",
+            k / MAX_ARRAY,
+            k % MAX_ARRAY,
+            end - first - 1
+        );
+        first = end;
+    }
+    lines
+}
+
+/// An `#SBATCH` option as a script can carry it: one line, an option (`-p short`,
+/// `--time=02:00:00`). A line break would put the rest into the script as a command.
+pub fn check_sbatch_option(option: &str) -> std::result::Result<(), String> {
+    if option.contains(['\n', '\r']) {
+        return Err(format!(
+            "{option:?}: one option per line; a line break is refused"
+        ));
+    }
+    if !option.trim_start().starts_with('-') {
+        return Err(format!(
+            "{option:?}: expected an sbatch option, such as --partition=short or --time=02:00:00"
+        ));
+    }
+    Ok(())
 }

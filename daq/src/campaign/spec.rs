@@ -20,6 +20,20 @@ pub struct CampaignSpec {
     pub realizations: u32,
     /// What varies.
     pub axes: Axes,
+    /// How the campaign is submitted to Slurm (`--slurm`).
+    #[serde(default)]
+    pub slurm: SlurmSpec,
+}
+
+/// The cluster's side of a campaign: what its scripts ask Slurm for.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmSpec {
+    /// Extra `#SBATCH` options of every script (partition, account, QOS, `--time`, `--mem`),
+    /// e.g. `["--partition=short", "--account=granular"]`; `--sbatch-option` on the command
+    /// line adds to them.
+    #[serde(default)]
+    pub sbatch_options: Vec<String>,
 }
 
 /// The axes of a campaign. One training trajectory per (realization, μ); one shear measurement
