@@ -93,52 +93,7 @@ fn default_command_ms() -> u64 {
     100
 }
 
-/// The interlocks the station enforces on what it receives.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SafetyConfig {
-    /// The gauge may exceed the protocol's P_max by this much before the stage is stopped,
-    /// N/m. Default 30 (10% of the cell's 300 N/m).
-    #[serde(default = "default_margin")]
-    pub over_pressure_margin_n_per_m: f64,
-    /// The gap's soft travel limits [min, max], m (default: none).
-    #[serde(default)]
-    pub soft_limits_m: Option<[f64; 2]>,
-    /// No displacement frame for this long stops all motion, ms; a lost port is reopened
-    /// until then. Default 500.
-    #[serde(default = "default_watchdog_ms")]
-    pub watchdog_ms: u64,
-    /// The displacement sensor's range [min, max], m: a sample outside is counted and reported
-    /// as out of range (recorded as measured, never clipped). Default: none (a simulated rig's
-    /// sensor follows the boundary through the whole training, centimetres).
-    #[serde(default)]
-    pub displacement_range_m: Option<[f64; 2]>,
-    /// The force gauge's range, N/m (a reading above it is out of range). Default 1000.
-    #[serde(default = "default_gauge_range")]
-    pub gauge_range_n_per_m: f64,
-}
-
-fn default_margin() -> f64 {
-    30.0
-}
-fn default_watchdog_ms() -> u64 {
-    500
-}
-fn default_gauge_range() -> f64 {
-    1000.0
-}
-
-impl Default for SafetyConfig {
-    fn default() -> Self {
-        SafetyConfig {
-            over_pressure_margin_n_per_m: default_margin(),
-            soft_limits_m: None,
-            watchdog_ms: default_watchdog_ms(),
-            displacement_range_m: None,
-            gauge_range_n_per_m: default_gauge_range(),
-        }
-    }
-}
+pub use crate::run::interlock::SafetyConfig;
 
 /// The cell and the grains in it.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
