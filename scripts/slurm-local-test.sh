@@ -79,16 +79,21 @@ done
 echo "== single-node Slurm on $host: node $state ($(sinfo --version))"
 [ "$state" = idle ] || { cat "$scratch/log/slurmctld.log" "$scratch/log/slurmd.log"; exit 1; }
 
+# Wait (up to 15 minutes) until the queue is empty.
+wait_for_queue() {
+  for _ in $(seq 900); do
+    [ -z "$(squeue -h -o %i)" ] && return 0
+    sleep 1
+  done
+  echo "jobs still queued after 15 minutes"; squeue; exit 1
+}
+
 echo "== local run"
 "$bin" campaign "$campaign" --out "$scratch/local" --quiet > /dev/null
 echo "== the same campaign as Slurm job arrays"
 "$bin" campaign "$campaign" --out "$scratch/cluster" --slurm
 bash "$scratch/cluster/slurm/submit.sh"
-for _ in $(seq 900); do
-  [ -z "$(squeue -h -o %i)" ] && break
-  sleep 1
-done
-[ -z "$(squeue -h -o %i)" ] || { echo "jobs still queued after 15 minutes"; squeue; exit 1; }
+wait_for_queue
 failed=$(sacct -n -X -o State 2> /dev/null | grep -vc COMPLETED || true)
 echo "== jobs done ($(ls "$scratch/cluster/slurm/logs" | wc -l) job logs)"
 python3 - "$scratch/local/manifest.json" "$scratch/cluster/manifest.json" <<'PY'
@@ -119,11 +124,7 @@ first=$(ls "$scratch/local/training" | grep '\.mcap$' | sort | head -1)
 first="${first%.mcap}"
 mkdir -p "$broken/training/$first.mcap.partial/blocked"
 bash "$broken/slurm/submit.sh"
-for _ in $(seq 900); do
-  [ -z "$(squeue -h -o %i)" ] && break
-  sleep 1
-done
-[ -z "$(squeue -h -o %i)" ] || { echo "jobs still queued after 15 minutes"; squeue; exit 1; }
+wait_for_queue
 healthy=$(ls "$scratch/local/runs" | grep '\.mcap$' | grep -vc "^$first-" || true)
 ran=$(ls "$broken/runs" 2> /dev/null | grep '\.mcap$' | grep -vc "^$first-" || true)
 blocked=$(ls "$broken/runs" 2> /dev/null | grep -c "^$first-" || true)

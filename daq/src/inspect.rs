@@ -87,16 +87,7 @@ pub fn check_file(file: &Path) -> Result<Checked> {
             source,
         })
     })?;
-    let table: toml::Table = match text.parse() {
-        Ok(t) => t,
-        // Not TOML at all: the scene parser says where, with the line.
-        Err(_) => {
-            return Err(match Scene::from_toml(&text, &name) {
-                Err(e) => DaqError::Scene(e),
-                Ok(_) => DaqError::invalid(&name, "", "not valid TOML"),
-            })
-        }
-    };
+    let table = crate::simulated::cell::parse_table(&text, &name)?;
     let Some(key) = KINDS.iter().find(|key| table.contains_key(**key)) else {
         let found = if table.is_empty() {
             "no table at all".to_string()

@@ -109,16 +109,20 @@ pub fn parse(text: &str, source: &str) -> Result<SimulatedCell> {
     })
 }
 
+/// An input file's top-level table; a file that is not TOML is refused by the engine's parser,
+/// which says where, with the line.
+pub fn parse_table(text: &str, source: &str) -> Result<toml::Table> {
+    text.parse::<toml::Table>()
+        .map_err(|_| match Scene::from_toml(text, source) {
+            Err(e) => DaqError::Scene(e),
+            Ok(_) => DaqError::invalid(source, "", "not valid TOML"),
+        })
+}
+
 /// The fidelity a file's `[rig]` table names (DEM without one) and the file's text with that
 /// table blanked, line for line.
 pub fn split_rig(text: &str, source: &str) -> Result<(Fidelity, String)> {
-    let Ok(table) = text.parse::<toml::Table>() else {
-        // Not TOML: the engine says where, with the line.
-        return Err(match Scene::from_toml(text, source) {
-            Err(e) => DaqError::Scene(e),
-            Ok(_) => DaqError::invalid(source, "", "not valid TOML"),
-        });
-    };
+    let table = parse_table(text, source)?;
     let Some(rig) = table.get("rig") else {
         return Ok((Fidelity::Dem, text.to_string()));
     };

@@ -6,6 +6,8 @@ use std::path::Path;
 
 use shearcell_sim::{Observables, Scene};
 
+use super::SimulatedCell;
+
 use crate::error::{DaqError, Result};
 use crate::log::LogWriter;
 use crate::output::check_output;
@@ -90,22 +92,18 @@ pub fn run_scene(
     if let Some(dir) = outputs.csv_dir {
         check_output(&dir.join(CsvSink::FILE_NAME), &[path], outputs.force)?;
     }
-    let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| DaqError::Io {
-        path: name.clone(),
-        source,
-    })?;
     // A simulated rig's file runs its scene on the engine, whatever fidelity its [rig] names.
-    let (fidelity, text) = super::cell::split_rig(&text, &name)?;
-    if fidelity == super::Fidelity::Kinematic {
-        return Err(DaqError::invalid(
-            &name,
-            "rig.fidelity",
-            "the kinematic rig simulates no pack: there is no scene to run (try `shearcell run --rig sim`)",
-        )
-        .into());
-    }
-    let scene = Scene::from_toml(&text, &name).map_err(DaqError::Scene)?;
+    let (scene, text) = match super::cell::load(path)? {
+        SimulatedCell::Scene { scene, text, .. } => (*scene, text),
+        SimulatedCell::Kinematic => {
+            return Err(DaqError::invalid(
+                &path.display().to_string(),
+                "rig.fidelity",
+                "the kinematic rig simulates no pack: there is no scene to run (try `shearcell run --rig sim`)",
+            )
+            .into())
+        }
+    };
     // The run goes through the simulated rig: the log gets the cell's devices at their rates.
     let mut rig = DemRig::free(scene.clone(), Sampling::default())?;
     let mut csv = outputs.csv_dir.map(CsvSink::create).transpose()?;
