@@ -5,7 +5,7 @@
 use std::fmt;
 use std::path::Path;
 
-use shearcell_sim::{Scene, SimError};
+use shearcell_sim::Scene;
 
 use crate::campaign::Campaign;
 use crate::error::{DaqError, Result};
@@ -81,12 +81,7 @@ pub enum Checked {
 /// Read `file`, tell its kind and validate it as that kind.
 pub fn check_file(file: &Path) -> Result<Checked> {
     let name = file.display().to_string();
-    let text = std::fs::read_to_string(file).map_err(|source| {
-        DaqError::Scene(SimError::Io {
-            file: file.to_path_buf(),
-            source,
-        })
-    })?;
+    let text = crate::simulated::cell::read_input(file)?;
     let table = crate::simulated::cell::parse_table(&text, &name)?;
     let Some(key) = KINDS.iter().find(|key| table.contains_key(**key)) else {
         let found = if table.is_empty() {

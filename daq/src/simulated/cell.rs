@@ -76,15 +76,20 @@ impl SimulatedCell {
     }
 }
 
-/// Read the simulated rig's file at `path`.
-pub fn load(path: &Path) -> Result<SimulatedCell> {
-    let text = std::fs::read_to_string(path).map_err(|source| {
+/// The text of an input file at `path`; one that cannot be read says so as the engine does
+/// (`FILE: cannot read`).
+pub fn read_input(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| {
         DaqError::Scene(shearcell_sim::SimError::Io {
             file: path.to_path_buf(),
             source,
         })
-    })?;
-    parse(&text, &path.display().to_string())
+    })
+}
+
+/// Read the simulated rig's file at `path`.
+pub fn load(path: &Path) -> Result<SimulatedCell> {
+    parse(&read_input(path)?, &path.display().to_string())
 }
 
 /// Read a simulated rig's file from its text; `source` names it in errors.
