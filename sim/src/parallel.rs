@@ -8,11 +8,14 @@
 //! bit-identical for a given thread count, and agree with other counts to round-off.
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::contact::kernel::{accumulate, KernelInput, KernelOutput};
+use crate::contact::kernel::accumulate;
+use crate::contact::kernel::{KernelInput, KernelOutput};
+use crate::contact::neighbor::{Disks, ListGeometry, Rebuild};
 use crate::contact::{ContactStats, NeighborList};
 use crate::error::{Result, SimError};
 use crate::integrate::GrainChunk;
@@ -20,13 +23,41 @@ use crate::state::Particles;
 
 /// Run `f` inside `pool` (so that the serial stages of a step loop run on a worker and no
 /// thread hand-off happens per step), or right here without one.
+///
+/// While `f` runs, the pool's other workers stay awake, polling for the stages' jobs
+/// ([`keep_awake`]). A step's parallel stages last tens of microseconds with serial work
+/// between them; an idle rayon worker falls asleep in that gap, and waking it again costs a
+/// futex call and a scheduler round trip each stage (on 2 threads this made a settling scene
+/// 2.4× slower than on 1, a third of it system time).
 pub(crate) fn install<R: Send>(
     pool: Option<&rayon::ThreadPool>,
     f: impl FnOnce() -> R + Send,
 ) -> R {
-    match pool {
-        Some(pool) => pool.install(f),
-        None => f(),
+    let Some(pool) = pool else {
+        return f();
+    };
+    pool.install(|| {
+        let done = Arc::new(AtomicBool::new(false));
+        let runner = rayon::current_thread_index();
+        let flag = done.clone();
+        // The thread running `f` must not take its own copy: `f` would wait under it forever.
+        rayon::spawn_broadcast(move |ctx| {
+            if Some(ctx.index()) != runner {
+                keep_awake(&flag);
+            }
+        });
+        let result = f();
+        done.store(true, Ordering::Release);
+        result
+    })
+}
+
+/// Run the pool's pending jobs as they appear, spinning in between, until `done`.
+fn keep_awake(done: &AtomicBool) {
+    while !done.load(Ordering::Acquire) {
+        if rayon::yield_now() != Some(rayon::Yield::Executed) {
+            std::hint::spin_loop();
+        }
     }
 }
 
@@ -107,6 +138,29 @@ impl Threads {
         self.ranges = bounds.windows(2).map(|w| w[0]..w[1]).collect();
     }
 
+    /// Rebuild `list` over `disks`, each worker building the entries of its own grains; the
+    /// parts are joined in grain order, so the list is the serial rebuild's exactly.
+    pub fn rebuild_list(
+        &self,
+        list: &mut NeighborList,
+        disks: &Disks<'_>,
+        geometry: &ListGeometry,
+    ) {
+        let parts = {
+            let rebuild = Rebuild::new(list, disks, geometry);
+            match &self.pool {
+                None => vec![rebuild.part(0..disks.n_grains)],
+                Some(p) => p.pool.install(|| {
+                    self.ranges
+                        .par_iter()
+                        .map(|r| rebuild.part(r.clone()))
+                        .collect()
+                }),
+            }
+        };
+        list.assemble(parts, disks);
+    }
+
     /// Run `work` on each worker's grains, on its thread; the results in worker order.
     pub fn map_chunks<R: Send>(
         &self,
@@ -115,9 +169,7 @@ impl Threads {
     ) -> Vec<R> {
         let chunks = particles.grain_chunks(&self.ranges);
         match &self.pool {
-            Some(p) => p
-                .pool
-                .install(|| chunks.into_par_iter().map(work).collect()),
+            Some(p) => p.pool.install(|| split_map(chunks, &work)),
             None => chunks.into_iter().map(work).collect(),
         }
     }
@@ -246,6 +298,19 @@ impl Threads {
     }
 }
 
+/// `work` on every item, the halves in parallel by `rayon::join` (a step's stages are tens of
+/// microseconds: a parallel iterator's splitting and collecting cost a measurable part of that,
+/// a join of two closures almost nothing). Results in the items' order.
+fn split_map<T: Send, R: Send>(mut items: Vec<T>, work: &(impl Fn(T) -> R + Sync)) -> Vec<R> {
+    if items.len() <= 1 {
+        return items.into_iter().map(work).collect();
+    }
+    let back = items.split_off(items.len() / 2);
+    let (mut front, back) = rayon::join(|| split_map(items, work), || split_map(back, work));
+    front.extend(back);
+    front
+}
+
 /// Add the workers' buffers over the disks `range` into the given force arrays of those disks
 /// (torque may be empty).
 fn add_buffers(
@@ -273,5 +338,62 @@ fn add_buffers(
                 *f += b;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::neighbor::Disks;
+
+    #[test]
+    fn a_rebuild_split_among_workers_is_the_serial_rebuild() {
+        // 300 grains and 20 wall particles scattered in a periodic strip, rebuilt twice (the
+        // second carries springs): the parts joined equal the serial list entry for entry.
+        let n_grains = 300;
+        let n = n_grains + 20;
+        let x: Vec<f64> = (0..n).map(|k| (k as f64 * 7.31) % 20.0).collect();
+        let mut y: Vec<f64> = (0..n).map(|k| (k as f64 * 3.17) % 25.0).collect();
+        let radius: Vec<f64> = (0..n).map(|k| if k % 2 == 0 { 0.5 } else { 0.7 }).collect();
+        let inv_mass: Vec<f64> = (0..n)
+            .map(|k| if k < n_grains { 1.0 } else { 0.0 })
+            .collect();
+        let geometry = ListGeometry {
+            period_x: Some(20.0),
+            skin: 0.3,
+            friction: true,
+            damping: [50.0, 50.0],
+        };
+        let threads = Threads::new(3, n_grains).unwrap();
+        let (mut serial, mut split) = (NeighborList::default(), NeighborList::default());
+        for round in 0..2 {
+            let disks = Disks {
+                x: &x,
+                y: &y,
+                radius: &radius,
+                inv_mass: &inv_mass,
+                n_grains,
+            };
+            serial.rebuild(&disks, &geometry);
+            threads.rebuild_list(&mut split, &disks, &geometry);
+            assert_eq!(serial.start, split.start, "round {round}");
+            assert_eq!(serial.neighbors, split.neighbors);
+            assert_eq!(serial.pair, split.pair);
+            assert_eq!(serial.history, split.history);
+            // Springs to carry into the second round, and a small move.
+            for (k, h) in serial.history.iter_mut().enumerate() {
+                *h = k as f64;
+            }
+            split.history.clone_from(&serial.history);
+            for v in &mut y {
+                *v += 0.05;
+            }
+        }
+        assert!(
+            serial.neighbors.len() > 300,
+            "{} entries",
+            serial.neighbors.len()
+        );
+        assert!(serial.history.iter().any(|&h| h > 0.0), "no spring carried");
     }
 }

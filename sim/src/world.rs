@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use crate::config::EngineConfig;
 use crate::contact::kernel::{KernelInput, KernelOutput};
-use crate::contact::neighbor::ListGeometry;
+use crate::contact::neighbor::{Disks, ListGeometry};
 use crate::contact::{ContactStats, NeighborList};
 use crate::effects;
 use crate::error::{Result, SimError};
@@ -195,8 +195,14 @@ impl World {
         if grains_moved || walls_moved {
             self.check_positions()?;
             let p = &self.state.particles;
-            self.list
-                .rebuild(&p.x, &p.y, &p.radius, &p.inv_mass, p.n_grains, &geometry);
+            let disks = Disks {
+                x: &p.x,
+                y: &p.y,
+                radius: &p.radius,
+                inv_mass: &p.inv_mass,
+                n_grains: p.n_grains,
+            };
+            self.threads.rebuild_list(&mut self.list, &disks, &geometry);
             self.threads.balance(&self.list, p.n_grains);
         }
         Ok(())

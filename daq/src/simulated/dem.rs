@@ -244,6 +244,21 @@ impl DemRig {
         ]
     }
 
+    /// How many steps can run from `now_s` in one batch with none reaching `due_s`: one short
+    /// of the estimate, so that the accumulated clock's round-off cannot carry a batch past a
+    /// sample (the steps are the same whether run one by one or in a batch; a batch runs
+    /// inside the worker pool once, where single steps would hand each stage to the workers
+    /// and wait for them). At least one.
+    fn steps_before(&self, due_s: f64, now_s: f64) -> u64 {
+        let dt_s = self.scene.spec.units.t_s(self.world.dt());
+        let steps = ((due_s - now_s) / dt_s).floor() - 1.0;
+        if steps.is_finite() && steps >= 1.0 {
+            steps.min(1e9) as u64
+        } else {
+            1
+        }
+    }
+
     fn sample_times(&self, k: usize) -> f64 {
         let rate = DemRig::rates(&self.sampling)[k];
         if rate > 0.0 {
@@ -393,10 +408,17 @@ impl Rig for DemRig {
                 return Ok(());
             }
             if self.stage_step > 0.0 {
+                // The stage's feedback looks at the gauge every step.
                 self.stage_feedback()?;
+                self.world
+                    .step()
+                    .map_err(DaqError::engine(&self.scene.source))?;
+                continue;
             }
+            let next_due = (0..4).map(|k| self.sample_times(k)).fold(end, f64::min);
+            let steps = self.steps_before(next_due, now);
             self.world
-                .step()
+                .run_steps(steps)
                 .map_err(DaqError::engine(&self.scene.source))?;
         }
     }

@@ -29,6 +29,126 @@ pub struct NeighborList {
     pub builds: u64,
 }
 
+/// The disks a list is built over: grains `0..n_grains`, then wall particles.
+pub struct Disks<'a> {
+    /// Centre x.
+    pub x: &'a [f64],
+    /// Centre y.
+    pub y: &'a [f64],
+    /// Radius.
+    pub radius: &'a [f64],
+    /// Inverse mass (0 for wall particles).
+    pub inv_mass: &'a [f64],
+    /// Mobile grains (the list's owners).
+    pub n_grains: usize,
+}
+
+/// One worker's share of a rebuild: the entries of a range of grains.
+pub(crate) struct ListPart {
+    /// End of each grain's entries, counted from the part's first entry.
+    ends: Vec<u32>,
+    neighbors: Vec<u32>,
+    pair: Vec<[f64; 4]>,
+    history: Vec<f64>,
+}
+
+/// A rebuild in progress: the cell grid of the new positions and the old list whose springs
+/// carry over. Its parts are independent, so workers can build them at once.
+pub(crate) struct Rebuild<'a> {
+    cells: CellGrid,
+    disks: &'a Disks<'a>,
+    geometry: ListGeometry,
+    old: OldList<'a>,
+}
+
+impl<'a> Rebuild<'a> {
+    /// Start rebuilding `list` over `disks`.
+    pub(crate) fn new(
+        list: &'a NeighborList,
+        disks: &'a Disks<'a>,
+        geometry: &ListGeometry,
+    ) -> Rebuild<'a> {
+        Rebuild {
+            cells: CellGrid::new(disks.x, disks.y, disks.radius, geometry),
+            disks,
+            geometry: *geometry,
+            old: OldList {
+                start: &list.start,
+                neighbors: &list.neighbors,
+                history: &list.history,
+            },
+        }
+    }
+
+    /// The entries of grains `range`: every grain j > i and wall particle within the cut-off,
+    /// sorted by j, with the pair constants and the carried springs.
+    pub(crate) fn part(&self, range: std::ops::Range<usize>) -> ListPart {
+        let Disks {
+            x,
+            y,
+            radius,
+            inv_mass,
+            n_grains,
+        } = *self.disks;
+        let geometry = &self.geometry;
+        let cells = &self.cells;
+        let mut part = ListPart {
+            ends: Vec::with_capacity(range.len()),
+            neighbors: Vec::with_capacity(4 * range.len()),
+            pair: Vec::new(),
+            history: Vec::new(),
+        };
+        let mut candidates: Vec<u32> = Vec::with_capacity(32);
+        let period = geometry.period_x.unwrap_or(0.0);
+        let carry = geometry.friction && self.old.usable(n_grains);
+        for i in range {
+            candidates.clear();
+            let (cx, cy) = cells.cell_of(x[i], y[i]);
+            for (ncx, ncy) in cells.stencil(cx, cy) {
+                for &p in cells.members(ncx, ncy) {
+                    let j = p as usize;
+                    if j == i || (j < n_grains && j < i) {
+                        continue;
+                    }
+                    let mut dx = x[i] - x[j];
+                    if geometry.period_x.is_some() {
+                        dx -= period * (dx / period).round();
+                    }
+                    let dy = y[i] - y[j];
+                    let cut = radius[i] + radius[j] + geometry.skin;
+                    if dx * dx + dy * dy < cut * cut {
+                        candidates.push(p);
+                    }
+                }
+            }
+            candidates.sort_unstable();
+            let [gamma_n, gamma_t] = geometry.damping;
+            part.pair.extend(candidates.iter().map(|&j| {
+                let j = j as usize;
+                let meff = 1.0 / (inv_mass[i] + inv_mass[j]);
+                let rsum = radius[i] + radius[j];
+                [
+                    rsum,
+                    radius[i] * radius[j] / rsum,
+                    meff * gamma_n,
+                    meff * gamma_t,
+                ]
+            }));
+            if geometry.friction {
+                let from = part.history.len();
+                part.history.resize(from + candidates.len(), 0.0);
+                if carry {
+                    self.old
+                        .carry_grain(i, &candidates, &mut part.history[from..]);
+                }
+            }
+            part.neighbors.extend_from_slice(&candidates);
+            part.ends.push(part.neighbors.len() as u32);
+        }
+        part
+    }
+}
+
 /// The geometry the list needs: periodic length and the skin.
 #[derive(Debug, Clone, Copy)]
 pub struct ListGeometry {
@@ -72,81 +192,37 @@ impl NeighborList {
     }
 
     /// Rebuild from the current positions; history of pairs present before and after is kept.
-    #[allow(clippy::too_many_arguments)]
-    pub fn rebuild(
-        &mut self,
-        x: &[f64],
-        y: &[f64],
-        radius: &[f64],
-        inv_mass: &[f64],
-        n_grains: usize,
-        geometry: &ListGeometry,
-    ) {
-        let cells = CellGrid::new(x, y, radius, geometry);
-        let mut start = Vec::with_capacity(n_grains + 1);
-        let mut neighbors = Vec::with_capacity(self.neighbors.len().max(4 * n_grains));
-        let mut candidates: Vec<u32> = Vec::with_capacity(32);
-        let period = geometry.period_x.unwrap_or(0.0);
-        start.push(0u32);
-        for i in 0..n_grains {
-            candidates.clear();
-            let (cx, cy) = cells.cell_of(x[i], y[i]);
-            for (ncx, ncy) in cells.stencil(cx, cy) {
-                for &p in cells.members(ncx, ncy) {
-                    let j = p as usize;
-                    if j == i || (j < n_grains && j < i) {
-                        continue;
-                    }
-                    let mut dx = x[i] - x[j];
-                    if geometry.period_x.is_some() {
-                        dx -= period * (dx / period).round();
-                    }
-                    let dy = y[i] - y[j];
-                    let cut = radius[i] + radius[j] + geometry.skin;
-                    if dx * dx + dy * dy < cut * cut {
-                        candidates.push(p);
-                    }
-                }
-            }
-            candidates.sort_unstable();
-            neighbors.extend_from_slice(&candidates);
-            start.push(neighbors.len() as u32);
-        }
-        let pair = (0..n_grains)
-            .flat_map(|i| {
-                neighbors[start[i] as usize..start[i + 1] as usize]
-                    .iter()
-                    .map(move |&j| {
-                        let j = j as usize;
-                        let meff = 1.0 / (inv_mass[i] + inv_mass[j]);
-                        let [gamma_n, gamma_t] = geometry.damping;
-                        let rsum = radius[i] + radius[j];
-                        [
-                            rsum,
-                            radius[i] * radius[j] / rsum,
-                            meff * gamma_n,
-                            meff * gamma_t,
-                        ]
-                    })
-            })
-            .collect();
-        let history = if geometry.friction {
-            carry_history(
-                &self.start,
-                &self.neighbors,
-                &self.history,
-                &start,
-                &neighbors,
-            )
+    /// Serial; [`Rebuild`] splits the same work among workers.
+    pub fn rebuild(&mut self, disks: &Disks<'_>, geometry: &ListGeometry) {
+        let part = Rebuild::new(self, disks, geometry).part(0..disks.n_grains);
+        self.assemble(vec![part], disks);
+    }
+
+    /// Take over the parts of a rebuild (consecutive grain ranges from grain 0, in order).
+    pub(crate) fn assemble(&mut self, parts: Vec<ListPart>, disks: &Disks<'_>) {
+        let entries: usize = parts.iter().map(|p| p.neighbors.len()).sum();
+        let mut start = Vec::with_capacity(disks.n_grains + 1);
+        let mut neighbors = Vec::with_capacity(entries);
+        let mut pair = Vec::with_capacity(entries);
+        let mut history = Vec::with_capacity(if parts.iter().any(|p| !p.history.is_empty()) {
+            entries
         } else {
-            Vec::new()
-        };
+            0
+        });
+        start.push(0u32);
+        for part in parts {
+            let base = neighbors.len() as u32;
+            start.extend(part.ends.iter().map(|&e| base + e));
+            neighbors.extend_from_slice(&part.neighbors);
+            pair.extend_from_slice(&part.pair);
+            history.extend_from_slice(&part.history);
+        }
         self.start = start;
         self.neighbors = neighbors;
         self.pair = pair;
         self.history = history;
-        self.ref_x = x.to_vec();
-        self.ref_y = y.to_vec();
+        self.ref_x = disks.x.to_vec();
+        self.ref_y = disks.y.to_vec();
         self.builds += 1;
     }
 
@@ -176,34 +252,38 @@ pub(crate) fn displaced_beyond(mut dx: f64, dy: f64, period: f64, limit2: f64) -
     d2 > limit2 || d2.is_nan()
 }
 
-/// Map each old entry's spring onto the same pair in the new list (both sorted per grain).
-fn carry_history(
-    old_start: &[u32],
-    old_neighbors: &[u32],
-    old_history: &[f64],
-    new_start: &[u32],
-    new_neighbors: &[u32],
-) -> Vec<f64> {
-    let mut history = vec![0.0; new_neighbors.len()];
-    if old_history.len() != old_neighbors.len() || old_start.len() != new_start.len() {
-        return history;
+/// The list before a rebuild, whose springs the new one takes over.
+struct OldList<'a> {
+    start: &'a [u32],
+    neighbors: &'a [u32],
+    history: &'a [f64],
+}
+
+impl OldList<'_> {
+    /// Whether the springs line up with a list over `n_grains` grains.
+    fn usable(&self, n_grains: usize) -> bool {
+        self.history.len() == self.neighbors.len() && self.start.len() == n_grains + 1
     }
-    for i in 0..new_start.len() - 1 {
-        let (mut a, a_end) = (old_start[i] as usize, old_start[i + 1] as usize);
-        let (mut b, b_end) = (new_start[i] as usize, new_start[i + 1] as usize);
-        while a < a_end && b < b_end {
-            match old_neighbors[a].cmp(&new_neighbors[b]) {
+}
+
+impl OldList<'_> {
+    /// The springs of grain i's new entries `new_neighbors` (sorted), from the same pairs in
+    /// the old list (the same grain order): a merge of two sorted lists.
+    fn carry_grain(&self, i: usize, new_neighbors: &[u32], springs: &mut [f64]) {
+        let (mut a, a_end) = (self.start[i] as usize, self.start[i + 1] as usize);
+        let mut b = 0;
+        while a < a_end && b < new_neighbors.len() {
+            match self.neighbors[a].cmp(&new_neighbors[b]) {
                 std::cmp::Ordering::Less => a += 1,
                 std::cmp::Ordering::Greater => b += 1,
                 std::cmp::Ordering::Equal => {
-                    history[b] = old_history[a];
+                    springs[b] = self.history[a];
                     a += 1;
                     b += 1;
                 }
             }
         }
     }
-    history
 }
 
 /// A uniform cell grid over all disks, cells at least as wide as the largest cut-off.
@@ -346,14 +426,24 @@ fn min_max(v: &[f64]) -> (f64, f64) {
 mod tests {
     use super::*;
 
+    /// The springs the new list (`new_start`, `new_nb`) takes over from `old`.
+    fn carried(old: &OldList<'_>, new_start: &[u32], new_nb: &[u32]) -> Vec<f64> {
+        let mut h = vec![0.0; new_nb.len()];
+        for i in 0..new_start.len() - 1 {
+            let r = new_start[i] as usize..new_start[i + 1] as usize;
+            old.carry_grain(i, &new_nb[r.clone()], &mut h[r]);
+        }
+        h
+    }
+
     #[test]
     fn history_follows_pairs_across_rebuilds() {
-        let old_start = [0, 2, 3];
-        let old_nb = [1, 5, 7];
-        let old_h = [1.0, 2.0, 3.0];
-        let new_start = [0, 3, 4];
-        let new_nb = [1, 4, 5, 7];
-        let h = carry_history(&old_start, &old_nb, &old_h, &new_start, &new_nb);
+        let old = OldList {
+            start: &[0, 2, 3],
+            neighbors: &[1, 5, 7],
+            history: &[1.0, 2.0, 3.0],
+        };
+        let h = carried(&old, &[0, 3, 4], &[1, 4, 5, 7]);
         assert_eq!(h, vec![1.0, 0.0, 2.0, 3.0]);
     }
 
@@ -371,7 +461,15 @@ mod tests {
             damping: [0.0, 0.0],
         };
         let mut list = NeighborList::default();
-        list.rebuild(&x, &y, &r, &vec![1.0; n], n, &geom);
+        let inv_mass = vec![1.0; n];
+        let disks = Disks {
+            x: &x,
+            y: &y,
+            radius: &r,
+            inv_mass: &inv_mass,
+            n_grains: n,
+        };
+        list.rebuild(&disks, &geom);
         for i in 0..n {
             let mut expect = Vec::new();
             for j in i + 1..n {
@@ -408,7 +506,14 @@ mod tests {
             grid.ny
         );
         let mut list = NeighborList::default();
-        list.rebuild(&x, &y, &r, &[1.0; 4], 4, &geom);
+        let disks = Disks {
+            x: &x,
+            y: &y,
+            radius: &r,
+            inv_mass: &[1.0; 4],
+            n_grains: 4,
+        };
+        list.rebuild(&disks, &geom);
         assert_eq!(&list.neighbors[..], &[1, 3]);
     }
 }
