@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::contact::ContactLaw;
 use crate::effects::EffectSet;
-use crate::timestep::{PairKind, TimestepInfo};
+use crate::timestep::{LoadTimestep, PairKind, TimestepInfo};
 
 /// Everything the step needs besides the state. Built once, by validation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -13,8 +13,10 @@ pub struct EngineConfig {
     pub law: ContactLaw,
     /// The effects in force.
     pub effects: EffectSet,
-    /// How the timestep was chosen.
+    /// How the timestep in use was chosen (with `dt_from_load`, at the last re-derivation).
     pub timestep: TimestepInfo,
+    /// Whether and how dt follows the load (`[integration.dt_from_load]`); None: fixed.
+    pub dt_from_load: Option<LoadTimestep>,
     /// Verlet skin.
     pub skin: f64,
     /// Worker threads of the force loop.

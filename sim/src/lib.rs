@@ -16,6 +16,7 @@ pub mod contact;
 pub mod effects;
 pub mod error;
 pub mod integrate;
+mod load_dt;
 pub mod observe;
 pub mod ops;
 mod parallel;

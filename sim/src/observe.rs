@@ -36,25 +36,33 @@ pub struct Observables {
 }
 
 impl World {
+    /// Kinetic energy of the grains, translational plus rotational, m g d: the one observable an
+    /// equilibrium check needs, without the passes of [`World::observe`].
+    pub fn kinetic_energy(&self) -> f64 {
+        let p = &self.state.particles;
+        let mut ke = 0.0;
+        for i in p.grains() {
+            ke += 0.5 * p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i]);
+        }
+        if self.config.effects.rotation {
+            for i in p.grains() {
+                ke += 0.5 * p.omega[i] * p.omega[i] / p.inv_inertia[i];
+            }
+        }
+        ke
+    }
+
     /// The observables now.
     pub fn observe(&self) -> Observables {
         let s = &self.state;
         let p = &s.particles;
         let width = self.config.width;
-        let grains = p.grains();
-        let mut ke = 0.0;
         let mut area = 0.0;
         let (mut lowest, mut highest) = (f64::INFINITY, f64::NEG_INFINITY);
-        for i in grains.clone() {
-            ke += 0.5 * p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i]);
+        for i in p.grains() {
             area += std::f64::consts::PI * p.radius[i] * p.radius[i];
             lowest = lowest.min(p.y[i] - p.radius[i]);
             highest = highest.max(p.y[i] + p.radius[i]);
-        }
-        if self.config.effects.rotation {
-            for i in grains {
-                ke += 0.5 * p.omega[i] * p.omega[i] / p.inv_inertia[i];
-            }
         }
         let top = s.body(WallRole::Top);
         let bottom = s.body(WallRole::Bottom);
@@ -81,7 +89,7 @@ impl World {
             } else {
                 0.0
             },
-            kinetic_energy: ke,
+            kinetic_energy: self.kinetic_energy(),
             contacts: stats.grain_grain + stats.grain_wall,
             coordination: if p.n_grains > 0 {
                 (2 * stats.grain_grain + stats.grain_wall) as f64 / p.n_grains as f64

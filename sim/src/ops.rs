@@ -17,10 +17,22 @@ pub struct Relaxed {
 }
 
 impl World {
-    /// Run for `duration` (rounded to whole steps).
+    /// Run for `duration` (rounded to whole steps). With `dt_from_load` dt can tighten on the
+    /// way (it never grows within a run), so the steps left are counted again until none are.
     pub fn run_for(&mut self, duration: f64) -> Result<()> {
+        let end = self.time() + duration;
         let steps = (duration / self.dt()).round().max(0.0) as u64;
-        self.run_steps(steps)
+        self.run_steps(steps)?;
+        if self.config.dt_from_load.is_none() {
+            return Ok(());
+        }
+        loop {
+            let left = ((end - self.time()) / self.dt()).round().max(0.0) as u64;
+            if left == 0 {
+                return Ok(());
+            }
+            self.run_steps(left)?;
+        }
     }
 
     /// Run until the kinetic energy per grain falls below `ke_per_grain` (checked every
@@ -35,11 +47,12 @@ impl World {
     ) -> Result<Relaxed> {
         let t0 = self.time();
         let n = self.state.particles.n_grains.max(1) as f64;
-        // At least one step per check, so that time advances whatever `check_every` is.
-        let steps = ((check_every / self.dt()).round() as u64).max(1);
         loop {
+            // At least one step per check, so that time advances whatever `check_every` is
+            // (counted at the dt of now: with `dt_from_load` it can change between checks).
+            let steps = ((check_every / self.dt()).round() as u64).max(1);
             self.run_steps(steps)?;
-            let ke = (self.observe().kinetic_energy + self.wall_kinetic_energy()) / n;
+            let ke = self.total_kinetic_energy() / n;
             let duration = self.time() - t0;
             if ke < ke_per_grain || duration >= max_duration {
                 return Ok(Relaxed {
@@ -49,6 +62,12 @@ impl World {
                 });
             }
         }
+    }
+
+    /// Kinetic energy of the grains and the free walls, m g d: what an equilibrium check counts
+    /// (a heavy piston rings long after the grains).
+    pub fn total_kinetic_energy(&self) -> f64 {
+        self.kinetic_energy() + self.wall_kinetic_energy()
     }
 
     /// Kinetic energy of the free walls (pistons), m g d.

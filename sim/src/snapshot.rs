@@ -13,7 +13,7 @@ use crate::world::World;
 
 /// File magic of a snapshot; its last byte is the format version, bumped whenever a stored type
 /// changes (an old file is then refused, never misread).
-const MAGIC: &[u8; 8] = b"SCSNAP\0\x03";
+const MAGIC: &[u8; 8] = b"SCSNAP\0\x04";
 
 /// Everything needed to continue a run exactly.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -24,6 +24,8 @@ pub struct Snapshot {
     pub state: State,
     /// Neighbour list with the tangential springs.
     pub list: NeighborList,
+    /// The largest overlap since dt was last re-derived (`dt_from_load`; 0 without it).
+    pub load_peak_overlap: f64,
 }
 
 impl World {
@@ -33,12 +35,14 @@ impl World {
             config: self.config.clone(),
             state: self.state.clone(),
             list: self.list.clone(),
+            load_peak_overlap: self.load_peak_overlap,
         }
     }
 
     /// A world continuing from `snapshot`, exactly where it was taken.
     pub fn restore(snapshot: Snapshot) -> Result<World> {
         let mut world = World::from_parts(snapshot.config, snapshot.state, snapshot.list, false)?;
+        world.load_peak_overlap = snapshot.load_peak_overlap;
         // The contact stats are derived; recompute them without touching forces or history.
         world.stats = world.snapshot_stats();
         Ok(world)

@@ -17,6 +17,10 @@
 //!   head-on (or the fastest against a moving wall) plus the free-fall speed √(2 g H); and the
 //!   force of the largest initial overlap (at least that of an overlap of 1e-4 of the radius, so
 //!   that a scene at rest without gravity still has a finite timestep).
+//! - With `[integration.dt_from_load]` ([`LoadTimestep`], off by default) the same formulas are
+//!   re-evaluated while the run goes on ([`crate::World::retime`]), at the force the load implies
+//!   now instead of F_max, so that steps at low pressure are longer; dt is then capped at the
+//!   stable bound of that force.
 
 use serde::{Deserialize, Serialize};
 
@@ -46,6 +50,39 @@ pub struct TimestepInfo {
     pub stable_dt: f64,
     /// The timestep in use.
     pub dt: f64,
+}
+
+/// `[integration.dt_from_load]` as the engine keeps it: dt follows the load, not F_max.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LoadTimestep {
+    /// The force dt is chosen for is this many times the load seen or expected (≥ 1).
+    pub margin: f64,
+    /// dt as a fraction of the collision time at that force (the scene's `dt_fraction`).
+    pub dt_fraction: f64,
+}
+
+/// The static load estimate 3 d_max (P + W/L_x) + m_max g, m g: force chains carry up to about
+/// three times the mean force d·P on a disk. `weight` is the grains' and the piston's, m g.
+pub fn static_force(d_max: f64, pressure: f64, weight: f64, width: f64, m_max_g: f64) -> f64 {
+    3.0 * d_max * (pressure + weight / width) + m_max_g
+}
+
+/// The force of an overlap of 1e-4 of the smaller radius, over the pair kinds: the least force
+/// a dt is chosen for, so that a scene at rest without gravity still gets a finite one.
+pub(crate) fn floor_force(law: &ContactLaw, pairs: &[PairKind]) -> f64 {
+    pairs
+        .iter()
+        .map(|p| hertz_k(law, p) * (1e-4 * p.r_min).powf(1.5))
+        .fold(0.0, f64::max)
+}
+
+/// An upper bound of the elastic force of a contact overlapping by `overlap`: K Δ^{3/2} for the
+/// stiffest pair kind (which pair overlaps is not known; any other carries less).
+pub fn force_at_overlap(law: &ContactLaw, pairs: &[PairKind], overlap: f64) -> f64 {
+    pairs
+        .iter()
+        .map(|p| hertz_k(law, p) * overlap.max(0.0).powf(1.5))
+        .fold(0.0, f64::max)
 }
 
 /// Hertz stiffness prefactor K = k_n′ √R_eff.
@@ -122,6 +159,23 @@ pub fn choose(
     }
 }
 
+/// The timestep at a load `force` (`[integration.dt_from_load]`): `fraction` × the collision
+/// time at that force, never above the stable bound there (at a load above the one a scene was
+/// checked for, damping lowers the bound relative to the collision time).
+pub fn at_load(
+    law: &ContactLaw,
+    pairs: &[PairKind],
+    force: f64,
+    rotation: bool,
+    fraction: f64,
+) -> TimestepInfo {
+    let info = choose(law, pairs, force, rotation, None, fraction);
+    TimestepInfo {
+        dt: info.dt.min(info.stable_dt),
+        ..info
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,6 +218,37 @@ mod tests {
                 < 1e-12
         );
         assert!(stable_dt(&law, &pair, 100.0, true) < stable_dt(&undamped, &pair, 100.0, false));
+    }
+
+    #[test]
+    fn dt_at_a_load_is_the_fraction_of_its_collision_time_capped_at_the_stable_bound() {
+        let law = paper_law();
+        let wall = PairKind {
+            reff: 0.5,
+            meff: 1.0,
+            r_min: 0.5,
+            with_wall: true,
+        };
+        let pairs = [unit_pair(), wall];
+        for force in [1e-3, 1.0, 10.0, 100.0, 1e3, 1e4] {
+            let fixed = choose(&law, &pairs, force, true, None, 0.02);
+            let at = at_load(&law, &pairs, force, true, 0.02);
+            // Far below the bound, 1/50 of t_c is exactly the scene's formula.
+            assert_eq!(at, fixed);
+            assert!(at.dt < at.stable_dt);
+            // A fraction beyond the bound is held at it (the bound at that force).
+            let coarse = at_load(&law, &pairs, force, true, 0.9);
+            assert_eq!(coarse.dt, coarse.stable_dt);
+            assert!(coarse.stable_dt < 0.9 * coarse.collision_time);
+        }
+        // t_c ∝ F^(-1/6): a tenth of the load, 10^(1/6) longer steps.
+        let ratio = at_load(&law, &pairs, 10.0, true, 0.02).dt
+            / at_load(&law, &pairs, 100.0, true, 0.02).dt;
+        assert!((ratio - 10f64.powf(1.0 / 6.0)).abs() < 1e-12, "{ratio}");
+        // The force bound of an overlap is the stiffest pair's: its overlap at that force is it.
+        let f = force_at_overlap(&law, &pairs, 0.01);
+        assert!((overlap_at_force(&law, &wall, f) - 0.01).abs() < 1e-15);
+        assert!(overlap_at_force(&law, &unit_pair(), f) > 0.01);
     }
 
     #[test]

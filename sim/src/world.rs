@@ -59,6 +59,8 @@ pub struct World {
     timers: StageTimers,
     /// Smallest radius of any disk: overlaps beyond half of it are refused.
     r_min: f64,
+    /// Largest overlap since dt was last re-derived (`dt_from_load` scenes; see `load_dt.rs`).
+    pub(crate) load_peak_overlap: f64,
 }
 
 impl World {
@@ -95,6 +97,7 @@ impl World {
             threads,
             timers: StageTimers::default(),
             r_min,
+            load_peak_overlap: 0.0,
         };
         world.set_threads(world.config.threads)?;
         if evaluate {
@@ -139,6 +142,10 @@ impl World {
         self.timed(Stage::Fields, World::wall_loads);
         // 7. Pistons: second half kick.
         walls::kick(&mut self.state, dt);
+        // 8. dt_from_load scenes only: the load's peak, and dt tightened if a contact exceeds it.
+        if self.config.dt_from_load.is_some() {
+            self.follow_load();
+        }
         Ok(())
     }
 

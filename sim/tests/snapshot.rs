@@ -61,9 +61,13 @@ fn restored_run_continues_bit_identically() {
 fn a_corrupt_snapshot_is_refused_with_its_path() {
     let dir = tempfile_dir();
     let path = dir.join("bad.snap");
-    std::fs::write(&path, b"SCSNAP\0\x03garbage").unwrap();
+    std::fs::write(&path, b"SCSNAP\0\x04garbage").unwrap();
     let err = Snapshot::load(&path).unwrap_err().to_string();
     assert!(err.contains("bad.snap") && err.contains("corrupt"), "{err}");
+    // Version 3 (before the load window of `dt_from_load` was kept) is another version.
+    std::fs::write(&path, b"SCSNAP\0\x03garbage").unwrap();
+    let err = Snapshot::load(&path).unwrap_err().to_string();
+    assert!(err.contains("another version"), "{err}");
     std::fs::write(&path, b"not a snapshot").unwrap();
     let err = Snapshot::load(&path).unwrap_err().to_string();
     assert!(err.contains("not a shearcell snapshot"), "{err}");

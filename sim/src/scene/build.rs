@@ -16,7 +16,7 @@ use crate::contact::ContactLaw;
 use crate::effects::{rotation, Plan, TopWall, WallSide};
 use crate::error::Result;
 use crate::state::{Body, BodyHandle, BodyMotion, Particles, State, WallRole};
-use crate::timestep::PairKind;
+use crate::timestep::{LoadTimestep, PairKind};
 use crate::walls;
 
 /// Attempts per disk of random sequential addition before giving up.
@@ -70,6 +70,10 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
         law,
         effects: plan.set,
         timestep: info,
+        dt_from_load: spec.integration.dt_from_load.map(|l| LoadTimestep {
+            margin: l.margin,
+            dt_fraction: spec.integration.dt_fraction,
+        }),
         skin: spec.integration.skin,
         threads: spec.integration.threads,
         width: spec.cell.width,

@@ -50,7 +50,7 @@ pub(crate) fn choose(
         .map(|gp| 2.0 * gp.placed.radius)
         .fold(0.0, f64::max);
     let m_max = grains.iter().map(|gp| gp.mass).fold(0.0, f64::max);
-    let static_force = 3.0 * d_max * (pressure + weight / spec.cell.width) + m_max * g;
+    let static_force = timestep::static_force(d_max, pressure, weight, spec.cell.width, m_max * g);
     let wall_speed = plan.shear.iter().map(|s| s.1.abs()).fold(0.0, f64::max)
         + match top_motion {
             Some(BodyMotion::Stage { speed, .. }) => speed,
@@ -93,10 +93,7 @@ pub(crate) fn choose(
         .fold(0.0, f64::max);
     // The largest force of an initial overlap, and a floor (an overlap of 1e-4 of the radius) so
     // that a scene at rest without gravity still gets a finite timestep.
-    let floor = pairs
-        .iter()
-        .map(|p| law.kn * p.reff.sqrt() * (1e-4 * p.r_min).powf(1.5))
-        .fold(0.0, f64::max);
+    let floor = timestep::floor_force(law, pairs);
     let initial = (law.kn * initial_overlap.force_over_kn).max(floor);
     let max_force = integ
         .max_expected_force

@@ -235,6 +235,27 @@ pub struct IntegrationSpec {
     /// Worker threads for the force loop. Default 1 (bit-reproducible).
     #[serde(default = "default_threads")]
     pub threads: usize,
+    /// dt from the current load instead of fixed at the largest expected force: re-derived at
+    /// each protocol step (and tightened at once when a contact exceeds the force it was chosen
+    /// for). Default: off (dt fixed for the whole run). Not with an explicit `dt`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_from_load: Option<DtFromLoadSpec>,
+}
+
+/// `[integration.dt_from_load]`: dt = `dt_fraction` × the collision time at `margin` × the
+/// largest of the contact force seen since the last protocol step and the static load estimate
+/// at the new target, never above the stable bound there.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DtFromLoadSpec {
+    /// Factor on the load dt is chosen for, at least 1. Default 2 (dt ∝ F^(-1/6), so the margin
+    /// costs 2^(1/6) − 1 ≈ 12% more steps; the static estimate itself is already 3× the mean).
+    #[serde(default = "default_load_margin")]
+    pub margin: f64,
+}
+
+fn default_load_margin() -> f64 {
+    2.0
 }
 
 fn default_dt_fraction() -> f64 {
@@ -256,6 +277,7 @@ impl Default for IntegrationSpec {
             max_pressure: None,
             skin: default_skin(),
             threads: default_threads(),
+            dt_from_load: None,
         }
     }
 }

@@ -60,6 +60,23 @@ pub(crate) fn check_scalars(c: &Checker<'_>, spec: &SceneSpec) -> Result<()> {
     if let Some(dt) = integ.dt {
         c.positive("integration.dt", dt)?;
     }
+    if let Some(load) = integ.dt_from_load {
+        if integ.dt.is_some() {
+            return Err(c.err(
+                "integration.dt_from_load",
+                "dt follows the load, so it cannot be given with an explicit integration.dt; drop one of them",
+            ));
+        }
+        if !(load.margin.is_finite() && load.margin >= 1.0) {
+            return Err(c.err(
+                "integration.dt_from_load.margin",
+                format!(
+                    "expected a number ≥ 1 (the factor on the load dt is chosen for), got {}",
+                    number(load.margin)
+                ),
+            ));
+        }
+    }
     if let Some(f) = integ.max_expected_force {
         c.positive("integration.max_expected_force", f)?;
     }
