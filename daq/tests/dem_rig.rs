@@ -10,8 +10,7 @@ use common::{data, decode};
 
 use std::path::Path;
 
-use shearcell_daq::log::{read_log, Log, LogOptions, LogWriter};
-use shearcell_daq::run::executor::execute;
+use shearcell_daq::log::Log;
 use shearcell_daq::run::protocol::{self, Protocol};
 use shearcell_daq::schema::{
     Pressure, ProtocolPhase, RigState, StagePosition, PRESSURE, PROTOCOL_PHASE, RIG_STATE,
@@ -23,18 +22,9 @@ use shearcell_sim::Scene;
 
 fn run(scene: &str, protocol: &Protocol, dir: &Path) -> Log {
     let scene = Scene::load(&data(scene)).unwrap();
-    let path = dir.join("run.mcap");
-    let mut log = LogWriter::create(&path, LogOptions::default()).unwrap();
-    let mut rig = DemRig::new(
-        scene,
-        protocol.spec.sampling,
-        protocol.spec.training.control,
-    )
-    .unwrap();
-    let run = execute(protocol, &mut rig, &mut log).unwrap();
-    log.finish().unwrap();
+    let (run, log) = common::run_dem(scene, protocol, &dir.join("run.mcap"));
     assert_eq!(run.unsettled_steps, 0);
-    read_log(&path).unwrap()
+    log
 }
 
 /// The gap over the shear phase.

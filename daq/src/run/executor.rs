@@ -23,6 +23,10 @@ pub struct StepRecord {
     pub packing_fraction: Option<f64>,
     /// Whether the equilibrium criterion held.
     pub settled: bool,
+    /// How long the step held, s of the rig's clock.
+    pub rig_time_s: f64,
+    /// Wall time the step took, s (measured, so never the same twice: compare the others).
+    pub wall_time_s: f64,
 }
 
 /// How a protocol run went.
@@ -181,6 +185,7 @@ fn execute_phase(
         | PhaseKind::Decompress
         | PhaseKind::CompressToWorking => {
             for &target in &phase.pressure_targets_n_per_m {
+                let wall_started = std::time::Instant::now();
                 rig.set_pressure_target(target)?;
                 let started = rig.time_s();
                 let settled = loop {
@@ -201,6 +206,8 @@ fn execute_phase(
                     gap_m: rig.gap_m(),
                     packing_fraction: rig.packing_fraction(),
                     settled,
+                    rig_time_s: rig.time_s() - started,
+                    wall_time_s: wall_started.elapsed().as_secs_f64(),
                 });
                 event(log, rig, phase, PhaseEvent::Step, target, settled, "")?;
             }

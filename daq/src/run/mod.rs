@@ -8,3 +8,4 @@ pub mod protocol;
 pub mod rig;
 #[cfg(feature = "serial")]
 pub mod session;
+pub mod timing;

@@ -301,8 +301,11 @@ impl DemRig {
                 }
             }
             2 => {
-                let mut d =
-                    crate::simulated::record::diagnostics(&self.scene, &self.world.observe());
+                let mut d = crate::simulated::record::diagnostics(
+                    &self.scene,
+                    &self.world.observe(),
+                    self.world.dt(),
+                );
                 d.t_s = t_s;
                 sink(&Sample::Diagnostics(d))?;
             }
@@ -337,6 +340,8 @@ impl Rig for DemRig {
             .spec
             .units
             .pressure_from_n_per_m(pressure_n_per_m);
+        // A new protocol step: a `dt_from_load` scene re-derives its dt for it.
+        self.world.retime(p);
         if self.stage_step > 0.0 {
             self.feedback = true;
             return Ok(());
@@ -368,7 +373,13 @@ impl Rig for DemRig {
     }
 
     fn set_shear_speed(&mut self, speed_m_per_s: f64) -> Result<()> {
-        let v = speed_m_per_s / self.scene.spec.units.velocity_m_per_s(1.0);
+        let u = self.scene.spec.units;
+        let v = speed_m_per_s / u.velocity_m_per_s(1.0);
+        if v != 0.0 {
+            // The shear starts (a protocol step): a `dt_from_load` scene re-derives its dt.
+            self.world
+                .retime(u.pressure_from_n_per_m(self.target_n_per_m));
+        }
         self.world
             .set_shear_velocity(WallRole::Top, v)
             .map_err(DaqError::engine(&self.scene.source))
@@ -440,7 +451,7 @@ impl Rig for DemRig {
         match *criterion {
             Criterion::KineticEnergy { per_grain_j } => {
                 let n = self.world.state().particles.n_grains.max(1) as f64;
-                let ke = self.world.observe().kinetic_energy + self.world.wall_kinetic_energy();
+                let ke = self.world.total_kinetic_energy();
                 u.energy_j(ke) / n < per_grain_j
             }
             Criterion::ForceStable {

@@ -13,8 +13,9 @@ use shearcell_format::metadata::{RunMeta, SampleMeta, SourceText, PROTOCOL, SCEN
 use crate::log::LogWriter;
 use crate::schema::SimDiagnostics;
 
-/// The engine's observables as `/sim/diagnostics`, in SI.
-pub fn diagnostics(scene: &Scene, obs: &Observables) -> SimDiagnostics {
+/// The engine's observables as `/sim/diagnostics`, in SI, with the timestep `dt` in use (a
+/// `dt_from_load` scene's changes; the scene's own is the one it started with).
+pub fn diagnostics(scene: &Scene, obs: &Observables, dt: f64) -> SimDiagnostics {
     let u = &scene.spec.units;
     SimDiagnostics {
         t_s: u.t_s(obs.t),
@@ -23,7 +24,7 @@ pub fn diagnostics(scene: &Scene, obs: &Observables) -> SimDiagnostics {
         coordination: obs.coordination,
         max_overlap_m: u.length_m(obs.max_overlap),
         packing_fraction: obs.packing_fraction,
-        dt_s: u.t_s(scene.config.dt()),
+        dt_s: u.t_s(dt),
     }
 }
 

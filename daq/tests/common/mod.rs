@@ -3,7 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use shearcell_daq::log::Log;
+use shearcell_daq::log::{read_log, Log, LogOptions, LogWriter};
+use shearcell_daq::run::executor::{execute, Execution};
+use shearcell_daq::run::protocol::Protocol;
+use shearcell_daq::simulated::dem::DemRig;
+use shearcell_sim::Scene;
 
 /// A file of the workspace's tests/data.
 pub fn data(name: &str) -> PathBuf {
@@ -17,4 +21,18 @@ pub fn decode<T: serde::de::DeserializeOwned>(log: &Log, topic: &str) -> Vec<T> 
     log.topic(topic)
         .map(|m| serde_json::from_slice(&m.data).unwrap())
         .collect()
+}
+
+/// Run `protocol` on the DEM rig of `scene`, logging to `path`: how it went, and the log read back.
+pub fn run_dem(scene: Scene, protocol: &Protocol, path: &Path) -> (Execution, Log) {
+    let mut log = LogWriter::create(path, LogOptions::default()).unwrap();
+    let mut rig = DemRig::new(
+        scene,
+        protocol.spec.sampling,
+        protocol.spec.training.control,
+    )
+    .unwrap();
+    let run = execute(protocol, &mut rig, &mut log).unwrap();
+    log.finish().unwrap();
+    (run, read_log(path).unwrap())
 }

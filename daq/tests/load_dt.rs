@@ -1,0 +1,105 @@
+//! `[integration.dt_from_load]` on the DEM rig (issue 16, item 3): each protocol step re-derives
+//! dt, the log's `/sim/diagnostics` carries the dt in use, so the shear at P_w runs on longer
+//! steps than the step at P_max; and the timing of a run read from its log agrees with what the
+//! executor measured.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+use common::{data, decode};
+
+use shearcell_daq::run::{protocol, timing};
+use shearcell_daq::schema::{
+    PhaseKind, ProtocolPhase, SimDiagnostics, PROTOCOL_PHASE, SIM_DIAGNOSTICS,
+};
+use shearcell_sim::Scene;
+
+#[test]
+fn each_protocol_step_re_derives_dt_and_the_log_shows_it() {
+    let text = std::fs::read_to_string(data("dem-rig-small.toml")).unwrap();
+    // The file ends with its [integration] table.
+    let scene = Scene::from_toml(
+        &format!("{text}\ndt_from_load = {{}}\n"),
+        "dem-rig-small.toml",
+    )
+    .unwrap();
+    let fixed_dt_s = scene.spec.units.t_s(scene.config.dt());
+    let protocol = protocol::load(&data("short-protocol.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let (run, log) = common::run_dem(scene, &protocol, &dir.path().join("run.mcap"));
+
+    let events: Vec<ProtocolPhase> = decode(&log, PROTOCOL_PHASE);
+    let diagnostics: Vec<SimDiagnostics> = decode(&log, SIM_DIAGNOSTICS);
+    let dt_between = |from: f64, to: f64| -> Vec<f64> {
+        diagnostics
+            .iter()
+            .filter(|d| d.t_s > from && d.t_s <= to)
+            .map(|d| d.dt_s)
+            .collect()
+    };
+    // The P_max step: from the compression's step before it to its own event.
+    let steps: Vec<&ProtocolPhase> = events
+        .iter()
+        .filter(|e| e.event == shearcell_daq::schema::PhaseEvent::Step)
+        .collect();
+    let k = steps
+        .iter()
+        .position(|e| {
+            e.phase == PhaseKind::Compress
+                && e.target_pressure_n_per_m == protocol.spec.training.max_pressure_n_per_m
+        })
+        .unwrap();
+    let at_max = dt_between(steps[k - 1].t_s, steps[k].t_s);
+    let shear_start = events
+        .iter()
+        .find(|e| e.phase == PhaseKind::Shear)
+        .unwrap()
+        .t_s;
+    let at_shear = dt_between(shear_start, f64::INFINITY);
+    assert!(!at_max.is_empty() && !at_shear.is_empty());
+    let max_dt_at_max = at_max.iter().copied().fold(0.0, f64::max);
+    let min_dt_at_shear = at_shear.iter().copied().fold(f64::INFINITY, f64::min);
+    // P_w is half of P_max here: dt ∝ F^(-1/6) of the load, weight included, is longer at P_w.
+    assert!(
+        min_dt_at_shear > max_dt_at_max,
+        "dt at P_max up to {max_dt_at_max:e} s, in the shear from {min_dt_at_shear:e} s"
+    );
+    // Below P_max dt is longer than the scene's fixed dt (chosen for P_max and a free fall).
+    assert!(
+        min_dt_at_shear > fixed_dt_s,
+        "{min_dt_at_shear:e} vs fixed {fixed_dt_s:e}"
+    );
+
+    // The log's step times are the executor's, and its engine steps are those of the dt logged.
+    let times = timing::with_wall_times(
+        timing::from_log(&log, "run.mcap").unwrap(),
+        &run.step_records,
+    );
+    assert_eq!(times.len(), run.steps);
+    for (t, r) in times.iter().zip(&run.step_records) {
+        assert_eq!((t.kind, t.cycle), (r.kind, r.cycle));
+        // Both are differences of the same clock readings, as written to the log (f64 in JSON).
+        assert!(
+            (t.rig_time_s - r.rig_time_s).abs() <= 1e-9 * r.rig_time_s.abs(),
+            "{t:?} {r:?}"
+        );
+        let steps = t.engine_steps.unwrap();
+        // Bounded by the finest and coarsest dt logged (the diagnostics sample at 10 Hz: the
+        // first ~0.1 s of a step is counted at the dt of the sample before, within these bounds).
+        let (lo, hi) = diagnostics
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(lo, hi), d| {
+                (lo.min(d.dt_s), hi.max(d.dt_s))
+            });
+        assert!(
+            steps <= t.rig_time_s / lo * 1.000_001 && steps >= (t.rig_time_s - 0.1) / hi,
+            "{t:?}"
+        );
+        assert_eq!(t.wall_time_s, Some(r.wall_time_s));
+    }
+    let table = timing::table(&times, 1.0);
+    assert!(
+        table.contains("by cycle") && table.contains(&format!("all {} steps", run.steps)),
+        "{table}"
+    );
+}
