@@ -112,6 +112,10 @@ pub(crate) enum Command {
         /// An extra #SBATCH option of the Slurm scripts (repeatable), e.g. --partition=short.
         #[arg(long, value_name = "OPTION", requires = "slurm")]
         sbatch_option: Vec<String>,
+        /// A cost file of `shearcell bench campaign --out`: the Slurm scripts' --time and --mem
+        /// (2× the measured cost) come from it. Default: the campaign file's [slurm] cost.
+        #[arg(long, value_name = "COST.toml", requires = "slurm")]
+        cost: Option<PathBuf>,
         /// Run only this task, train:K or measure:K (what a Slurm array task does).
         #[arg(long, value_name = "TASK", conflicts_with = "slurm")]
         task: Option<campaign::schedule::Task>,
@@ -205,6 +209,24 @@ pub(crate) enum StudyCommand {
 
 #[derive(Subcommand)]
 pub(crate) enum BenchCommand {
+    /// What a campaign costs on this machine: the preparation, a few training steps, the
+    /// compression to P_w and a fraction of the shear of its first trajectory on one thread,
+    /// projected (linear in simulated time) to CPU-hours of the whole campaign.
+    Campaign {
+        /// The campaign (TOML).
+        #[arg(default_value = "campaigns/paper/campaign.toml")]
+        file: PathBuf,
+        /// Pressure steps of training cycle 1 measured (their mean settling time stands for
+        /// every step's).
+        #[arg(long, default_value_t = 2)]
+        training_steps: usize,
+        /// Fraction of the shear's duration run (the rest is extrapolated linearly).
+        #[arg(long, default_value_t = 0.02)]
+        shear_fraction: f64,
+        /// Write the cost file (TOML) here: `shearcell campaign --slurm --cost` reads it.
+        #[arg(long, value_name = "COST.toml")]
+        out: Option<PathBuf>,
+    },
     /// The DEM step on the LAMMPS peer scene; last line ns_per_particle_step=<float>.
     Step {
         /// Worker threads of the force loop.

@@ -127,9 +127,21 @@ fn run(command: Command) -> Result<(), Failure> {
             jobs,
             slurm,
             sbatch_option,
+            cost,
             task,
             quiet,
-        } => run_campaign(&file, &out, jobs, slurm, &sbatch_option, task, quiet).map(|_| ()),
+        } => run_campaign(
+            &file,
+            &out,
+            jobs,
+            slurm.then_some(SlurmArgs {
+                sbatch_options: &sbatch_option,
+                cost: cost.as_deref(),
+            }),
+            task,
+            quiet,
+        )
+        .map(|_| ()),
         Command::Demo { out, jobs } => demo(&out, jobs),
         Command::Analyze {
             runs,
@@ -151,6 +163,22 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Study {
             what: StudyCommand::Accuracy { out, quick, jobs },
         } => study_accuracy(&out, quick, jobs),
+        Command::Bench {
+            what:
+                BenchCommand::Campaign {
+                    file,
+                    training_steps,
+                    shear_fraction,
+                    out,
+                },
+        } => bench_campaign(
+            &file,
+            campaign::cost::BenchOptions {
+                training_steps,
+                shear_fraction,
+            },
+            out.as_deref(),
+        ),
         Command::Bench {
             what:
                 BenchCommand::Step {
@@ -389,20 +417,39 @@ fn default_jobs(jobs: Option<usize>) -> usize {
     jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
+/// `campaign --slurm`'s arguments.
+struct SlurmArgs<'a> {
+    sbatch_options: &'a [String],
+    cost: Option<&'a Path>,
+}
+
 fn run_campaign(
     file: &Path,
     out: &Path,
     jobs: Option<usize>,
-    slurm: bool,
-    sbatch_options: &[String],
+    slurm: Option<SlurmArgs<'_>>,
     task: Option<schedule::Task>,
     quiet: bool,
 ) -> anyhow::Result<Option<schedule::Manifest>> {
     let c = Campaign::load(file)?;
     let layout = Layout::new(out);
-    if slurm {
+    if let Some(slurm) = slurm {
         let binary = std::env::current_exe()?;
-        let s = campaign::slurm::write_scripts(&c, &layout, &binary, sbatch_options)?;
+        let s =
+            campaign::slurm::write_scripts(&c, &layout, &binary, slurm.sbatch_options, slurm.cost)?;
+        for w in &s.warnings {
+            eprintln!("warning: {w}");
+        }
+        if let Some(l) = &s.limits {
+            println!(
+                "limits from {}: training --time={}, measurement --time={}, --mem={}M ({}× the measured cost)",
+                l.source.display(),
+                campaign::cost::slurm_time(l.training_minutes),
+                campaign::cost::slurm_time(l.measurement_minutes),
+                l.mem_mib,
+                campaign::cost::SLURM_MARGIN
+            );
+        }
         println!(
             "wrote {}: {} training tasks, then {} measurement tasks; submit with: bash {}",
             s.submit.parent().unwrap_or(out).display(),
@@ -465,7 +512,7 @@ fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
         "demo: the campaign {} (rerun to resume)",
         campaign_file.display()
     );
-    let Some(manifest) = run_campaign(&campaign_file, out, jobs, false, &[], None, false)? else {
+    let Some(manifest) = run_campaign(&campaign_file, out, jobs, None, None, false)? else {
         return Ok(());
     };
     let runs = [out.join("training"), out.join("runs")];
@@ -611,6 +658,71 @@ fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar
+}
+
+fn bench_campaign(
+    file: &Path,
+    options: campaign::cost::BenchOptions,
+    out: Option<&Path>,
+) -> anyhow::Result<()> {
+    use campaign::cost::{self, CostFile};
+    let c = Campaign::load(file)?;
+    let work = std::env::temp_dir().join("shearcell-bench-campaign");
+    let started = std::time::Instant::now();
+    let units = cost::measure(&c, options, &work, &|what| {
+        eprintln!(
+            "[{:6.1} s] measuring {what}…",
+            started.elapsed().as_secs_f64()
+        );
+    })?;
+    let cost = CostFile::new(&c, units)?;
+    let (u, p) = (&cost.units, &cost.projection);
+    println!(
+        "measured on {} ({} particles, one thread, {} clock, {:.0} s of wall time):",
+        cost.machine,
+        u.particles,
+        u.clock,
+        started.elapsed().as_secs_f64()
+    );
+    println!(
+        "  preparation: {:.1} CPU s for {:.1} time units",
+        u.preparation_cpu_s, u.preparation_time_units
+    );
+    println!(
+        "  training: {} steps, {:.2} time units per step, {:.3} CPU s per time unit",
+        u.training_steps_measured, u.training_time_units_per_step, u.training_cpu_s_per_time_unit
+    );
+    println!(
+        "  measurement: compression to P_w {:.1} CPU s; shear {:.2} time units run, {:.3} CPU s per time unit",
+        u.compress_to_working_cpu_s, u.shear_time_units_measured, u.shear_cpu_s_per_time_unit
+    );
+    println!(
+        "  peak resident memory: {:.0} MiB",
+        u.peak_rss_bytes as f64 / f64::from(1 << 20)
+    );
+    println!("projected (assumption: {}):", cost.assumption);
+    println!(
+        "  a training ({} cycles, {} steps): {:.2} CPU-hours ({:.2} if every step timed out)",
+        p.cycles_per_training,
+        p.steps_per_training,
+        p.training_cpu_s / 3600.0,
+        p.training_cpu_s_at_timeouts / 3600.0
+    );
+    println!(
+        "  a measurement ({:.0} time units of shear): {:.3} CPU-hours",
+        p.shear_time_units,
+        p.measurement_cpu_s / 3600.0
+    );
+    println!(
+        "  the campaign: {} trainings + {} measurements = {:.1} CPU-hours ({:.1} if every training step timed out)",
+        p.trainings, p.measurements, p.total_cpu_hours, p.total_cpu_hours_at_timeouts
+    );
+    if let Some(out) = out {
+        cost.save(out)?;
+        println!("cost file: {}", out.display());
+    }
+    println!("cpu_hours={:.3}", p.total_cpu_hours);
+    Ok(())
 }
 
 fn bench_step(

@@ -249,16 +249,22 @@ fn sbatch_options_from_the_campaign_file_are_checked_and_written() {
     let c = Campaign::load(&path).unwrap();
     let out = Layout::new(&dir.path().join("out"));
     let bin = std::path::Path::new("/usr/bin/true");
-    let s =
-        shearcell_daq::campaign::slurm::write_scripts(&c, &out, bin, &["--qos=low".to_string()])
-            .unwrap();
+    let s = shearcell_daq::campaign::slurm::write_scripts(
+        &c,
+        &out,
+        bin,
+        &["--qos=low".to_string()],
+        None,
+    )
+    .unwrap();
     let train = std::fs::read_to_string(s.submit.with_file_name("train.sbatch")).unwrap();
     assert!(
         train.contains("#SBATCH --partition=short\n#SBATCH --qos=low\n"),
         "{train}"
     );
-    let err = shearcell_daq::campaign::slurm::write_scripts(&c, &out, bin, &["--a\nrm x".into()])
-        .unwrap_err();
+    let err =
+        shearcell_daq::campaign::slurm::write_scripts(&c, &out, bin, &["--a\nrm x".into()], None)
+            .unwrap_err();
     assert!(err.to_string().contains("a line break is refused"), "{err}");
     let bad = body.replace("--partition=short", "partition short");
     match Campaign::load(&campaign_file(dir.path(), &scene, &bad)) {
@@ -268,4 +274,148 @@ fn sbatch_options_from_the_campaign_file_are_checked_and_written() {
         }
         other => panic!("expected a refusal, got {other:?}"),
     }
+}
+
+/// `shearcell bench campaign`'s projection: a training is the preparation plus its steps (counted
+/// from the plan) at the measured settling time and CPU rate, a measurement the compression to
+/// P_w plus the whole shear at the measured rate, the campaign trainings × the one plus
+/// measurements × the other. Timings are not asserted, only the arithmetic over the counts.
+#[test]
+fn the_cost_projection_is_trainings_times_a_training_plus_measurements_times_a_measurement() {
+    use shearcell_daq::campaign::cost::{self, BenchOptions, CostFile, TaskLimits};
+    let c = Campaign::load(&data("campaign-small/campaign.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let options = BenchOptions {
+        training_steps: 1,
+        shear_fraction: 0.1,
+    };
+    let units = cost::measure(&c, options, dir.path(), &|_| {}).unwrap();
+    assert_eq!(units.training_steps_measured, 1);
+    assert!(units.training_cpu_s_per_time_unit > 0.0 && units.shear_cpu_s_per_time_unit > 0.0);
+    let p = cost::project(&c, &units, "test").unwrap();
+    // Two trajectories of 1 cycle (10 m g/d in steps of 5: up 2, down 2) and 4 measurements.
+    assert_eq!((p.trainings, p.cycles_per_training), (2, 1));
+    assert_eq!(p.steps_per_training, 4);
+    assert_eq!(p.measurements, 4);
+    let training = units.preparation_cpu_s
+        + 4.0 * units.training_time_units_per_step * units.training_cpu_s_per_time_unit;
+    approx::assert_relative_eq!(p.training_cpu_s, training, max_relative = 1e-12);
+    // The shear runs 0.32 s = 10.02 time units of √(d/g) = 31.9 ms (d = 1 cm).
+    let shear_time_units = 0.32 / c.scene_spec.units.time_s();
+    approx::assert_relative_eq!(p.shear_time_units, shear_time_units, max_relative = 1e-12);
+    approx::assert_relative_eq!(
+        units.shear_time_units_measured,
+        0.1 * shear_time_units,
+        max_relative = 0.01
+    );
+    let measurement =
+        units.compress_to_working_cpu_s + shear_time_units * units.shear_cpu_s_per_time_unit;
+    approx::assert_relative_eq!(p.measurement_cpu_s, measurement, max_relative = 1e-12);
+    approx::assert_relative_eq!(
+        p.total_cpu_hours,
+        (2.0 * training + 4.0 * measurement) / 3600.0,
+        max_relative = 1e-12
+    );
+    assert!(p.total_cpu_hours_at_timeouts >= p.total_cpu_hours);
+
+    // The cost file round-trips, and the Slurm scripts' limits are 2× its projection.
+    let file = dir.path().join("cost.toml");
+    CostFile::new(&c, units.clone())
+        .unwrap()
+        .save(&file)
+        .unwrap();
+    assert_eq!(CostFile::load(&file).unwrap().units, units);
+    let limits = TaskLimits::from_cost(&c, &file).unwrap();
+    let minutes = |s: f64| ((2.0 * s / 60.0).ceil() as u64).max(1);
+    assert_eq!(limits.training_minutes, minutes(training));
+    assert_eq!(limits.measurement_minutes, minutes(measurement));
+
+    // A cost measured on another scene size is refused, naming the field.
+    let mut other = units;
+    other.particles += 1;
+    match cost::project(&c, &other, "other.toml") {
+        Err(DaqError::Invalid { file, field, .. }) => {
+            assert_eq!(
+                (file.as_str(), field.as_str()),
+                ("other.toml", "units.particles")
+            );
+        }
+        r => panic!("expected a refusal, got {r:?}"),
+    }
+}
+
+/// The scripts' `--time` and `--mem` come from the cost file; an sbatch option of the user's
+/// wins (never two); without a cost file the scripts say so and the caller is warned.
+#[test]
+fn slurm_limits_come_from_the_cost_file_unless_the_user_set_them() {
+    use shearcell_daq::campaign::cost::{CostFile, UnitCosts};
+    use shearcell_daq::campaign::slurm::write_scripts;
+    let c = Campaign::load(&data("campaign-small/campaign.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let particles = c.scene(&c.trajectories[0]).unwrap().state.particles.len();
+    // A training of 100 s + 4 steps × 10 time units × 3 s = 220 s: --time 2 × 220 s = 8 min.
+    let units = UnitCosts {
+        particles,
+        clock: "thread-cpu".to_string(),
+        preparation_cpu_s: 100.0,
+        preparation_time_units: 20.0,
+        training_steps_measured: 1,
+        training_time_units_per_step: 10.0,
+        training_cpu_s_per_time_unit: 3.0,
+        compress_to_working_cpu_s: 10.0,
+        shear_time_units_measured: 1.0,
+        shear_cpu_s_per_time_unit: 1.0,
+        peak_rss_bytes: 300 << 20,
+    };
+    let cost = dir.path().join("cost.toml");
+    CostFile::new(&c, units).unwrap().save(&cost).unwrap();
+    let bin = Path::new("/usr/bin/true");
+    let script = |out: &str, name: &str| {
+        std::fs::read_to_string(dir.path().join(out).join("slurm").join(name)).unwrap()
+    };
+    let s = write_scripts(
+        &c,
+        &Layout::new(&dir.path().join("a")),
+        bin,
+        &[],
+        Some(&cost),
+    )
+    .unwrap();
+    assert!(s.warnings.is_empty());
+    let train = script("a", "train.sbatch");
+    assert!(train.contains("#SBATCH --time=00:08:00\n"), "{train}");
+    assert!(train.contains("#SBATCH --mem=600M\n"), "{train}");
+    // A measurement: 10 s + 10.02 time units × 1 s, × 2: 1 minute.
+    let measure = script("a", "measure.sbatch");
+    assert!(measure.contains("#SBATCH --time=00:01:00\n"), "{measure}");
+    assert!(!script("a", "collect.sbatch").contains("--time"));
+
+    let mine = ["-t 30".to_string()];
+    write_scripts(
+        &c,
+        &Layout::new(&dir.path().join("b")),
+        bin,
+        &mine,
+        Some(&cost),
+    )
+    .unwrap();
+    let train = script("b", "train.sbatch");
+    assert_eq!(
+        train.matches("#SBATCH -t").count() + train.matches("#SBATCH --time").count(),
+        1
+    );
+    assert!(train.contains("#SBATCH -t 30\n") && train.contains("#SBATCH --mem=600M\n"));
+
+    let s = write_scripts(&c, &Layout::new(&dir.path().join("c")), bin, &[], None).unwrap();
+    assert!(s.limits.is_none());
+    assert!(
+        s.warnings.iter().any(|w| w.contains("no cost file")),
+        "{:?}",
+        s.warnings
+    );
+    let train = script("c", "train.sbatch");
+    assert!(
+        train.contains("# No cost file") && !train.contains("#SBATCH --time"),
+        "{train}"
+    );
 }

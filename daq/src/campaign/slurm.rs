@@ -10,6 +10,7 @@
 
 use std::path::Path;
 
+use super::cost::{slurm_time, TaskLimits, SLURM_MARGIN};
 use super::layout::Layout;
 use super::Campaign;
 use crate::error::{DaqError, Result};
@@ -31,22 +32,88 @@ pub struct SlurmScripts {
     pub train_tasks: usize,
     /// Measurement array tasks.
     pub measure_tasks: usize,
+    /// The `--time` and `--mem` written, from a cost file (none without one).
+    pub limits: Option<TaskLimits>,
+    /// What the caller should tell the user (no cost file: no limits written).
+    pub warnings: Vec<String>,
 }
 
 /// Write the scripts that run campaign `c` into `out` on Slurm, calling `binary`.
 /// `sbatch_options` are extra `#SBATCH` lines' contents (e.g. `--partition=short`), after the
 /// campaign file's `[slurm] sbatch_options`; each is checked by [`check_sbatch_option`].
+/// `cost` (else the campaign file's `[slurm] cost`) is a cost file of `shearcell bench
+/// campaign`: the training and measurement scripts' `--time` and `--mem` come from it
+/// ([`TaskLimits`]), unless the options already set them.
 pub fn write_scripts(
     c: &Campaign,
     out: &Layout,
     binary: &Path,
     sbatch_options: &[String],
+    cost: Option<&Path>,
 ) -> Result<SlurmScripts> {
     // The campaign file's are checked when it is loaded.
     for o in sbatch_options {
         check_sbatch_option(o)
             .map_err(|message| DaqError::invalid("<command line>", "--sbatch-option", message))?;
     }
+    let options: Vec<&String> = c
+        .spec
+        .slurm
+        .sbatch_options
+        .iter()
+        .chain(sbatch_options)
+        .collect();
+    let cost_file = cost.map(Path::to_path_buf).or_else(|| {
+        let base = c.file.parent().unwrap_or(Path::new("."));
+        c.spec.slurm.cost.as_ref().map(|f| base.join(f))
+    });
+    let limits = cost_file
+        .as_deref()
+        .map(|f| TaskLimits::from_cost(c, f))
+        .transpose()?;
+    let user_time = options.iter().any(|o| sets_time(o));
+    let user_mem = options.iter().any(|o| sets_mem(o));
+    let mut warnings = Vec::new();
+    if limits.is_none() && !(user_time && user_mem) {
+        warnings.push(format!(
+            "no cost file: the training and measurement scripts carry no {}, so the partition's \
+             default limits apply (a paper-size training runs for hours); measure one with \
+             `shearcell bench campaign {} --out COST.toml` and pass --cost COST.toml",
+            match (user_time, user_mem) {
+                (false, false) => "--time or --mem",
+                (true, _) => "--mem",
+                (_, true) => "--time",
+            },
+            c.file.display()
+        ));
+    }
+    let limit_lines = |minutes: fn(&TaskLimits) -> u64| -> String {
+        let Some(l) = &limits else {
+            return if user_time && user_mem {
+                String::new()
+            } else {
+                "# No cost file was given (shearcell bench campaign … --out COST.toml, then --cost\n\
+                 # COST.toml): no --time or --mem from a measured cost; the partition's defaults apply.\n"
+                    .to_string()
+            };
+        };
+        let mut lines = format!(
+            "# --time and --mem: {}× the cost measured in {} (--time rounded up to minutes).\n",
+            SLURM_MARGIN,
+            l.source.display()
+        );
+        if user_time {
+            lines += "# (--time: the sbatch option given wins.)\n";
+        } else {
+            lines += &format!("#SBATCH --time={}\n", slurm_time(minutes(l)));
+        }
+        if user_mem {
+            lines += "# (--mem: the sbatch option given wins.)\n";
+        } else {
+            lines += &format!("#SBATCH --mem={}M\n", l.mem_mib);
+        }
+        lines
+    };
     let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
     let dir = abs(&out.dir);
     let slurm = dir.join("slurm");
@@ -64,7 +131,7 @@ pub fn write_scripts(
             quote(&dir.display().to_string()),
         )
     };
-    let header = |name: &str, array: bool| {
+    let header = |name: &str, array: bool, limits: &str| {
         let mut h = format!(
             "#!/bin/bash\n# Written by `shearcell campaign --slurm` for {}.\n#SBATCH --job-name={name}\n#SBATCH --cpus-per-task=1\n#SBATCH --ntasks=1\n",
             c.file.display()
@@ -78,14 +145,15 @@ pub fn write_scripts(
             })
             .display()
         );
-        for o in c.spec.slurm.sbatch_options.iter().chain(sbatch_options) {
+        for o in &options {
             h += &format!("#SBATCH {o}\n");
         }
+        h += limits;
         h += "set -euo pipefail\n";
         h
     };
-    let array_script = |name: &str, kind: &str| {
-        header(name, true)
+    let array_script = |name: &str, kind: &str, limits: &str| {
+        header(name, true, limits)
             + "# OFFSET (exported by submit.sh) shifts the array index: arrays go in blocks.\n"
             + "K=$(( ${OFFSET:-0} + SLURM_ARRAY_TASK_ID ))\n"
             + &command(&format!("{kind}:$K"))
@@ -97,14 +165,25 @@ pub fn write_scripts(
             source,
         })
     };
-    write("train.sbatch", array_script("shearcell-train", "train"))?;
+    write(
+        "train.sbatch",
+        array_script(
+            "shearcell-train",
+            "train",
+            &limit_lines(|l| l.training_minutes),
+        ),
+    )?;
     write(
         "measure.sbatch",
-        array_script("shearcell-measure", "measure"),
+        array_script(
+            "shearcell-measure",
+            "measure",
+            &limit_lines(|l| l.measurement_minutes),
+        ),
     )?;
     write(
         "collect.sbatch",
-        header("shearcell-collect", false)
+        header("shearcell-collect", false, "")
             + "# Every task is done by now: this skips them all and writes the manifest.\n"
             + &format!(
                 "exec {} campaign {} --out {} --jobs 1 --quiet\n",
@@ -132,7 +211,23 @@ pub fn write_scripts(
         submit: slurm.join("submit.sh"),
         train_tasks: c.trajectories.len(),
         measure_tasks: c.measurements.len(),
+        limits,
+        warnings,
     })
+}
+
+/// Whether an sbatch option sets the time limit (`--time=…`, `-t …`).
+fn sets_time(option: &str) -> bool {
+    let o = option.trim_start();
+    (o.starts_with("--time") && !o.starts_with("--time-min"))
+        || (o.starts_with("-t") && !o.starts_with("--"))
+}
+
+/// Whether an sbatch option sets the memory (`--mem`, `--mem-per-cpu`, `--mem-per-gpu`; not
+/// `--mem-bind`).
+fn sets_mem(option: &str) -> bool {
+    let o = option.trim_start();
+    o.starts_with("--mem") && !o.starts_with("--mem-bind")
 }
 
 /// submit.sh's lines for the training array, in blocks: block b's job id in `$train_b`.

@@ -34,6 +34,10 @@ pub struct SlurmSpec {
     /// line adds to them.
     #[serde(default)]
     pub sbatch_options: Vec<String>,
+    /// A cost file of `shearcell bench campaign --out`, relative to the campaign file: the
+    /// scripts' `--time` and `--mem` come from it (`--cost` on the command line overrides it).
+    #[serde(default)]
+    pub cost: Option<String>,
 }
 
 /// The axes of a campaign. One training trajectory per (realization, μ); one shear measurement

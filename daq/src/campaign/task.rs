@@ -119,7 +119,7 @@ fn campaign_metadata(c: &Campaign, t: &Trajectory, m: Option<&Measurement>) -> C
 }
 
 /// Open a task's log (at its `.partial`) with the scene and protocol as this task runs them.
-fn open_log(
+pub(crate) fn open_log(
     c: &Campaign,
     t: &Trajectory,
     protocol: &Protocol,
