@@ -460,13 +460,20 @@ fn run_campaign(
         return Ok(None);
     }
     if let Some(task) = task {
-        let ran = schedule::run_one(&c, &layout, task)?;
+        let start = schedule::run_one(&c, &layout, task)?;
         if !quiet {
-            eprintln!(
-                "{}: {}",
-                out.display(),
-                if ran { "done" } else { "already done" }
-            );
+            use campaign::task::Start;
+            let how = match start {
+                None => "already done".to_string(),
+                Some(Start::Fresh) => "done".to_string(),
+                Some(Start::Resumed { after_cycles }) => {
+                    format!("done, resumed from its checkpoint after {after_cycles} cycles")
+                }
+                Some(Start::Restarted { why }) => {
+                    format!("done, from the start: its checkpoint was not usable ({why})")
+                }
+            };
+            eprintln!("{} {task}: {how}", out.display());
         }
         return Ok(None);
     }

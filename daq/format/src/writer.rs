@@ -58,6 +58,8 @@ pub struct LogWriter<W: Write + Seek = BufWriter<File>> {
     options: LogOptions,
     last_flush: Instant,
     sequence: u32,
+    /// Messages written, and the last one's log time (a resumed log is checked against them).
+    written: (u64, u64),
     tap: Option<Tap>,
 }
 
@@ -99,8 +101,24 @@ impl<W: Write + Seek> LogWriter<W> {
             options,
             last_flush: Instant::now(),
             sequence: 0,
+            written: (0, 0),
             tap: None,
         })
+    }
+
+    /// Messages written so far, and the last one's MCAP log time (ns): where a log that is to
+    /// be continued stands.
+    pub fn written(&self) -> (u64, u64) {
+        self.written
+    }
+
+    /// Stop without finishing the file, as a killed process would: what was flushed stays, the
+    /// open chunk and the buffer are lost (a test of what a kill leaves).
+    pub fn abandon(mut self) {
+        if let Some(w) = self.writer.take() {
+            // mcap's writer finishes the file when dropped: a kill does not.
+            std::mem::forget(w);
+        }
     }
 
     /// The log's wall-clock time of t_s = 0, ns since the Unix epoch.
@@ -243,6 +261,7 @@ impl<W: Write + Seek> LogWriter<W> {
         };
         let r = self.writer()?.write_to_known_channel(&header, data);
         r.map_err(|e| self.mcap_err(e))?;
+        self.written = (self.written.0 + 1, log_time_nanos);
         self.flush_if_due()
     }
 

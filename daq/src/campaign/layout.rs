@@ -5,6 +5,7 @@
 //! ```text
 //! DIR/manifest.json                      the tasks, their parameters, outputs and summaries
 //! DIR/training/<trajectory>.mcap         the training log (+ .json: its summary)
+//! DIR/training/<trajectory>.checkpoint   while it trains: where to resume (see checkpoint.rs)
 //! DIR/snapshots/<trajectory>-c<k>.snap   the state after k cycles (k = 0: after the preparation)
 //! DIR/runs/<measurement>.mcap            one log per shear measurement (+ .json: its summary)
 //! DIR/slurm/                             job-array scripts (--slurm)
@@ -125,6 +126,13 @@ impl Layout {
     /// A trajectory's training log.
     pub fn training_log(&self, t: &Trajectory) -> PathBuf {
         self.dir.join("training").join(format!("{}.mcap", t.id))
+    }
+
+    /// A trajectory's training checkpoint (while it trains; removed when it is done).
+    pub fn checkpoint(&self, t: &Trajectory) -> PathBuf {
+        self.dir
+            .join("training")
+            .join(format!("{}.checkpoint", t.id))
     }
 
     /// A trajectory's snapshot after `cycles` cycles.

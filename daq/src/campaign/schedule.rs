@@ -9,7 +9,7 @@ use std::sync::{Condvar, Mutex};
 use serde::{Deserialize, Serialize};
 
 use super::layout::Layout;
-use super::task::{self, MeasurementSummary, TrainingSummary};
+use super::task::{self, MeasurementSummary, Start, TrainingSummary};
 use super::Campaign;
 use crate::error::{DaqError, Result};
 
@@ -190,8 +190,15 @@ fn write_manifest(c: &Campaign, out: &Layout) -> Result<Manifest> {
     Ok(m)
 }
 
-/// Remove the `.partial` files a killed run left under the campaign folder.
-fn remove_partials(out: &Layout) -> Result<()> {
+/// Remove the `.partial` files a killed run left under the campaign folder, but for the training
+/// logs a checkpoint continues (the training resumes them).
+fn remove_partials(c: &Campaign, out: &Layout) -> Result<()> {
+    let continued: Vec<std::path::PathBuf> = c
+        .trajectories
+        .iter()
+        .filter(|t| out.checkpoint(t).is_file())
+        .map(|t| super::layout::partial(&out.training_log(t)))
+        .collect();
     for sub in ["training", "snapshots", "runs"] {
         let dir = out.dir.join(sub);
         let entries = std::fs::read_dir(&dir).map_err(|source| DaqError::Io {
@@ -200,7 +207,7 @@ fn remove_partials(out: &Layout) -> Result<()> {
         })?;
         for entry in entries.flatten() {
             let path = entry.path();
-            if path.extension().is_some_and(|e| e == "partial") {
+            if path.extension().is_some_and(|e| e == "partial") && !continued.contains(&path) {
                 std::fs::remove_file(&path).map_err(|source| DaqError::Io {
                     path: path.display().to_string(),
                     source,
@@ -211,8 +218,8 @@ fn remove_partials(out: &Layout) -> Result<()> {
     Ok(())
 }
 
-/// Run one task (whatever its state on disk: the caller decided it is to run).
-fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<()> {
+/// Run one task (whatever its state on disk: the caller decided it is to run); how it began.
+fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<Start> {
     match task {
         Task::Train(k) => {
             let t = c.trajectories.get(k).ok_or_else(|| {
@@ -226,7 +233,7 @@ fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<()> {
                     ),
                 )
             })?;
-            task::train(c, t, out).map(|_| ())
+            task::train(c, t, out).map(|(_, start)| start)
         }
         Task::Measure(k) => {
             let m = c.measurements.get(k).ok_or_else(|| {
@@ -240,14 +247,15 @@ fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<()> {
                     ),
                 )
             })?;
-            task::measure(c, m, out).map(|_| ())
+            task::measure(c, m, out).map(|_| Start::Fresh)
         }
     }
 }
 
 /// Run one task by index unless it is done (a Slurm array task: it touches only its own
-/// outputs and leaves the manifest to the final collecting step).
-pub fn run_one(c: &Campaign, out: &Layout, task: Task) -> Result<bool> {
+/// outputs and leaves the manifest to the final collecting step). How it began, or `None` if it
+/// was done already.
+pub fn run_one(c: &Campaign, out: &Layout, task: Task) -> Result<Option<Start>> {
     let _lock = out.lock(false)?;
     out.create()?;
     let done = match task {
@@ -261,10 +269,9 @@ pub fn run_one(c: &Campaign, out: &Layout, task: Task) -> Result<bool> {
             .is_some_and(|m| out.measurement_done(m)),
     };
     if done {
-        return Ok(false);
+        return Ok(None);
     }
-    run_task(c, out, task)?;
-    Ok(true)
+    run_task(c, out, task).map(Some)
 }
 
 struct Queue {
@@ -285,7 +292,7 @@ pub fn run_all(
 ) -> Result<Manifest> {
     let _lock = out.lock(true)?;
     out.create()?;
-    remove_partials(out)?;
+    remove_partials(c, out)?;
     let total = c.trajectories.len() + c.measurements.len();
     let mut ready = VecDeque::new();
     let mut skipped = c
@@ -375,7 +382,7 @@ fn worker(
                 q = wake.wait(q).unwrap_or_else(|e| e.into_inner());
             }
         };
-        let result = run_task(c, out, task);
+        let result = run_task(c, out, task).map(|_| ());
         let done = {
             let mut q = lock();
             q.running -= 1;

@@ -7,6 +7,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use shearcell_sim::Snapshot;
 
+use super::checkpoint::{continue_log, Checkpoint};
 use super::layout::{self, Layout};
 use super::{Campaign, Measurement, Trajectory};
 use crate::error::{DaqError, Result};
@@ -144,19 +145,76 @@ pub(crate) fn open_log(
     Ok(log)
 }
 
+/// How a training task began.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// From the beginning: no checkpoint.
+    Fresh,
+    /// From its checkpoint after this many cycles.
+    Resumed {
+        /// Cycles done before.
+        after_cycles: u32,
+    },
+    /// From the beginning, its checkpoint unusable (why).
+    Restarted {
+        /// What was wrong with the checkpoint or the log it continues.
+        why: String,
+    },
+}
+
+/// Where a training stops early: after the checkpoint of this cycle, its log left unfinished as
+/// a killed task leaves it (what the resume's test interrupts).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StopAfter(pub u32);
+
 /// Run a trajectory's training: its log, a snapshot after each cycle a measurement branches
-/// from, and its summary.
-pub fn train(c: &Campaign, t: &Trajectory, out: &Layout) -> Result<TrainingSummary> {
+/// from, a checkpoint after the preparation and after every cycle, and its summary. A training
+/// that finds its checkpoint (and the log it left) goes on from there
+/// ([`super::checkpoint`]): its log, snapshots and summary are the uninterrupted training's
+/// (the summary's wall time counts the attempts' work up to their checkpoints).
+pub fn train(c: &Campaign, t: &Trajectory, out: &Layout) -> Result<(TrainingSummary, Start)> {
+    match train_until(c, t, out, None)? {
+        (Some(summary), start) => Ok((summary, start)),
+        (None, _) => Err(DaqError::Rig {
+            message: format!("the training of {} stopped early", t.id),
+        }),
+    }
+}
+
+/// [`train`], stopping after the checkpoint of cycle `stop` (no summary then) if given.
+pub fn train_until(
+    c: &Campaign,
+    t: &Trajectory,
+    out: &Layout,
+    stop: Option<StopAfter>,
+) -> Result<(Option<TrainingSummary>, Start)> {
     let started = Instant::now();
     let protocol = c.training_protocol(t)?;
     let path = out.training_log(t);
-    let mut log = open_log(c, t, &protocol, &path, None)?;
-    let mut rig = DemRig::new(
-        c.scene(t)?,
-        protocol.spec.sampling,
-        protocol.spec.training.control,
-    )?;
-    let mut run = Execution::default();
+    let checkpoint_file = out.checkpoint(t);
+    let control = protocol.spec.training.control;
+    let (mut log, mut rig, mut run, done, wall_before, start) =
+        match resume(c, t, &path, &checkpoint_file)? {
+            Ok((log, k)) => {
+                let rig =
+                    DemRig::continue_from(c.scene(t)?, k.rig, protocol.spec.sampling, control)?;
+                let after_cycles = k.cycles;
+                (
+                    log,
+                    rig,
+                    k.run,
+                    Some(k.cycles),
+                    k.wall_time_s,
+                    Start::Resumed { after_cycles },
+                )
+            }
+            Err(why) => {
+                let log = open_log(c, t, &protocol, &path, None)?;
+                let rig = DemRig::new(c.scene(t)?, protocol.spec.sampling, control)?;
+                let start = why.map_or(Start::Fresh, |why| Start::Restarted { why });
+                (log, rig, Execution::default(), None, 0.0, start)
+            }
+        };
     let snapshot = |rig: &DemRig, cycles: u32| -> Result<()> {
         if !t.snapshot_cycles.contains(&cycles) {
             return Ok(());
@@ -168,8 +226,9 @@ pub fn train(c: &Campaign, t: &Trajectory, out: &Layout) -> Result<TrainingSumma
         layout::commit(&file)
     };
     let end = Campaign::branch_phase(t.cycles);
-    let result = (|| -> Result<()> {
-        for phase in &protocol.plan[..end] {
+    let first = done.map_or(0, Campaign::branch_phase);
+    let result = (|| -> Result<bool> {
+        for phase in &protocol.plan[first..end] {
             execute_phases(
                 &protocol,
                 std::slice::from_ref(phase),
@@ -177,28 +236,85 @@ pub fn train(c: &Campaign, t: &Trajectory, out: &Layout) -> Result<TrainingSumma
                 &mut log,
                 &mut run,
             )?;
-            match phase.kind {
-                PhaseKind::Prepare => snapshot(&rig, 0)?,
-                PhaseKind::Decompress => snapshot(&rig, phase.cycle)?,
-                _ => {}
+            let cycles = match phase.kind {
+                PhaseKind::Prepare => 0,
+                PhaseKind::Decompress => phase.cycle,
+                _ => continue,
+            };
+            snapshot(&rig, cycles)?;
+            // What the checkpoint counts must be in the file before the checkpoint exists.
+            log.flush()?;
+            Checkpoint {
+                cycles,
+                log_written: log.written(),
+                log_start_unix_nanos: log.start_unix_nanos(),
+                wall_time_s: wall_before + started.elapsed().as_secs_f64(),
+                run: run.clone(),
+                rig: rig.checkpoint()?,
+            }
+            .save(&checkpoint_file)?;
+            if stop == Some(StopAfter(cycles)) {
+                return Ok(false);
             }
         }
-        Ok(())
+        Ok(true)
     })();
-    // The log is finished whatever happened: what was recorded stays readable (as .partial).
-    let finished = log.finish();
-    result?;
-    finished?;
+    match result {
+        Ok(false) => {
+            log.abandon();
+            return Ok((None, start));
+        }
+        Ok(true) => {}
+        Err(e) => {
+            // What was recorded stays readable (as .partial).
+            let _ = log.finish();
+            return Err(e);
+        }
+    }
+    log.finish()?;
     let summary = TrainingSummary {
         cycles: cycle_summaries(&run),
         steps: run.steps,
         unsettled_steps: run.unsettled_steps,
         rig_time_s: rig.time_s(),
-        wall_time_s: started.elapsed().as_secs_f64(),
+        wall_time_s: wall_before + started.elapsed().as_secs_f64(),
     };
     write_summary(&Layout::summary(&path), &summary)?;
     layout::commit(&path)?;
-    Ok(summary)
+    // Done: the checkpoint has served (a stale one is never used: the training is skipped).
+    let _ = std::fs::remove_file(&checkpoint_file);
+    Ok((Some(summary), start))
+}
+
+/// The log and checkpoint a killed training left, if they make a start: `Err(None)` where there
+/// is no checkpoint, `Err(Some(why))` where it cannot be used.
+#[allow(clippy::type_complexity)]
+fn resume(
+    c: &Campaign,
+    t: &Trajectory,
+    path: &std::path::Path,
+    checkpoint_file: &std::path::Path,
+) -> Result<std::result::Result<(LogWriter, Checkpoint), Option<String>>> {
+    if !checkpoint_file.is_file() {
+        return Ok(Err(None));
+    }
+    let k = match Checkpoint::load(checkpoint_file) {
+        Ok(k) if k.cycles <= t.cycles => k,
+        Ok(k) => {
+            return Ok(Err(Some(format!(
+                "{}: after {} cycles, but {} trains {}",
+                checkpoint_file.display(),
+                k.cycles,
+                c.file.display(),
+                t.cycles
+            ))))
+        }
+        Err(why) => return Ok(Err(Some(why))),
+    };
+    Ok(match continue_log(&layout::partial(path), &k)? {
+        Ok(log) => Ok((log, k)),
+        Err(why) => Err(Some(why)),
+    })
 }
 
 /// Each cycle's last compression step (holding P_max) and last decompression step.

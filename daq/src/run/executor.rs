@@ -9,7 +9,7 @@ use crate::run::rig::{Rig, Sample};
 use crate::schema::{PhaseEvent, ProtocolPhase, RigState, ShearDrive};
 
 /// One pressure step as it ended: what the boundary held and where it was.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepRecord {
     /// The phase the step belongs to.
     pub kind: PhaseKind,
@@ -25,8 +25,9 @@ pub struct StepRecord {
     pub settled: bool,
 }
 
-/// How a protocol run went.
-#[derive(Debug, Clone, PartialEq, Default)]
+/// How a protocol run went (kept in a training's checkpoint, so that a resumed training's
+/// summary is the uninterrupted one's).
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Execution {
     /// Phases run.
     pub phases: usize,

@@ -17,7 +17,7 @@ pub const STAGE_BAND: f64 = 0.05;
 const GAUGE_HISTORY: usize = 1000;
 
 /// The gauge's recent readings, for the force-stable criterion.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct GaugeHistory {
     readings: std::collections::VecDeque<(f64, f64)>,
 }

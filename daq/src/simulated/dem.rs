@@ -61,6 +61,22 @@ pub struct DemRig {
     gauge_history: GaugeHistory,
 }
 
+/// Everything a DEM rig needs to continue exactly where it was, between two phases: the engine's
+/// snapshot and what the rig itself holds beyond it (the displacement sensor's zero, the next
+/// sample of each stream, the gauge's history and the stage's feedback). A campaign's training
+/// checkpoints this; a measurement, which starts a new log, branches from the snapshot alone.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct RigCheckpoint {
+    /// The engine's whole state.
+    pub snapshot: Snapshot,
+    sensor_zero: f64,
+    next: [u64; 4],
+    target_n_per_m: f64,
+    last_step_t: f64,
+    feedback: bool,
+    gauge_history: GaugeHistory,
+}
+
 /// A command the rig cannot carry out in its present state: a failure while running (exit 1).
 fn refused(message: String) -> DaqError {
     DaqError::Rig { message }
@@ -169,6 +185,44 @@ impl DemRig {
     /// The whole state now, to branch measurements from.
     pub fn snapshot(&self) -> Snapshot {
         self.world.snapshot()
+    }
+
+    /// The rig's whole state now, between two phases (its displacement batch flushed, not
+    /// clamped): [`DemRig::continue_from`] goes on from it as if never stopped.
+    pub fn checkpoint(&self) -> Result<RigCheckpoint> {
+        if self.unclamped.is_some() {
+            return Err(refused(
+                "a checkpoint of a clamped rig (campaigns checkpoint their training only)"
+                    .to_string(),
+            ));
+        }
+        Ok(RigCheckpoint {
+            snapshot: self.world.snapshot(),
+            sensor_zero: self.sensor_zero,
+            next: self.next,
+            target_n_per_m: self.target_n_per_m,
+            last_step_t: self.last_step_t,
+            feedback: self.feedback,
+            gauge_history: self.gauge_history.clone(),
+        })
+    }
+
+    /// The rig of `scene` continuing from `checkpoint` exactly: the same samples at the same
+    /// times as the rig that took it would have produced.
+    pub fn continue_from(
+        scene: Scene,
+        checkpoint: RigCheckpoint,
+        sampling: Sampling,
+        control: Control,
+    ) -> Result<DemRig> {
+        let mut rig = DemRig::resume(scene, checkpoint.snapshot, sampling, control)?;
+        rig.sensor_zero = checkpoint.sensor_zero;
+        rig.next = checkpoint.next;
+        rig.target_n_per_m = checkpoint.target_n_per_m;
+        rig.last_step_t = checkpoint.last_step_t;
+        rig.feedback = checkpoint.feedback;
+        rig.gauge_history = checkpoint.gauge_history;
+        Ok(rig)
     }
 
     /// The engine's observables now.
