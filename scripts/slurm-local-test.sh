@@ -2,8 +2,9 @@
 # A campaign on a real Slurm: install Debian's slurm-wlm and munge (if missing), start a
 # single-node cluster on localhost (munged, slurmctld, slurmd; state in a scratch folder),
 # submit the campaign's job arrays with the scripts `shearcell campaign --slurm` writes, wait
-# for them, and check that every run's result equals a local run's. Stops the daemons it
-# started on the way out.
+# for them, and check that every run's result equals a local run's; then a failed training
+# (the other trajectory's measurements still run), and a training cancelled mid-run and
+# resubmitted (it resumes from its checkpoint). Stops the daemons it started on the way out.
 #
 # Usage: [SHEARCELL_BIN=...] scripts/slurm-local-test.sh [CAMPAIGN.toml] [SCRATCH_DIR]
 #   (default: tests/data/campaign-small/campaign.toml, 4 runs of a few seconds; run as root or
@@ -45,7 +46,7 @@ SelectTypeParameters=CR_Core
 ReturnToService=2
 MpiDefault=none
 JobAcctGatherType=jobacct_gather/none
-NodeName=$host CPUs=$cpus State=UNKNOWN
+NodeName=$host CPUs=$cpus RealMemory=$(awk '/^MemTotal/ { print int($2 / 1024) }' /proc/meminfo) State=UNKNOWN
 PartitionName=test Nodes=$host Default=YES MaxTime=INFINITE State=UP
 CONF
 export SLURM_CONF="$conf"
@@ -81,17 +82,21 @@ echo "== single-node Slurm on $host: node $state ($(sinfo --version))"
 
 # Wait (up to 15 minutes) until the queue is empty.
 wait_for_queue() {
-  for _ in $(seq 900); do
+  for _ in $(seq 4500); do
     [ -z "$(squeue -h -o %i)" ] && return 0
-    sleep 1
+    sleep 0.2
   done
   echo "jobs still queued after 15 minutes"; squeue; exit 1
 }
 
 echo "== local run"
 "$bin" campaign "$campaign" --out "$scratch/local" --quiet > /dev/null
-echo "== the same campaign as Slurm job arrays"
-"$bin" campaign "$campaign" --out "$scratch/cluster" --slurm
+echo "== the same campaign as Slurm job arrays, --time and --mem from its measured cost"
+"$bin" bench campaign "$campaign" --shear-fraction 0.1 --out "$scratch/cost.toml" > /dev/null 2>&1
+"$bin" campaign "$campaign" --out "$scratch/cluster" --slurm --cost "$scratch/cost.toml"
+grep -q '^#SBATCH --time=' "$scratch/cluster/slurm/train.sbatch" && grep -q '^#SBATCH --mem=' "$scratch/cluster/slurm/measure.sbatch" || {
+  echo "no --time/--mem from the cost file"; cat "$scratch/cluster/slurm/train.sbatch"; exit 1
+}
 bash "$scratch/cluster/slurm/submit.sh"
 wait_for_queue
 failed=$(sacct -n -X -o State 2> /dev/null | grep -vc COMPLETED || true)
@@ -133,3 +138,59 @@ blocked=$(ls "$broken/runs" 2> /dev/null | grep -c "^$first-" || true)
   sacct -X; exit 1
 }
 echo "== $first failed; the other trajectory's $ran measurements ran, $first's none"
+
+echo "== a training killed mid-run resumes from its checkpoint when resubmitted"
+# One trajectory of 2 training cycles (n = 1, 3: snapshots after the preparation and after
+# cycle 2). A named pipe where the snapshot after cycle 2 goes holds the task there (its write
+# waits for a reader), after its checkpoint of cycle 1: it is cancelled, as a time limit kills
+# a task, and its measurements with it. Resubmitted, it continues from cycle 1, and the results
+# equal a local uninterrupted run's.
+resume="$scratch/resume"
+mkdir -p "$resume"
+cat > "$resume/campaign.toml" <<TOML
+name = "resume"
+scene = "$root/tests/data/dem-rig-small.toml"
+protocol = "$root/tests/data/short-protocol.toml"
+realizations = 1
+[axes]
+n = [1, 3]
+TOML
+"$bin" campaign "$resume/campaign.toml" --out "$resume/local" --quiet > /dev/null
+"$bin" campaign "$resume/campaign.toml" --out "$resume/cluster" --slurm > /dev/null 2>&1
+mkfifo "$resume/cluster/snapshots/r000-c02.snap.partial"
+bash "$resume/cluster/slurm/submit.sh" > /dev/null
+# The checkpoint's cycle count is the u32 after its 8-byte magic (bincode, little-endian).
+checkpoint_cycles() {
+  python3 -c 'import struct, sys; print(struct.unpack("<I", open(sys.argv[1], "rb").read()[8:12])[0])' "$1" 2> /dev/null || echo -1
+}
+for _ in $(seq 300); do
+  [ "$(checkpoint_cycles "$resume/cluster/training/r000.checkpoint")" = 1 ] && break
+  sleep 0.1
+done
+[ "$(checkpoint_cycles "$resume/cluster/training/r000.checkpoint")" = 1 ] || {
+  echo "no checkpoint after cycle 1"; cat "$resume/cluster/slurm/logs/"*; exit 1
+}
+# Everything of it: the training, its measurements and the collect job (which, run, would take up
+# the unfinished training itself).
+scancel $(squeue -h -o %i)
+wait_for_queue
+[ ! -e "$resume/cluster/training/r000.mcap" ] && [ -z "$(ls "$resume/cluster/runs" | grep '\.mcap$' || true)" ] || {
+  echo "the cancelled training or its measurements finished"; exit 1
+}
+rm "$resume/cluster/snapshots/r000-c02.snap.partial"
+bash "$resume/cluster/slurm/submit.sh" > /dev/null
+wait_for_queue
+grep -h "resumed from its checkpoint after 1 cycles" "$resume/cluster/slurm/logs/"shearcell-train-* || {
+  echo "the resubmitted training did not resume"; cat "$resume/cluster/slurm/logs/"*; exit 1
+}
+python3 - "$resume/local/manifest.json" "$resume/cluster/manifest.json" <<'PY'
+import json, sys
+def results(path):
+    m = json.load(open(path))
+    return {t["id"]: json.dumps({k: v for k, v in t["summary"].items() if k != "wall_time_s"}, sort_keys=True)
+            for kind in ("trajectories", "measurements") for t in m[kind]}
+local, cluster = results(sys.argv[1]), results(sys.argv[2])
+assert local == cluster, (local, cluster)
+print(f"== the cancelled training resumed after cycle 1; its {len(local) - 1} measurements ran; every result equals the local run's")
+PY
+cmp "$resume/local/snapshots/r000-c02.snap" "$resume/cluster/snapshots/r000-c02.snap"
