@@ -114,7 +114,7 @@ pub struct CostFile {
     pub format: u32,
     /// The campaign measured, as named.
     pub campaign: String,
-    /// The machine (host name), and when (s since 1970).
+    /// The machine (host name).
     pub machine: String,
     /// When it was measured, s since 1970.
     pub measured_unix_s: u64,
@@ -398,12 +398,7 @@ impl CostFile {
     /// Read a cost file.
     pub fn load(path: &Path) -> Result<CostFile> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| DaqError::Io {
-            path: name.clone(),
-            source,
-        })?;
-        let cost: CostFile = shearcell_sim::toml_input::parse_toml(&text)
-            .map_err(|e| DaqError::invalid(&name, e.field, e.message))?;
+        let cost: CostFile = super::read_toml(path)?;
         if cost.format != COST_FORMAT {
             return Err(DaqError::invalid(
                 &name,

@@ -88,16 +88,23 @@ fn value_tag(v: f64) -> String {
     format!("{v}")
 }
 
+/// Read a TOML file of the campaign's (the campaign, a cost file) into `T`; errors name the file
+/// and the field.
+pub(crate) fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| DaqError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    shearcell_sim::toml_input::parse_toml(&text)
+        .map_err(|e| DaqError::invalid(&name, e.field, e.message))
+}
+
 impl Campaign {
     /// Read and validate a campaign file, its scene and its protocol.
     pub fn load(path: &Path) -> Result<Campaign> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| DaqError::Io {
-            path: name.clone(),
-            source,
-        })?;
-        let spec: CampaignSpec = shearcell_sim::toml_input::parse_toml(&text)
-            .map_err(|e| DaqError::invalid(&name, e.field, e.message))?;
+        let spec: CampaignSpec = read_toml(path)?;
         let base = path.parent().unwrap_or(Path::new("."));
         let scene_file = base.join(&spec.scene);
         let protocol_file = base.join(&spec.protocol);
