@@ -59,7 +59,8 @@ impl Default for BenchOptions {
 pub struct UnitCosts {
     /// Particles of the scene (grains and wall particles): a cost holds for this size only.
     pub particles: usize,
-    /// Which clock timed it: `thread-cpu` (/proc/thread-self/schedstat) or `wall` (no such file).
+    /// Which clock timed it: `thread-cpu` (/proc/thread-self/schedstat), or `wall` where there
+    /// is no such file or the scene runs more than one thread.
     pub clock: String,
     /// The preparation (settling under the initial pressure): CPU s.
     pub preparation_cpu_s: f64,
@@ -146,10 +147,12 @@ fn thread_cpu_s() -> Option<f64> {
 }
 
 impl Clock {
-    fn start() -> Clock {
+    /// A clock for an engine of `threads` force-loop threads: the thread's CPU clock counts one
+    /// thread only, so more than one are timed on the wall clock.
+    fn start(threads: usize) -> Clock {
         Clock {
             wall: Instant::now(),
-            thread_cpu: thread_cpu_s(),
+            thread_cpu: if threads > 1 { None } else { thread_cpu_s() },
         }
     }
 
@@ -161,8 +164,8 @@ impl Clock {
         }
     }
 
-    fn name() -> &'static str {
-        if thread_cpu_s().is_some() {
+    fn name(threads: usize) -> &'static str {
+        if threads <= 1 && thread_cpu_s().is_some() {
             "thread-cpu"
         } else {
             "wall"
@@ -189,7 +192,7 @@ fn timed(
     let time_unit_s = c.scene_spec.units.time_s();
     let mut run = Execution::default();
     let t0 = rig.time_s();
-    let clock = Clock::start();
+    let clock = Clock::start(c.scene_spec.integration.threads);
     execute_phases(protocol, std::slice::from_ref(phase), rig, log, &mut run)?;
     Ok((clock.elapsed_s(), (rig.time_s() - t0) / time_unit_s, run))
 }
@@ -293,7 +296,7 @@ pub fn measure(
         };
         Ok(UnitCosts {
             particles,
-            clock: Clock::name().to_string(),
+            clock: Clock::name(c.scene_spec.integration.threads).to_string(),
             preparation_cpu_s,
             preparation_time_units,
             training_steps_measured: steps,

@@ -71,49 +71,12 @@ pub fn write_scripts(
         .as_deref()
         .map(|f| TaskLimits::from_cost(c, f))
         .transpose()?;
-    let user_time = options.iter().any(|o| sets_time(o));
-    let user_mem = options.iter().any(|o| sets_mem(o));
-    let mut warnings = Vec::new();
-    if limits.is_none() && !(user_time && user_mem) {
-        warnings.push(format!(
-            "no cost file: the training and measurement scripts carry no {}, so the partition's \
-             default limits apply (a paper-size training runs for hours); measure one with \
-             `shearcell bench campaign {} --out COST.toml` and pass --cost COST.toml",
-            match (user_time, user_mem) {
-                (false, false) => "--time or --mem",
-                (true, _) => "--mem",
-                (_, true) => "--time",
-            },
-            c.file.display()
-        ));
-    }
-    let limit_lines = |minutes: fn(&TaskLimits) -> u64| -> String {
-        let Some(l) = &limits else {
-            return if user_time && user_mem {
-                String::new()
-            } else {
-                "# No cost file was given (shearcell bench campaign … --out COST.toml, then --cost\n\
-                 # COST.toml): no --time or --mem from a measured cost; the partition's defaults apply.\n"
-                    .to_string()
-            };
-        };
-        let mut lines = format!(
-            "# --time and --mem: {}× the cost measured in {} (--time rounded up to minutes).\n",
-            SLURM_MARGIN,
-            l.source.display()
-        );
-        if user_time {
-            lines += "# (--time: the sbatch option given wins.)\n";
-        } else {
-            lines += &format!("#SBATCH --time={}\n", slurm_time(minutes(l)));
-        }
-        if user_mem {
-            lines += "# (--mem: the sbatch option given wins.)\n";
-        } else {
-            lines += &format!("#SBATCH --mem={}M\n", l.mem_mib);
-        }
-        lines
+    let limits = Limits {
+        cost: limits,
+        user_time: options.iter().any(|o| sets_time(o)),
+        user_mem: options.iter().any(|o| sets_mem(o)),
     };
+    let warnings: Vec<String> = limits.warning(c).into_iter().collect();
     let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
     let dir = abs(&out.dir);
     let slurm = dir.join("slurm");
@@ -170,7 +133,7 @@ pub fn write_scripts(
         array_script(
             "shearcell-train",
             "train",
-            &limit_lines(|l| l.training_minutes),
+            &limits.lines(|l| l.training_minutes),
         ),
     )?;
     write(
@@ -178,7 +141,7 @@ pub fn write_scripts(
         array_script(
             "shearcell-measure",
             "measure",
-            &limit_lines(|l| l.measurement_minutes),
+            &limits.lines(|l| l.measurement_minutes),
         ),
     )?;
     write(
@@ -211,9 +174,65 @@ pub fn write_scripts(
         submit: slurm.join("submit.sh"),
         train_tasks: c.trajectories.len(),
         measure_tasks: c.measurements.len(),
-        limits,
+        limits: limits.cost,
         warnings,
     })
+}
+
+/// The scripts' limits: from a cost file, unless the user's sbatch options set them.
+struct Limits {
+    cost: Option<TaskLimits>,
+    user_time: bool,
+    user_mem: bool,
+}
+
+impl Limits {
+    /// What to tell the user where neither a cost file nor their options set both.
+    fn warning(&self, c: &Campaign) -> Option<String> {
+        if self.cost.is_some() || (self.user_time && self.user_mem) {
+            return None;
+        }
+        Some(format!(
+            "no cost file: the training and measurement scripts carry no {}, so the partition's \
+             default limits apply (a paper-size training runs for hours); measure one with \
+             `shearcell bench campaign {} --out COST.toml` and pass --cost COST.toml",
+            match (self.user_time, self.user_mem) {
+                (false, false) => "--time or --mem",
+                (true, _) => "--mem",
+                (_, true) => "--time",
+            },
+            c.file.display()
+        ))
+    }
+
+    /// A task script's lines: `#SBATCH --time` (`minutes` of the cost's) and `--mem`, or a
+    /// comment saying why not.
+    fn lines(&self, minutes: fn(&TaskLimits) -> u64) -> String {
+        let Some(l) = &self.cost else {
+            return if self.user_time && self.user_mem {
+                String::new()
+            } else {
+                "# No cost file was given (shearcell bench campaign … --out COST.toml, then --cost\n\
+                 # COST.toml): no --time or --mem from a measured cost; the partition's defaults apply.\n"
+                    .to_string()
+            };
+        };
+        let mut lines = format!(
+            "# --time and --mem: {SLURM_MARGIN}× the cost measured in {} (--time rounded up to minutes).\n",
+            l.source.display()
+        );
+        if self.user_time {
+            lines += "# (--time: the sbatch option given wins.)\n";
+        } else {
+            lines += &format!("#SBATCH --time={}\n", slurm_time(minutes(l)));
+        }
+        if self.user_mem {
+            lines += "# (--mem: the sbatch option given wins.)\n";
+        } else {
+            lines += &format!("#SBATCH --mem={}M\n", l.mem_mib);
+        }
+        lines
+    }
 }
 
 /// Whether an sbatch option sets the time limit (`--time=…`, `-t …`).
