@@ -1,6 +1,6 @@
 //! End-to-end tests of the `shearcell` binary: the shipped scenes validate, bad scenes give
-//! precise errors and exit status 2, `sim --csv` writes every sample, `bench step` ends with its
-//! machine-readable line.
+//! precise errors and exit status 2, `sim --csv` writes every sample, `bench step` and `bench
+//! campaign` end with their machine-readable lines.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -183,6 +183,51 @@ fn bench_step_ends_with_its_figure() {
         .unwrap();
     assert!(value > 0.0 && value.is_finite());
     assert!(cache.exists(), "the settled pack is cached");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn bench_campaign_ends_with_its_figure_and_writes_the_cost_file() {
+    let dir = scratch("bench-campaign");
+    let campaign =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/campaign-small/campaign.toml");
+    let cost = dir.join("cost.toml");
+    let out = shearcell(&[
+        "bench",
+        "campaign",
+        campaign.to_str().unwrap(),
+        "--shear-fraction",
+        "0.1",
+        "--out",
+        cost.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("assumption: CPU time is linear in simulated time"),
+        "{stdout}"
+    );
+    let last = stdout.lines().last().unwrap();
+    let value: f64 = last
+        .strip_prefix("cpu_hours=")
+        .expect(last)
+        .parse()
+        .unwrap();
+    assert!(value > 0.0 && value.is_finite());
+    let file = std::fs::read_to_string(&cost).unwrap();
+    assert!(
+        file.contains("[units]") && file.contains("[projection]"),
+        "{file}"
+    );
+    // A fraction outside (0, 1] is the user's mistake: exit 2.
+    let out = shearcell(&[
+        "bench",
+        "campaign",
+        campaign.to_str().unwrap(),
+        "--shear-fraction",
+        "0",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
     let _ = std::fs::remove_dir_all(dir);
 }
 
