@@ -173,7 +173,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 },
         } => bench_campaign(
             &file,
-            campaign::cost::BenchOptions {
+            campaign::bench::BenchOptions {
                 training_steps,
                 shear_fraction,
             },
@@ -669,14 +669,14 @@ fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
 
 fn bench_campaign(
     file: &Path,
-    options: campaign::cost::BenchOptions,
+    options: campaign::bench::BenchOptions,
     out: Option<&Path>,
 ) -> anyhow::Result<()> {
-    use campaign::cost::{self, CostFile};
+    use campaign::cost::CostFile;
     let c = Campaign::load(file)?;
     let work = std::env::temp_dir().join("shearcell-bench-campaign");
     let started = std::time::Instant::now();
-    let units = cost::measure(&c, options, &work, &|what| {
+    let units = campaign::bench::measure(&c, options, &work, &|what| {
         eprintln!(
             "[{:6.1} s] measuring {what}…",
             started.elapsed().as_secs_f64()

@@ -282,14 +282,15 @@ fn sbatch_options_from_the_campaign_file_are_checked_and_written() {
 /// measurements × the other. Timings are not asserted, only the arithmetic over the counts.
 #[test]
 fn the_cost_projection_is_trainings_times_a_training_plus_measurements_times_a_measurement() {
-    use shearcell_daq::campaign::cost::{self, BenchOptions, CostFile, TaskLimits};
+    use shearcell_daq::campaign::bench::{self, BenchOptions};
+    use shearcell_daq::campaign::cost::{self, CostFile, TaskLimits};
     let c = Campaign::load(&data("campaign-small/campaign.toml")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let options = BenchOptions {
         training_steps: 1,
         shear_fraction: 0.1,
     };
-    let units = cost::measure(&c, options, dir.path(), &|_| {}).unwrap();
+    let units = bench::measure(&c, options, dir.path(), &|_| {}).unwrap();
     assert_eq!(units.training_steps_measured, 1);
     assert!(units.training_cpu_s_per_time_unit > 0.0 && units.shear_cpu_s_per_time_unit > 0.0);
     let p = cost::project(&c, &units, "test").unwrap();

@@ -8,6 +8,7 @@
 //! ([`schedule`]), locally or as a Slurm job array ([`slurm`]); every output is written beside its
 //! final name and renamed when complete, so a rerun skips what is finished and redoes the rest.
 
+pub mod bench;
 pub mod checkpoint;
 pub mod cost;
 pub mod demo;
