@@ -220,6 +220,11 @@ pub(crate) enum BenchCommand {
         /// every step's).
         #[arg(long, default_value_t = 2)]
         training_steps: usize,
+        /// The most simulated time run before the shear (the preparation, the steps, the
+        /// compression to P_w), time units (√(d/g)): what bounds the bench's duration. A part
+        /// cut short is projected at the protocol's timeout.
+        #[arg(long, default_value_t = 150.0)]
+        time_units: f64,
         /// Fraction of the shear's duration run (the rest is extrapolated linearly).
         #[arg(long, default_value_t = 0.02)]
         shear_fraction: f64,

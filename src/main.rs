@@ -168,6 +168,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 BenchCommand::Campaign {
                     file,
                     training_steps,
+                    time_units,
                     shear_fraction,
                     out,
                 },
@@ -175,6 +176,7 @@ fn run(command: Command) -> Result<(), Failure> {
             &file,
             campaign::bench::BenchOptions {
                 training_steps,
+                time_units,
                 shear_fraction,
             },
             out.as_deref(),
@@ -691,17 +693,25 @@ fn bench_campaign(
         u.clock,
         started.elapsed().as_secs_f64()
     );
+    let settled = |t: Option<f64>| {
+        t.map_or(
+            "not settled within the budget: the timeout stands in".to_string(),
+            |t| format!("{t:.1} time units"),
+        )
+    };
     println!(
-        "  preparation: {:.1} CPU s for {:.1} time units",
-        u.preparation_cpu_s, u.preparation_time_units
+        "  training: the preparation {} at {:.3} CPU s per time unit; {} steps measured, {} at {:.3} CPU s per time unit",
+        settled(u.preparation_time_units),
+        u.preparation_cpu_s_per_time_unit,
+        u.training_steps_measured,
+        settled(u.training_time_units_per_step).replace("units", "units per step"),
+        u.training_cpu_s_per_time_unit
     );
     println!(
-        "  training: {} steps, {:.2} time units per step, {:.3} CPU s per time unit",
-        u.training_steps_measured, u.training_time_units_per_step, u.training_cpu_s_per_time_unit
-    );
-    println!(
-        "  measurement: compression to P_w {:.1} CPU s; shear {:.2} time units run, {:.3} CPU s per time unit",
-        u.compress_to_working_cpu_s, u.shear_time_units_measured, u.shear_cpu_s_per_time_unit
+        "  measurement: {:.3} CPU s per time unit; the compression to P_w {}; {:.2} time units of shear run",
+        u.measurement_cpu_s_per_time_unit,
+        settled(u.compress_to_working_time_units),
+        u.shear_time_units_measured
     );
     println!(
         "  peak resident memory: {:.0} MiB",
@@ -709,15 +719,17 @@ fn bench_campaign(
     );
     println!("projected (assumption: {}):", cost.assumption);
     println!(
-        "  a training ({} cycles, {} steps): {:.2} CPU-hours ({:.2} if every step timed out)",
+        "  a training ({} cycles, {} steps after the preparation): {:.0} CPU s = {:.3} CPU-hours ({:.3} if every step timed out)",
         p.cycles_per_training,
         p.steps_per_training,
+        p.training_cpu_s,
         p.training_cpu_s / 3600.0,
         p.training_cpu_s_at_timeouts / 3600.0
     );
     println!(
-        "  a measurement ({:.0} time units of shear): {:.3} CPU-hours",
+        "  a measurement ({:.0} time units of shear): {:.0} CPU s = {:.3} CPU-hours",
         p.shear_time_units,
+        p.measurement_cpu_s,
         p.measurement_cpu_s / 3600.0
     );
     println!(

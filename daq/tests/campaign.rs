@@ -288,18 +288,26 @@ fn the_cost_projection_is_trainings_times_a_training_plus_measurements_times_a_m
     let dir = tempfile::tempdir().unwrap();
     let options = BenchOptions {
         training_steps: 1,
+        time_units: 1000.0,
         shear_fraction: 0.1,
     };
     let units = bench::measure(&c, options, dir.path(), &|_| {}).unwrap();
     assert_eq!(units.training_steps_measured, 1);
-    assert!(units.training_cpu_s_per_time_unit > 0.0 && units.shear_cpu_s_per_time_unit > 0.0);
+    assert!(
+        units.training_cpu_s_per_time_unit > 0.0 && units.measurement_cpu_s_per_time_unit > 0.0
+    );
+    let (prep, step, ctw) = (
+        units.preparation_time_units.unwrap(),
+        units.training_time_units_per_step.unwrap(),
+        units.compress_to_working_time_units.unwrap(),
+    );
     let p = cost::project(&c, &units, "test").unwrap();
     // Two trajectories of 1 cycle (10 m g/d in steps of 5: up 2, down 2) and 4 measurements.
     assert_eq!((p.trainings, p.cycles_per_training), (2, 1));
     assert_eq!(p.steps_per_training, 4);
     assert_eq!(p.measurements, 4);
-    let training = units.preparation_cpu_s
-        + 4.0 * units.training_time_units_per_step * units.training_cpu_s_per_time_unit;
+    let training = prep * units.preparation_cpu_s_per_time_unit
+        + 4.0 * step * units.training_cpu_s_per_time_unit;
     approx::assert_relative_eq!(p.training_cpu_s, training, max_relative = 1e-12);
     // The shear runs 0.32 s = 10.02 time units of √(d/g) = 31.9 ms (d = 1 cm).
     let shear_time_units = 0.32 / c.scene_spec.units.time_s();
@@ -309,8 +317,7 @@ fn the_cost_projection_is_trainings_times_a_training_plus_measurements_times_a_m
         0.1 * shear_time_units,
         max_relative = 0.01
     );
-    let measurement =
-        units.compress_to_working_cpu_s + shear_time_units * units.shear_cpu_s_per_time_unit;
+    let measurement = (ctw + shear_time_units) * units.measurement_cpu_s_per_time_unit;
     approx::assert_relative_eq!(p.measurement_cpu_s, measurement, max_relative = 1e-12);
     approx::assert_relative_eq!(
         p.total_cpu_hours,
@@ -318,6 +325,23 @@ fn the_cost_projection_is_trainings_times_a_training_plus_measurements_times_a_m
         max_relative = 1e-12
     );
     assert!(p.total_cpu_hours_at_timeouts >= p.total_cpu_hours);
+
+    // A budget too short for the preparation: nothing settles, the timeout (20 time units of
+    // the protocol's 0.64 s) stands in for every step, so the projection is the bound.
+    let short = BenchOptions {
+        time_units: 2.0,
+        ..options
+    };
+    let cut = bench::measure(&c, short, dir.path(), &|_| {}).unwrap();
+    assert_eq!(cut.preparation_time_units, None);
+    assert_eq!(cut.training_steps_measured, 0);
+    assert_eq!(cut.compress_to_working_time_units, None);
+    let q = cost::project(&c, &cut, "test").unwrap();
+    approx::assert_relative_eq!(
+        q.training_cpu_s,
+        q.training_cpu_s_at_timeouts,
+        max_relative = 1e-12
+    );
 
     // The cost file round-trips, and the Slurm scripts' limits are 2× its projection.
     let file = dir.path().join("cost.toml");
@@ -354,18 +378,19 @@ fn slurm_limits_come_from_the_cost_file_unless_the_user_set_them() {
     let c = Campaign::load(&data("campaign-small/campaign.toml")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let particles = c.scene(&c.trajectories[0]).unwrap().state.particles.len();
-    // A training of 100 s + 4 steps × 10 time units × 3 s = 220 s: --time 2 × 220 s = 8 min.
+    // A training of 20 time units × 5 s + 4 steps × 10 time units × 3 s = 220 s: --time
+    // 2 × 220 s = 8 min.
     let units = UnitCosts {
         particles,
         clock: "thread-cpu".to_string(),
-        preparation_cpu_s: 100.0,
-        preparation_time_units: 20.0,
-        training_steps_measured: 1,
-        training_time_units_per_step: 10.0,
+        preparation_cpu_s_per_time_unit: 5.0,
+        preparation_time_units: Some(20.0),
         training_cpu_s_per_time_unit: 3.0,
-        compress_to_working_cpu_s: 10.0,
+        training_steps_measured: 1,
+        training_time_units_per_step: Some(10.0),
+        compress_to_working_time_units: Some(10.0),
         shear_time_units_measured: 1.0,
-        shear_cpu_s_per_time_unit: 1.0,
+        measurement_cpu_s_per_time_unit: 1.0,
         peak_rss_bytes: 300 << 20,
     };
     let cost = dir.path().join("cost.toml");
@@ -386,7 +411,7 @@ fn slurm_limits_come_from_the_cost_file_unless_the_user_set_them() {
     let train = script("a", "train.sbatch");
     assert!(train.contains("#SBATCH --time=00:08:00\n"), "{train}");
     assert!(train.contains("#SBATCH --mem=600M\n"), "{train}");
-    // A measurement: 10 s + 10.02 time units × 1 s, × 2: 1 minute.
+    // A measurement: (10 + 10.02 time units) × 1 s, × 2: 1 minute.
     let measure = script("a", "measure.sbatch");
     assert!(measure.contains("#SBATCH --time=00:01:00\n"), "{measure}");
     assert!(!script("a", "collect.sbatch").contains("--time"));

@@ -10,14 +10,19 @@ use super::cost::UnitCosts;
 use super::{task, Campaign};
 use crate::error::{DaqError, Result};
 use crate::run::executor::{execute_phases, Execution};
-use crate::run::protocol::{Phase, PhaseKind};
-use crate::run::rig::Rig;
+use crate::run::protocol::{Criterion, Phase, PhaseKind, Protocol};
+use crate::run::rig::{Rig, Sample};
 use crate::simulated::dem::DemRig;
 /// How much of the campaign the bench runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BenchOptions {
-    /// Pressure steps of training cycle 1 measured (≥ 1 where the campaign trains).
+    /// Pressure steps of training cycle 1 measured after the preparation (≥ 1 where the
+    /// campaign trains).
     pub training_steps: usize,
+    /// The most simulated time the bench runs before the shear (the preparation, the steps and
+    /// the compression to P_w), time units: what bounds its duration. The default fits the paper
+    /// campaign's (about 140).
+    pub time_units: f64,
     /// Fraction of the shear's duration run, in (0, 1].
     pub shear_fraction: f64,
 }
@@ -26,9 +31,68 @@ impl Default for BenchOptions {
     fn default() -> Self {
         BenchOptions {
             training_steps: 2,
+            time_units: 150.0,
             shear_fraction: 0.02,
         }
     }
+}
+
+/// A rig whose clock stops at `until_s`: [`Capped::advance`] beyond it fails, and `reached`
+/// says that was the budget, not the run.
+struct Capped<'a> {
+    rig: &'a mut DemRig,
+    until_s: f64,
+    reached: bool,
+}
+
+impl Rig for Capped<'_> {
+    fn time_s(&self) -> f64 {
+        self.rig.time_s()
+    }
+    fn gap_m(&self) -> f64 {
+        self.rig.gap_m()
+    }
+    fn set_pressure_target(&mut self, pressure_n_per_m: f64) -> Result<()> {
+        self.rig.set_pressure_target(pressure_n_per_m)
+    }
+    fn set_clamp(&mut self, clamped: bool) -> Result<()> {
+        self.rig.set_clamp(clamped)
+    }
+    fn set_shear_speed(&mut self, speed_m_per_s: f64) -> Result<()> {
+        self.rig.set_shear_speed(speed_m_per_s)
+    }
+    fn advance(
+        &mut self,
+        duration_s: f64,
+        sink: &mut dyn FnMut(&Sample) -> Result<()>,
+    ) -> Result<()> {
+        let left_s = self.until_s - self.rig.time_s();
+        if duration_s > left_s {
+            self.rig.advance(left_s.max(0.0), sink)?;
+            self.reached = true;
+            return Err(DaqError::Rig {
+                message: "the bench's budget of simulated time is spent".to_string(),
+            });
+        }
+        self.rig.advance(duration_s, sink)
+    }
+    fn flush(&mut self, sink: &mut dyn FnMut(&Sample) -> Result<()>) -> Result<()> {
+        self.rig.flush(sink)
+    }
+    fn at_equilibrium(&self, criterion: &Criterion) -> bool {
+        self.rig.at_equilibrium(criterion)
+    }
+    fn packing_fraction(&self) -> Option<f64> {
+        self.rig.packing_fraction()
+    }
+}
+
+/// What one timed phase did.
+struct Timed {
+    cpu_s: f64,
+    time_units: f64,
+    /// Whether it ran to its end within the budget.
+    completed: bool,
 }
 
 /// CPU time of the calling thread, s, and the clock's name; the wall clock where Linux's
@@ -79,20 +143,42 @@ fn peak_rss_bytes() -> Option<u64> {
     Some(kib * 1024)
 }
 
-/// Run `phase` on the rig and return (CPU s, simulated time units, the steps it held).
+/// Run `phase` on the rig, its clock stopping at `until_s`.
 fn timed(
     c: &Campaign,
-    protocol: &crate::run::protocol::Protocol,
+    protocol: &Protocol,
     phase: &Phase,
     rig: &mut DemRig,
+    until_s: f64,
     log: &mut crate::log::LogWriter,
-) -> Result<(f64, f64, Execution)> {
+) -> Result<Timed> {
     let time_unit_s = c.scene_spec.units.time_s();
     let mut run = Execution::default();
     let t0 = rig.time_s();
     let clock = Clock::start(c.scene_spec.integration.threads);
-    execute_phases(protocol, std::slice::from_ref(phase), rig, log, &mut run)?;
-    Ok((clock.elapsed_s(), (rig.time_s() - t0) / time_unit_s, run))
+    let mut capped = Capped {
+        rig,
+        until_s,
+        reached: false,
+    };
+    let result = execute_phases(
+        protocol,
+        std::slice::from_ref(phase),
+        &mut capped,
+        log,
+        &mut run,
+    );
+    let reached = capped.reached;
+    match result {
+        Ok(()) => {}
+        Err(_) if reached => {}
+        Err(e) => return Err(e),
+    }
+    Ok(Timed {
+        cpu_s: clock.elapsed_s(),
+        time_units: (rig.time_s() - t0) / time_unit_s,
+        completed: !reached,
+    })
 }
 
 /// Measure the per-unit costs of campaign `c` on this machine (see the module's doc), writing
@@ -111,6 +197,16 @@ pub fn measure(
             format!(
                 "expected a fraction in (0, 1], got {}",
                 options.shear_fraction
+            ),
+        ));
+    }
+    if !(options.time_units > 0.0 && options.time_units.is_finite()) {
+        return Err(DaqError::invalid(
+            &file,
+            "--time-units",
+            format!(
+                "expected a number of time units above 0, got {}",
+                options.time_units
             ),
         ));
     }
@@ -138,75 +234,90 @@ pub fn measure(
     })?;
     let log_path = work.join(format!("bench-{}.mcap", std::process::id()));
     let mut log = task::open_log(c, t, &training, &log_path, None)?;
+    let scene = c.scene(t)?;
+    let particles = scene.state.particles.len();
     let mut rig = DemRig::new(
-        c.scene(t)?,
+        scene,
         training.spec.sampling,
         training.spec.training.control,
     )?;
-    let particles = c.scene(t)?.state.particles.len();
+    let budget_s = options.time_units * c.scene_spec.units.time_s();
     let result = (|| -> Result<UnitCosts> {
         let [prepare, ..] = training.plan.as_slice() else {
             return Err(DaqError::invalid(&file, "protocol", "an empty plan"));
         };
+        // The training's part: the preparation, then steps one at a time, within the budget.
+        let until_s = rig.time_s() + budget_s;
         progress("the preparation");
-        let (preparation_cpu_s, preparation_time_units, _) =
-            timed(c, &training, prepare, &mut rig, &mut log)?;
-        let steps = options.training_steps.min(cycle_steps.len());
-        let (mut training_cpu_s, mut training_time_units) = (0.0, 0.0);
-        if steps > 0 {
-            progress(&format!("{steps} pressure steps of training cycle 1"));
-            let phase = Phase {
-                kind: PhaseKind::Compress,
-                cycle: 1,
-                pressure_targets_n_per_m: cycle_steps[..steps].to_vec(),
-                duration_s: None,
-            };
-            (training_cpu_s, training_time_units, _) =
-                timed(c, &training, &phase, &mut rig, &mut log)?;
+        let prep = timed(c, &training, prepare, &mut rig, until_s, &mut log)?;
+        let preparation_cpu_s_per_time_unit = per(prep.cpu_s, prep.time_units);
+        let (mut cpu_s, mut time_units) = (0.0, 0.0);
+        let mut steps: Vec<f64> = Vec::new();
+        if prep.completed {
+            for (k, &target) in cycle_steps.iter().take(options.training_steps).enumerate() {
+                progress(&format!("pressure step {} of training cycle 1", k + 1));
+                let phase = Phase {
+                    kind: PhaseKind::Compress,
+                    cycle: 1,
+                    pressure_targets_n_per_m: vec![target],
+                    duration_s: None,
+                };
+                let step = timed(c, &training, &phase, &mut rig, until_s, &mut log)?;
+                cpu_s += step.cpu_s;
+                time_units += step.time_units;
+                if !step.completed {
+                    break;
+                }
+                steps.push(step.time_units);
+            }
         }
-        let (mut compress_to_working_cpu_s, mut shear_cpu_s, mut shear_time_units) =
-            (0.0, 0.0, 0.0);
+        // Over the steps run (the preparation's pack, still loose, is cheaper per time unit).
+        let training_cpu_s_per_time_unit = if time_units > 0.0 {
+            per(cpu_s, time_units)
+        } else {
+            preparation_cpu_s_per_time_unit
+        };
+        // The measurement's part: the compression to P_w within the budget, then the shear.
+        let (mut cpu_s, mut time_units) = (0.0, 0.0);
+        let mut compress_to_working_time_units = Some(0.0);
+        let mut shear_time_units_measured = 0.0;
         for phase in &measurement.plan[Campaign::branch_phase(m.n - 1)..] {
             let mut phase = phase.clone();
-            if phase.kind == PhaseKind::Shear {
+            let until_s = if phase.kind == PhaseKind::Shear {
                 phase.duration_s = phase.duration_s.map(|d| d * options.shear_fraction);
                 progress(&format!(
                     "{:.1} % of the shear",
                     100.0 * options.shear_fraction
                 ));
+                f64::INFINITY
             } else {
-                progress(&format!("the measurement's {:?} phase", phase.kind));
-            }
-            let (cpu_s, time_units, _) = timed(c, &measurement, &phase, &mut rig, &mut log)?;
-            if phase.kind == PhaseKind::Shear {
-                shear_cpu_s += cpu_s;
-                shear_time_units += time_units;
-            } else {
-                compress_to_working_cpu_s += cpu_s;
+                progress(&format!("the measurement's {} phase", phase.kind.as_str()));
+                until_s
+            };
+            let run = timed(c, &measurement, &phase, &mut rig, until_s, &mut log)?;
+            cpu_s += run.cpu_s;
+            time_units += run.time_units;
+            match phase.kind {
+                PhaseKind::Shear => shear_time_units_measured += run.time_units,
+                _ if run.completed => {
+                    compress_to_working_time_units =
+                        compress_to_working_time_units.map(|t| t + run.time_units);
+                }
+                _ => compress_to_working_time_units = None,
             }
         }
-        let per = |cpu_s: f64, time_units: f64| {
-            if time_units > 0.0 {
-                cpu_s / time_units
-            } else {
-                0.0
-            }
-        };
         Ok(UnitCosts {
             particles,
             clock: Clock::name(c.scene_spec.integration.threads).to_string(),
-            preparation_cpu_s,
-            preparation_time_units,
-            training_steps_measured: steps,
-            training_time_units_per_step: if steps > 0 {
-                training_time_units / steps as f64
-            } else {
-                0.0
-            },
-            training_cpu_s_per_time_unit: per(training_cpu_s, training_time_units),
-            compress_to_working_cpu_s,
-            shear_time_units_measured: shear_time_units,
-            shear_cpu_s_per_time_unit: per(shear_cpu_s, shear_time_units),
+            preparation_cpu_s_per_time_unit,
+            preparation_time_units: prep.completed.then_some(prep.time_units),
+            training_cpu_s_per_time_unit,
+            training_steps_measured: steps.len(),
+            training_time_units_per_step: (!steps.is_empty())
+                .then(|| steps.iter().sum::<f64>() / steps.len() as f64),
+            compress_to_working_time_units,
+            shear_time_units_measured,
+            measurement_cpu_s_per_time_unit: per(cpu_s, time_units),
             peak_rss_bytes: peak_rss_bytes().unwrap_or(0),
         })
     })();
@@ -215,4 +326,13 @@ pub fn measure(
     let units = result?;
     finished?;
     Ok(units)
+}
+
+/// CPU s per time unit (0 where nothing ran).
+fn per(cpu_s: f64, time_units: f64) -> f64 {
+    if time_units > 0.0 {
+        cpu_s / time_units
+    } else {
+        0.0
+    }
 }

@@ -3,20 +3,22 @@
 //!
 //! The bench ([`super::bench`]) runs, on the campaign's own scene (its first trajectory) and
 //! protocol, the preparation, the first few pressure steps of training cycle 1, the compression
-//! to P_w and a fraction of the shear, on one thread, timing each on the thread's CPU clock.
-//! From those [`UnitCosts`] a [`Projection`] of any campaign of the same scene size follows by
-//! arithmetic:
+//! to P_w and a fraction of the shear, on one thread, within a budget of simulated time, timing
+//! each on the thread's CPU clock. From those [`UnitCosts`] a [`Projection`] of any campaign of
+//! the same scene size follows by arithmetic, **linear in simulated time** (which holds while
+//! the pack's contact count stays what it was in the part measured):
 //!
-//! - a training = the preparation + (its pressure steps, counted from the plan) × (simulated time
-//!   per step, the mean over the steps measured) × (CPU time per simulated time unit);
-//! - a measurement = the compression to P_w as measured + the shear's whole duration × (CPU time
-//!   per simulated time unit of shear): **linear in simulated time**, which holds while the
-//!   pack's contact count stays what it was in the part measured;
+//! - a training = the preparation's time units × its CPU s per time unit + its pressure steps
+//!   (counted from the plan) × the mean time units per step measured × CPU s per time unit of
+//!   the steps;
+//! - a measurement = (the compression to P_w's time units + the shear's whole duration) × CPU s
+//!   per time unit of a measurement;
 //! - the campaign = trainings × a training + measurements × a measurement.
 //!
 //! How long a pressure step takes to settle is physics (the relaxation of the pack), not the
-//! machine: the few steps measured stand for all, so the projection also gives the bound where
-//! every step runs to the protocol's timeout.
+//! machine: the few steps measured stand for all, and where none settled within the budget the
+//! protocol's timeout stands in; the projection also gives the bound where every step runs to
+//! the timeout.
 
 use std::path::{Path, PathBuf};
 
@@ -40,22 +42,26 @@ pub struct UnitCosts {
     /// Which clock timed it: `thread-cpu` (/proc/thread-self/schedstat), or `wall` where there
     /// is no such file or the scene runs more than one thread.
     pub clock: String,
-    /// The preparation (settling under the initial pressure): CPU s.
-    pub preparation_cpu_s: f64,
-    /// Its simulated time, time units (√(d/g)).
-    pub preparation_time_units: f64,
-    /// Training pressure steps measured.
-    pub training_steps_measured: usize,
-    /// Their mean simulated time to settle (or time out), time units per step.
-    pub training_time_units_per_step: f64,
-    /// CPU s per simulated time unit over those steps.
+    /// CPU s per simulated time unit of the preparation.
+    pub preparation_cpu_s_per_time_unit: f64,
+    /// The preparation's simulated time to settle, time units (√(d/g)); absent where it did not
+    /// settle within the bench's budget (the projection then takes the protocol's timeout).
+    pub preparation_time_units: Option<f64>,
+    /// CPU s per simulated time unit of the training steps run (the preparation's where none
+    /// ran).
     pub training_cpu_s_per_time_unit: f64,
-    /// The compression to P_w of a measurement, as measured: CPU s.
-    pub compress_to_working_cpu_s: f64,
+    /// Training pressure steps measured to their end.
+    pub training_steps_measured: usize,
+    /// Their mean simulated time to settle (or time out), time units per step; absent where
+    /// none ended within the budget (the projection then takes the timeout).
+    pub training_time_units_per_step: Option<f64>,
+    /// A measurement's compression to P_w, time units; absent where it did not settle within
+    /// the budget (the projection then takes the timeout for each of its steps).
+    pub compress_to_working_time_units: Option<f64>,
     /// The shear's simulated time run, time units.
     pub shear_time_units_measured: f64,
-    /// CPU s per simulated time unit of shear.
-    pub shear_cpu_s_per_time_unit: f64,
+    /// CPU s per simulated time unit of a measurement (the compression to P_w and the shear).
+    pub measurement_cpu_s_per_time_unit: f64,
     /// The process's peak resident memory while measuring (VmHWM), bytes; 0 if unknown.
     pub peak_rss_bytes: u64,
 }
@@ -107,9 +113,10 @@ pub struct CostFile {
 
 /// The extrapolation, as the cost file and the bench's output state it.
 pub const ASSUMPTION: &str = "CPU time is linear in simulated time at a given pack size; every \
-    training pressure step settles in the mean simulated time of the steps measured (the bound \
-    at timeouts assumes every step runs to the protocol's timeout); every measurement's \
-    compression to P_w costs what the one measured did";
+    training pressure step settles in the mean simulated time of the steps measured, or runs to \
+    the protocol's timeout where none settled within the bench's budget (the bound at timeouts \
+    assumes every step does); every measurement's compression to P_w takes as long as the one \
+    measured";
 
 /// Campaign `c`'s cost from `units` (measured on a scene of the same size: checked).
 pub fn project(c: &Campaign, units: &UnitCosts, cost_file: &str) -> Result<Projection> {
@@ -139,13 +146,24 @@ pub fn project(c: &Campaign, units: &UnitCosts, cost_file: &str) -> Result<Proje
     let timeout_time_units = training.spec.equilibrium.timeout_s / time_unit_s;
     let protocol = c.measurement_protocol(m)?;
     let shear_time_units = protocol.spec.shear.duration_s / time_unit_s;
+    let compress_to_working_steps = protocol.plan[Campaign::branch_phase(m.n - 1)..]
+        .iter()
+        .map(|p| p.pressure_targets_n_per_m.len())
+        .sum::<usize>() as f64;
     let steps = steps_per_training as f64;
-    let training_cpu_s = units.preparation_cpu_s
-        + steps * units.training_time_units_per_step * units.training_cpu_s_per_time_unit;
-    let training_cpu_s_at_timeouts =
-        units.preparation_cpu_s + steps * timeout_time_units * units.training_cpu_s_per_time_unit;
+    let rate = units.training_cpu_s_per_time_unit;
+    let preparation = units.preparation_time_units.unwrap_or(timeout_time_units);
+    let step = units
+        .training_time_units_per_step
+        .unwrap_or(timeout_time_units);
+    let prep_rate = units.preparation_cpu_s_per_time_unit;
+    let training_cpu_s = prep_rate * preparation + rate * steps * step;
+    let training_cpu_s_at_timeouts = (prep_rate + rate * steps) * timeout_time_units;
+    let compress_to_working = units
+        .compress_to_working_time_units
+        .unwrap_or(compress_to_working_steps * timeout_time_units);
     let measurement_cpu_s =
-        units.compress_to_working_cpu_s + shear_time_units * units.shear_cpu_s_per_time_unit;
+        units.measurement_cpu_s_per_time_unit * (compress_to_working + shear_time_units);
     let trainings = c.trajectories.len();
     let measurements = c.measurements.len();
     let hours = |training_s: f64| {
