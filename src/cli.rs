@@ -223,7 +223,7 @@ pub(crate) enum BenchCommand {
         /// The most simulated time run before the shear (the preparation, the steps, the
         /// compression to P_w), time units (√(d/g)): what bounds the bench's duration. A part
         /// cut short is projected at the protocol's timeout.
-        #[arg(long, default_value_t = 150.0)]
+        #[arg(long, default_value_t = 200.0)]
         time_units: f64,
         /// Fraction of the shear's duration run (the rest is extrapolated linearly).
         #[arg(long, default_value_t = 0.02)]

@@ -20,8 +20,8 @@ pub struct BenchOptions {
     /// campaign trains).
     pub training_steps: usize,
     /// The most simulated time the bench runs before the shear (the preparation, the steps and
-    /// the compression to P_w), time units: what bounds its duration. The default fits the paper
-    /// campaign's (about 140).
+    /// the compression to P_w), time units: what bounds its duration. The default leaves room
+    /// for the paper campaign's (its preparation and 2 steps took 113, measured).
     pub time_units: f64,
     /// Fraction of the shear's duration run, in (0, 1].
     pub shear_fraction: f64,
@@ -31,7 +31,7 @@ impl Default for BenchOptions {
     fn default() -> Self {
         BenchOptions {
             training_steps: 2,
-            time_units: 150.0,
+            time_units: 200.0,
             shear_fraction: 0.02,
         }
     }
