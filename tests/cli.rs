@@ -157,6 +157,12 @@ fn a_failing_run_keeps_its_samples_and_exits_1() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// The number on a bench's last line, `NAME=<float>` (`prefix` is `NAME=`).
+fn last_figure(stdout: &str, prefix: &str) -> f64 {
+    let last = stdout.lines().last().unwrap();
+    last.strip_prefix(prefix).expect(last).parse().unwrap()
+}
+
 #[test]
 fn bench_step_ends_with_its_figure() {
     let dir = scratch("bench");
@@ -174,13 +180,7 @@ fn bench_step_ends_with_its_figure() {
         cache.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let stdout = text(&out.stdout);
-    let last = stdout.lines().last().unwrap();
-    let value: f64 = last
-        .strip_prefix("ns_per_particle_step=")
-        .expect(last)
-        .parse()
-        .unwrap();
+    let value = last_figure(&text(&out.stdout), "ns_per_particle_step=");
     assert!(value > 0.0 && value.is_finite());
     assert!(cache.exists(), "the settled pack is cached");
     let _ = std::fs::remove_dir_all(dir);
@@ -207,12 +207,7 @@ fn bench_campaign_ends_with_its_figure_and_writes_the_cost_file() {
         stdout.contains("assumption: CPU time is linear in simulated time"),
         "{stdout}"
     );
-    let last = stdout.lines().last().unwrap();
-    let value: f64 = last
-        .strip_prefix("cpu_hours=")
-        .expect(last)
-        .parse()
-        .unwrap();
+    let value = last_figure(&stdout, "cpu_hours=");
     assert!(value > 0.0 && value.is_finite());
     let file = std::fs::read_to_string(&cost).unwrap();
     assert!(
