@@ -1,6 +1,6 @@
 //! End-to-end tests of the `shearcell` binary: the shipped scenes validate, bad scenes give
-//! precise errors and exit status 2, `sim --csv` writes every sample, `bench step` ends with its
-//! machine-readable line.
+//! precise errors and exit status 2, `sim --csv` writes every sample, `bench step` and `bench
+//! campaign` end with their machine-readable lines.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -157,6 +157,12 @@ fn a_failing_run_keeps_its_samples_and_exits_1() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// The number on a bench's last line, `NAME=<float>` (`prefix` is `NAME=`).
+fn last_figure(stdout: &str, prefix: &str) -> f64 {
+    let last = stdout.lines().last().unwrap();
+    last.strip_prefix(prefix).expect(last).parse().unwrap()
+}
+
 #[test]
 fn bench_step_ends_with_its_figure() {
     let dir = scratch("bench");
@@ -174,15 +180,49 @@ fn bench_step_ends_with_its_figure() {
         cache.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let stdout = text(&out.stdout);
-    let last = stdout.lines().last().unwrap();
-    let value: f64 = last
-        .strip_prefix("ns_per_particle_step=")
-        .expect(last)
-        .parse()
-        .unwrap();
+    let value = last_figure(&text(&out.stdout), "ns_per_particle_step=");
     assert!(value > 0.0 && value.is_finite());
     assert!(cache.exists(), "the settled pack is cached");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn bench_campaign_ends_with_its_figure_and_writes_the_cost_file() {
+    let dir = scratch("bench-campaign");
+    let campaign =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/campaign-small/campaign.toml");
+    let cost = dir.join("cost.toml");
+    let out = shearcell(&[
+        "bench",
+        "campaign",
+        campaign.to_str().unwrap(),
+        "--shear-fraction",
+        "0.1",
+        "--out",
+        cost.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("assumption: CPU time is linear in simulated time"),
+        "{stdout}"
+    );
+    let value = last_figure(&stdout, "cpu_hours=");
+    assert!(value > 0.0 && value.is_finite());
+    let file = std::fs::read_to_string(&cost).unwrap();
+    assert!(
+        file.contains("[units]") && file.contains("[projection]"),
+        "{file}"
+    );
+    // A fraction outside (0, 1] is the user's mistake: exit 2.
+    let out = shearcell(&[
+        "bench",
+        "campaign",
+        campaign.to_str().unwrap(),
+        "--shear-fraction",
+        "0",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
     let _ = std::fs::remove_dir_all(dir);
 }
 
