@@ -740,7 +740,8 @@ fn bench_campaign(
         cost.save(out)?;
         println!("cost file: {}", out.display());
     }
-    println!("cpu_hours={:.3}", p.total_cpu_hours);
+    // Full precision: a machine reads this line, and a tiny campaign rounds to 0 at 3 places.
+    println!("cpu_hours={}", p.total_cpu_hours);
     Ok(())
 }
 
