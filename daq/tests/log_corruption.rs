@@ -305,9 +305,16 @@ fn truncated_and_flipped_logs_never_panic_stay_bounded_and_recover_at_least_what
         };
         let recovered = match recover(path, &fixed) {
             Ok(saved) => {
+                let unwritten: Vec<_> = saved
+                    .log
+                    .messages
+                    .iter()
+                    .filter(|m| !original.messages.contains(m))
+                    .take(2)
+                    .collect();
                 assert!(
                     is_subsequence(&saved.log.messages, &original.messages),
-                    "{name}: recovered a message that was not written"
+                    "{name}: recovered messages that were not written, e.g. {unwritten:?}"
                 );
                 let back = read_log(&fixed).unwrap();
                 assert!(back.truncated.is_none(), "{name}: {:?}", back.truncated);
@@ -364,4 +371,29 @@ fn truncated_and_flipped_logs_never_panic_stay_bounded_and_recover_at_least_what
     for line in &below_no_crc {
         eprintln!("  {line}");
     }
+}
+
+#[test]
+fn a_flipped_topic_in_the_summary_does_not_rename_the_recovered_messages() {
+    // The summary's channel records carry no checksum; the chunks' copies do. A flip in the
+    // last copy of a topic string (the summary's) must not reach the recovered messages.
+    let dir = tempfile::tempdir().unwrap();
+    let good_path = dir.path().join("good.mcap");
+    write_log(&good_path);
+    let original = read_log(&good_path).unwrap();
+    let mut bytes = std::fs::read(&good_path).unwrap();
+    let topic = b"/sensor/pressure";
+    let at = bytes
+        .windows(topic.len())
+        .rposition(|w| w == topic)
+        .expect("the topic is in the file");
+    bytes[at + 3] = b'\t';
+    let broken = dir.path().join("broken.mcap");
+    std::fs::write(&broken, &bytes).unwrap();
+    let saved = recover(&broken, &dir.path().join("fixed.mcap")).unwrap();
+    assert!(!saved.log.messages.is_empty());
+    assert!(
+        is_subsequence(&saved.log.messages, &original.messages),
+        "a message came back under a topic that was never written"
+    );
 }

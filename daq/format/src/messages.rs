@@ -219,7 +219,7 @@ pub struct SimDiagnostics {
     pub max_overlap_m: f64,
     /// Packing fraction Φ.
     pub packing_fraction: f64,
-    /// Timestep, s.
+    /// Timestep in use when sampled, s (it changes in a run whose scene has `dt_from_load`).
     pub dt_s: f64,
 }
 

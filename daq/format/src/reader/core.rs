@@ -131,12 +131,16 @@ pub(super) async fn salvage(mut file: Core) -> Result<Salvage> {
         uncovered(gap, &found, data_end, &mut skipped);
     }
 
+    // The data section's schema and channel records first: the first copy of an id is kept,
+    // and those copies sit in chunks whose CRC was checked, where the summary's copies have no
+    // checksum (a flipped byte in a summary topic would otherwise rename every message of the
+    // channel to a topic that was never written).
     let mut channels = Channels::default();
-    summary.items.iter().for_each(|item| channels.add(item));
     found
         .values()
         .flat_map(|(_, items)| items)
         .for_each(|item| channels.add(item));
+    summary.items.iter().for_each(|item| channels.add(item));
     let mut log = Log::default();
     let mut dropped = 0u64;
     for item in found.into_values().flat_map(|(_, items)| items) {
