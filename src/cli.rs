@@ -205,6 +205,22 @@ pub(crate) enum StudyCommand {
         #[arg(long, default_value_t = 1)]
         jobs: usize,
     },
+    /// How the paper's estimates (C, the X_n exponent, the collapse's amplitude and exponent)
+    /// move with system size and with the number of training cycles, extrapolated to 4000
+    /// disks, with bootstrap intervals: DIR/convergence.md, .csv, .json
+    /// (campaigns/convergence/).
+    Convergence {
+        /// Each size's campaign folder (`campaign --out`), as DISKS=DIR; at least two sizes
+        /// for the extrapolation.
+        #[arg(required = true, value_name = "DISKS=DIR")]
+        campaigns: Vec<shearcell_study::convergence::Input>,
+        /// The output folder.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Bootstrap resamples.
+        #[arg(long, default_value_t = 1000)]
+        resamples: usize,
+    },
 }
 
 #[derive(Subcommand)]

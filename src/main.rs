@@ -163,6 +163,14 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Study {
             what: StudyCommand::Accuracy { out, quick, jobs },
         } => study_accuracy(&out, quick, jobs),
+        Command::Study {
+            what:
+                StudyCommand::Convergence {
+                    campaigns,
+                    out,
+                    resamples,
+                },
+        } => study_convergence(&campaigns, &out, resamples),
         Command::Bench {
             what:
                 BenchCommand::Campaign {
@@ -403,6 +411,30 @@ fn study_accuracy(out: &Path, quick: bool, jobs: usize) -> anyhow::Result<()> {
     println!("{table}");
     for f in &study.files {
         println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn study_convergence(
+    campaigns: &[shearcell_study::convergence::Input],
+    out: &Path,
+    resamples: usize,
+) -> anyhow::Result<()> {
+    if resamples < 2 {
+        return Err(UsageError(format!("--resamples {resamples}: at least 2")).into());
+    }
+    let options = shearcell_analysis::bootstrap::Options {
+        resamples,
+        ..Default::default()
+    };
+    let report = shearcell_study::convergence::run(campaigns, out, options)
+        .map_err(|e| anyhow::Error::from(e).context("study convergence"))?;
+    print!(
+        "{}",
+        shearcell_study::convergence::markdown(&report.convergence, campaigns)
+    );
+    for f in &report.files {
+        eprintln!("wrote {}", f.display());
     }
     Ok(())
 }

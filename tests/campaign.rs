@@ -1,6 +1,8 @@
 //! `shearcell campaign` end to end: a campaign killed with SIGKILL and started again finishes
 //! with every run exactly once, finished runs untouched; the Slurm scripts, run task by task as
-//! Slurm would, give the same results as a local run; every shipped campaign validates.
+//! Slurm would, give the same results as a local run; every shipped campaign validates; the
+//! convergence study reads two sizes' campaign folders and extrapolates, and refuses folders it
+//! cannot use with exit status 2.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -247,9 +249,103 @@ fn every_shipped_campaign_validates() {
         "campaigns/demo/campaign.toml",
         "campaigns/paper/campaign.toml",
         "campaigns/reproduction/campaign.toml",
+        "campaigns/convergence/disks-200.toml",
+        "campaigns/convergence/disks-400.toml",
+        "campaigns/convergence/disks-800.toml",
     ] {
         let out = shearcell(&["check", workspace(name).to_str().unwrap()]);
         assert!(out.status.success(), "{name}: {}", text(&out.stderr));
         assert!(text(&out.stdout).contains("ok — campaign"), "{name}");
+    }
+}
+
+/// A one-μ campaign on the small test scene at `disks` (60 or 120: the cell widened with √2),
+/// 2 realizations, n = 1 … 5 (4 cycles, the fewest the convergence study reports), in `dir`.
+fn sized_campaign(dir: &Path, disks: u32) -> PathBuf {
+    let mut scene = std::fs::read_to_string(workspace("tests/data/dem-rig-small.toml")).unwrap();
+    if disks == 120 {
+        scene = scene
+            .replace("width = 10.0", "width = 14.14")
+            .replace("height = 16.0", "height = 22.6")
+            .replace("count = 30", "count = 60");
+    }
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(dir.join("scene.toml"), scene).unwrap();
+    let campaign = format!(
+        "name = \"size {disks}\"\nscene = \"scene.toml\"\nprotocol = {:?}\nrealizations = 2\n\n\
+         [axes]\nn = [1, 2, 3, 4, 5]\nfriction = [0.5]\n",
+        workspace("tests/data/short-protocol.toml")
+    );
+    let path = dir.join("campaign.toml");
+    std::fs::write(&path, campaign).unwrap();
+    path
+}
+
+#[test]
+fn the_convergence_study_reads_each_size_and_extrapolates() {
+    let dir = scratch("convergence-study");
+    let mut args = Vec::new();
+    for disks in [60, 120] {
+        let campaign = sized_campaign(&dir.join(format!("c{disks}")), disks);
+        let out = dir.join(format!("runs{disks}"));
+        let run = shearcell(&[
+            "campaign",
+            campaign.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--jobs",
+            "2",
+        ]);
+        assert!(run.status.success(), "{}", text(&run.stderr));
+        args.push(format!("{disks}={}", out.display()));
+    }
+    let report = dir.join("report");
+    let mut study = vec!["study", "convergence"];
+    study.extend(args.iter().map(String::as_str));
+    study.extend(["--out", report.to_str().unwrap(), "--resamples", "50"]);
+    let out = shearcell(&study);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = std::fs::read_to_string(report.join("convergence.md")).unwrap();
+    assert!(
+        md.contains("| 60 | 4 | 2 |") && md.contains("| 120 | 4 | 2 |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("Extrapolated to the paper's 4000 disks"),
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(report.join("convergence.csv")).unwrap();
+    // 2 sizes × 1 number of cycles × 4 quantities, and 4 extrapolations with their slopes.
+    assert_eq!(csv.lines().count(), 1 + 8 + 8, "{csv}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("convergence.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["sizes"], serde_json::json!([60, 120]));
+    assert_eq!(text(&out.stdout), md);
+
+    // A folder without logs, a size named twice, a malformed argument: exit status 2, each
+    // saying what was wrong.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let no_logs = format!("60={}", empty.display());
+    let bad_out = dir.join("bad");
+    for (bad, says) in [
+        (vec![no_logs.as_str()], "no .mcap log"),
+        (
+            vec![args[0].as_str(), args[0].as_str()],
+            "two campaigns of 60 disks",
+        ),
+        (vec!["sixty=dir"], "DISKS"),
+    ] {
+        let mut a = vec!["study", "convergence"];
+        a.extend(bad);
+        a.extend(["--out", bad_out.to_str().unwrap()]);
+        let out = shearcell(&a);
+        assert_eq!(out.status.code(), Some(2), "{a:?}: {}", text(&out.stderr));
+        assert!(
+            text(&out.stderr).contains(says),
+            "{a:?}: {}",
+            text(&out.stderr)
+        );
     }
 }

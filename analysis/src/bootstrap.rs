@@ -81,36 +81,67 @@ pub struct Intervals {
 
 /// Values of one estimate over the resamples.
 #[derive(Default, Clone)]
-struct Samples(Vec<f64>);
+pub(crate) struct Samples(Vec<f64>);
 
 impl Samples {
-    fn push(&mut self, v: Option<f64>) {
+    pub(crate) fn push(&mut self, v: Option<f64>) {
         if let Some(v) = v.filter(|v| v.is_finite()) {
             self.0.push(v);
         }
     }
     /// The central range between the `tail` and 1 − `tail` quantiles, if at least half the
     /// resamples gave a value.
-    fn interval(mut self, tail: f64, resamples: usize) -> Option<Interval> {
+    pub(crate) fn interval(self, tail: f64, resamples: usize) -> Option<Interval> {
+        self.between(tail, 1.0 - tail, resamples)
+    }
+
+    /// Efron's bias-corrected percentile interval around `estimate` (the value on the data):
+    /// z₀ = Φ⁻¹(fraction of resamples below it), the ends at Φ(2 z₀ ∓ z), with z the normal
+    /// quantile of `level` widened by √(k/(k−1)) for the bootstrap's variance (k trajectories).
+    /// Where the resamples centre off the estimate (a nonlinear fit's bias) it shifts the
+    /// interval the other way; with z₀ = 0 it is the variance-corrected percentile interval.
+    pub(crate) fn bias_corrected(
+        self,
+        estimate: f64,
+        level: f64,
+        k: usize,
+        resamples: usize,
+    ) -> Option<Interval> {
+        let m = self.0.len() as f64;
+        let below = self.0.iter().filter(|&&v| v < estimate).count() as f64
+            + 0.5 * self.0.iter().filter(|&&v| v == estimate).count() as f64;
+        let p0 = (below / m).clamp(1.0 / (m + 1.0), m / (m + 1.0));
+        let z0 = normal_quantile(p0);
+        let z = -normal_quantile(expanded_tail(level, k));
+        self.between(
+            normal_cdf(2.0 * z0 - z),
+            normal_cdf(2.0 * z0 + z),
+            resamples,
+        )
+    }
+
+    /// The range between the `lo` and `hi` quantiles, if at least half the resamples gave a
+    /// value.
+    fn between(mut self, lo: f64, hi: f64, resamples: usize) -> Option<Interval> {
         if self.0.len() < 2 || 2 * self.0.len() < resamples {
             return None;
         }
         self.0.sort_by(f64::total_cmp);
         let q = |p: f64| {
-            let x = p * (self.0.len() - 1) as f64;
+            let x = p.clamp(0.0, 1.0) * (self.0.len() - 1) as f64;
             let (k, f) = (x.floor() as usize, x.fract());
             let next = self.0[(k + 1).min(self.0.len() - 1)];
             self.0[k] * (1.0 - f) + next * f
         };
         Some(Interval {
-            lo: q(tail),
-            hi: q(1.0 - tail),
+            lo: q(lo),
+            hi: q(hi),
         })
     }
 }
 
 /// One resample: each family's trajectories drawn with replacement.
-fn resample(families: &[Family], rng: &mut ChaCha8Rng) -> Vec<Family> {
+pub(crate) fn resample(families: &[Family], rng: &mut ChaCha8Rng) -> Vec<Family> {
     families
         .iter()
         .map(|f| {
@@ -235,7 +266,7 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
 
 /// The tail α′/2 of Hesterberg's expanded percentile interval of central probability `level`
 /// with `k` ≥ 2 samples: Φ(−√(k/(k−1)) t_{k−1}(α/2)).
-fn expanded_tail(level: f64, k: usize) -> f64 {
+pub(crate) fn expanded_tail(level: f64, k: usize) -> f64 {
     let alpha_half = (1.0 - level) / 2.0;
     let nu = (k - 1) as f64;
     let t = student_t_quantile(1.0 - alpha_half, nu);

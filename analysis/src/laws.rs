@@ -305,7 +305,8 @@ pub struct Laws {
     pub training: Vec<TrainingLaws>,
     /// Per family, its groups (empty where the family has no C).
     pub groups: Vec<Vec<GroupLaws>>,
-    /// The collapse: every group's points fitted together (None with fewer than 2 groups).
+    /// The collapse: every group's points fitted together (with a single group, its own fit at
+    /// equal weights; None without one).
     pub collapse: Option<PowerLaw>,
 }
 
@@ -340,7 +341,7 @@ pub fn estimate_laws(families: &[Family], with_free: bool, notes: &mut Vec<Strin
         p.sigma = common;
     }
     let n_groups: usize = groups.iter().map(Vec::len).sum();
-    let collapse = (n_groups > 1)
+    let collapse = (n_groups >= 1)
         .then(|| {
             fit::power_law(&all, "A[D_(n+1) − D_n], every group together")
                 .map_err(|e| notes.push(format!("no collapse fit: {e}")))

@@ -7,6 +7,7 @@
 //! [`pipeline::analyze`] on the runs, and write the result with [`report`].
 
 pub mod bootstrap;
+pub mod convergence;
 pub mod error;
 pub mod fit;
 pub mod laws;

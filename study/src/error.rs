@@ -1,7 +1,8 @@
-//! The one error type of the study crate. A study reads nothing the user wrote but the output
-//! folder it is given: its scene and protocol are embedded. So only [`StudyError::OutputFolder`]
-//! is bad input (exit status 2 of `shearcell study`); every other variant is a failure while
-//! running (exit status 1). A run that goes unstable is not an error: it is a result of the
+//! The one error type of the study crate. The accuracy study reads nothing the user wrote but
+//! the output folder it is given (its scene and protocol are embedded); the convergence study
+//! reads the user's campaign folders. So an output folder that cannot be made, and campaign logs
+//! that are not logs or do not hold what the study needs, are bad input (exit status 2 of
+//! `shearcell study`); every other variant is a failure while running (exit status 1). A run that goes unstable is not an error: it is a result of the
 //! study ([`crate::accuracy::Measured::refused`]).
 
 use std::path::PathBuf;
@@ -94,6 +95,24 @@ pub enum StudyError {
         /// The run's id.
         run: String,
     },
+    /// A campaign folder named on the command line (the convergence study's input) could not
+    /// be read.
+    #[error("{path}: cannot be read as a campaign's runs", path = path.display())]
+    Campaign {
+        /// The folder or the log in it.
+        path: PathBuf,
+        /// What the reader or the analysis said.
+        source: Box<LoadError>,
+    },
+    /// The runs read do not give what a study computes from them (e.g. a convergence
+    /// campaign of two μ).
+    #[error("{what}")]
+    Analysis {
+        /// What was being computed.
+        what: String,
+        /// What the analysis said.
+        source: shearcell_analysis::AnalysisError,
+    },
     /// A plot could not be drawn or written.
     #[error("plot {name}: {message}")]
     Plot {
@@ -106,9 +125,14 @@ pub enum StudyError {
 
 impl StudyError {
     /// Whether the error is the user's input (exit status 2) rather than a failure while
-    /// running (exit status 1): only an output folder that cannot be made.
+    /// running (exit status 1): an output folder that cannot be made, and, for a study of the
+    /// user's campaign folders, logs that are not logs or lack what the study needs.
     pub fn is_bad_input(&self) -> bool {
-        matches!(self, StudyError::OutputFolder { .. })
+        match self {
+            StudyError::OutputFolder { .. } | StudyError::Analysis { .. } => true,
+            StudyError::Campaign { source, .. } => source.is_bad_input(),
+            _ => false,
+        }
     }
 }
 
