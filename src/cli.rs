@@ -119,6 +119,10 @@ pub(crate) enum Command {
         /// Run only this task, train:K or measure:K (what a Slurm array task does).
         #[arg(long, value_name = "TASK", conflicts_with = "slurm")]
         task: Option<campaign::schedule::Task>,
+        /// Run nothing: write the manifest of what is done, and fail naming the tasks that are
+        /// not (what the Slurm collect job does).
+        #[arg(long, conflicts_with_all = ["slurm", "task"])]
+        manifest_only: bool,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,

@@ -129,6 +129,7 @@ fn run(command: Command) -> Result<(), Failure> {
             sbatch_option,
             cost,
             task,
+            manifest_only,
             quiet,
         } => run_campaign(
             &file,
@@ -139,6 +140,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 cost: cost.as_deref(),
             }),
             task,
+            manifest_only,
             quiet,
         )
         .map(|_| ()),
@@ -463,10 +465,42 @@ fn run_campaign(
     jobs: Option<usize>,
     slurm: Option<SlurmArgs<'_>>,
     task: Option<schedule::Task>,
+    manifest_only: bool,
     quiet: bool,
 ) -> anyhow::Result<Option<schedule::Manifest>> {
     let c = Campaign::load(file)?;
     let layout = Layout::new(out);
+    if manifest_only {
+        let (manifest, missing) = schedule::collect(&c, &layout)?;
+        let total = c.trajectories.len() + c.measurements.len();
+        if !missing.is_empty() {
+            const SHOWN: usize = 20;
+            let mut named: Vec<String> =
+                missing.iter().take(SHOWN).map(|t| t.to_string()).collect();
+            if missing.len() > SHOWN {
+                named.push(format!("and {} more", missing.len() - SHOWN));
+            }
+            return Err(DaqError::Incomplete {
+                path: out.display().to_string(),
+                message: format!(
+                    "manifest written; {} of {total} tasks are not done: {}. Resubmit them (bash {} \
+                     skips what is done; a killed training resumes from its checkpoint)",
+                    missing.len(),
+                    named.join(", "),
+                    out.join("slurm").join("submit.sh").display()
+                ),
+            }
+            .into());
+        }
+        if !quiet {
+            eprintln!(
+                "{}: every task done; manifest {}",
+                out.display(),
+                layout.manifest().display()
+            );
+        }
+        return Ok(Some(manifest));
+    }
     if let Some(slurm) = slurm {
         let binary = std::env::current_exe()?;
         let s =
@@ -553,7 +587,7 @@ fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
         "demo: the campaign {} (rerun to resume)",
         campaign_file.display()
     );
-    let Some(manifest) = run_campaign(&campaign_file, out, jobs, None, None, false)? else {
+    let Some(manifest) = run_campaign(&campaign_file, out, jobs, None, None, false, false)? else {
         return Ok(());
     };
     let runs = [out.join("training"), out.join("runs")];

@@ -221,6 +221,24 @@ fn the_slurm_scripts_run_task_by_task_give_the_local_results() {
     for k in 0..2 {
         task("train.sbatch", k);
     }
+    // The collect job before the measurements ran (as after they failed): it writes the
+    // manifest, runs nothing, and fails naming what is not done.
+    let early = std::process::Command::new("bash")
+        .arg(slurm.join("collect.sbatch"))
+        .output()
+        .unwrap();
+    assert_eq!(early.status.code(), Some(1), "{}", text(&early.stderr));
+    assert!(
+        text(&early.stderr)
+            .contains("4 of 6 tasks are not done: measure:0, measure:1, measure:2, measure:3"),
+        "{}",
+        text(&early.stderr)
+    );
+    assert!(files(&cluster.join("runs")).is_empty());
+    assert_eq!(
+        manifest(&cluster)["measurements"].as_array().unwrap().len(),
+        4
+    );
     for k in 0..4 {
         task("measure.sbatch", k);
     }

@@ -100,6 +100,15 @@ pub enum DaqError {
         /// The counts, the range and the limit.
         message: String,
     },
+    /// A campaign's manifest was written, but some of its tasks are not done (failed, or killed
+    /// at a time limit): what `--manifest-only` reports.
+    #[error("{path}: {message}")]
+    Incomplete {
+        /// The campaign folder.
+        path: String,
+        /// Which tasks, and how to finish them.
+        message: String,
+    },
     /// An output that would replace an input, a folder, or an earlier result (without
     /// `--force`): nothing was written.
     #[error("{path}: {message}")]

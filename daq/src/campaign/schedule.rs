@@ -274,6 +274,29 @@ pub fn run_one(c: &Campaign, out: &Layout, task: Task) -> Result<Option<Start>> 
     run_task(c, out, task).map(Some)
 }
 
+/// Write the manifest of what is done and run nothing: the Slurm collect job, which runs after
+/// every array task has ended. A task that failed or was killed at its time limit is not taken
+/// up here (this job has no `--time` of its own for it): it is returned, to be resubmitted as
+/// its own array task, which resumes a training from its checkpoint.
+pub fn collect(c: &Campaign, out: &Layout) -> Result<(Manifest, Vec<Task>)> {
+    let _lock = out.lock(true)?;
+    out.create()?;
+    let manifest = write_manifest(c, out)?;
+    let trainings = c
+        .trajectories
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| !out.trajectory_done(t))
+        .map(|(k, _)| Task::Train(k));
+    let measurements = c
+        .measurements
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| !out.measurement_done(m))
+        .map(|(k, _)| Task::Measure(k));
+    Ok((manifest, trainings.chain(measurements).collect()))
+}
+
 struct Queue {
     ready: VecDeque<Task>,
     running: usize,

@@ -147,9 +147,10 @@ pub fn write_scripts(
     write(
         "collect.sbatch",
         header("shearcell-collect", false, "")
-            + "# Every task is done by now: this skips them all and writes the manifest.\n"
+            + "# After every array task has ended: writes the manifest of what is done and runs\n"
+            + "# nothing; fails naming any task not done (resubmit: bash submit.sh skips the rest).\n"
             + &format!(
-                "exec {} campaign {} --out {} --jobs 1 --quiet\n",
+                "exec {} campaign {} --out {} --manifest-only --quiet\n",
                 quote(&abs(binary).display().to_string()),
                 quote(&abs(&c.file).display().to_string()),
                 quote(&dir.display().to_string()),
