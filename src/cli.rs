@@ -205,7 +205,7 @@ pub(crate) enum StudyCommand {
         /// A small study that runs in a minute (20 + 20 disks, two settings a knob).
         #[arg(long)]
         quick: bool,
-        /// Runs at once (default 1: each run's wall time is its own).
+        /// Runs at once (default 1; each run is timed on its own thread's CPU clock).
         #[arg(long, default_value_t = 1)]
         jobs: usize,
     },

@@ -772,18 +772,36 @@ fn packing<DB: DrawingBackend>(
     Ok(())
 }
 
-/// One knob's points on the trade-off plot: (wall time s, error).
+/// One knob's points on the trade-off plot: (CPU time s, error).
 pub struct TradeoffSeries {
     /// The knob, as the legend says it.
     pub label: String,
-    /// (wall time, error) of each setting, with the setting's name.
-    pub points: Vec<(f64, f64, String)>,
+    /// Its settings.
+    pub points: Vec<TradeoffPoint>,
 }
 
-/// Error against wall time on log axes, one marker series per knob with its Pareto front as a
-/// line (each knob's errors are against its own reference), and `floor` (the seed-to-seed spread) as a dashed level, as NAME.svg and
-/// NAME.png in `dir`. Points with an error of 0 (exactly the reference) cannot be shown on a
-/// log axis: the title counts them.
+/// One setting of a trade-off plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TradeoffPoint {
+    /// CPU time per run, s.
+    pub cpu_s: f64,
+    /// The error, or its upper bound where not resolved.
+    pub error: f64,
+    /// Its standard error (the bar: ± se).
+    pub se: f64,
+    /// Whether the error is resolved (a value) or only bounded (drawn as ▽ at the bound, and
+    /// left out of the Pareto front).
+    pub resolved: bool,
+    /// The setting's name.
+    pub label: String,
+}
+
+/// Error against CPU time on log axes, as NAME.svg and NAME.png in `dir`: one series per knob,
+/// resolved errors as dots with ± se bars, unresolved ones as ▽ at their upper bound, the
+/// knob's Pareto front through its resolved points (each knob's errors are against its own
+/// reference), `floor` (the seed-to-seed spread) dashed, and the legend in a strip above the
+/// chart. An error of exactly 0 cannot be shown on a log axis: the caller leaves it out and the
+/// table says it.
 pub fn write_tradeoff_plot(
     series: &[TradeoffSeries],
     floor: Option<f64>,
@@ -806,16 +824,12 @@ fn tradeoff<DB: DrawingBackend>(
     floor: Option<f64>,
     y_desc: &str,
 ) -> PlotResult {
-    let all: Vec<(f64, f64)> = series
+    let positive = |p: &&TradeoffPoint| p.cpu_s > 0.0 && p.error > 0.0;
+    let shown: Vec<&TradeoffPoint> = series
         .iter()
-        .flat_map(|s| s.points.iter().map(|(t, e, _)| (*t, *e)))
+        .flat_map(|s| s.points.iter())
+        .filter(positive)
         .collect();
-    let shown: Vec<(f64, f64)> = all
-        .iter()
-        .copied()
-        .filter(|(t, e)| *t > 0.0 && *e > 0.0)
-        .collect();
-    let hidden = all.len() - shown.len();
     // Whole decades, so that a log axis always has labelled ticks.
     let decades = |(lo, hi): (f64, f64)| {
         (
@@ -823,63 +837,103 @@ fn tradeoff<DB: DrawingBackend>(
             10f64.powf(hi.log10().ceil().max(lo.log10().floor() + 1.0)),
         )
     };
-    let (x_lo, x_hi) = decades(log_range(shown.iter().map(|p| p.0)));
-    let (y_lo, y_hi) = decades(log_range(shown.iter().map(|p| p.1).chain(floor)));
-    let title = if hidden > 0 {
-        format!(
-            "error against wall time ({hidden} setting{} equal to {} reference, error 0, not shown)",
-            if hidden == 1 { "" } else { "s" },
-            if hidden == 1 { "its" } else { "their" }
-        )
-    } else {
-        "error against wall time".to_string()
-    };
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", CAPTION))
+    let (x_lo, x_hi) = decades(log_range(shown.iter().map(|p| p.cpu_s)));
+    let (y_lo, y_hi) = decades(log_range(
+        shown
+            .iter()
+            .flat_map(|p| [p.error + p.se, (p.error - p.se).max(p.error / 10.0)])
+            .chain(floor),
+    ));
+    // The legend in a strip above the chart, clear of the data.
+    let (strip, body) = root.split_vertically(80);
+    let mut entries: Vec<(String, RGBColor, &str)> = series
+        .iter()
+        .enumerate()
+        .map(|(k, s)| (s.label.clone(), color(k), "●"))
+        .collect();
+    entries.push(("not resolved: below".into(), BLACK, "▽"));
+    entries.push(("Pareto front of resolved points".into(), BLACK, "—"));
+    if floor.is_some() {
+        entries.push(("seed-to-seed spread".into(), RGBColor(127, 127, 127), "- -"));
+    }
+    let (mut x, mut y) = (20, 10);
+    for (label, c, mark) in &entries {
+        let width = 40 + 11 * label.chars().count() as i32;
+        if x + width > SIZE.0 as i32 - 20 {
+            x = 20;
+            y += 32;
+        }
+        strip
+            .draw(&Text::new(
+                mark.to_string(),
+                (x, y),
+                ("sans-serif", LABEL).into_font().color(c),
+            ))
+            .map_err(err)?;
+        strip
+            .draw(&Text::new(
+                label.clone(),
+                (x + 30, y),
+                ("sans-serif", LABEL),
+            ))
+            .map_err(err)?;
+        x += width;
+    }
+    let mut chart = ChartBuilder::on(&body)
+        .caption("error against CPU time", ("sans-serif", CAPTION))
         .margin(20)
         .x_label_area_size(60)
         .y_label_area_size(100)
         .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale())
         .map_err(err)?;
-    axes(&mut chart, "wall time per run [s]", y_desc)?;
+    axes(&mut chart, "CPU time per run [s]", y_desc)?;
     for (k, s) in series.iter().enumerate() {
         let c = color(k);
-        let pts: Vec<(f64, f64)> = s
-            .points
-            .iter()
-            .map(|(t, e, _)| (*t, *e))
-            .filter(|(t, e)| *t > 0.0 && *e > 0.0)
-            .collect();
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 6, c.filled())))
-            .map_err(err)?
-            .label(s.label.clone())
-            .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
+        let (resolved, bounded): (Vec<&TradeoffPoint>, Vec<&TradeoffPoint>) =
+            s.points.iter().filter(positive).partition(|p| p.resolved);
         chart
             .draw_series(
-                s.points
+                resolved
                     .iter()
-                    .filter(|(t, e, _)| *t > 0.0 && *e > 0.0)
-                    .map(|(t, e, name)| {
-                        Text::new(
-                            name.clone(),
-                            (*t, *e),
-                            ("sans-serif", LABEL - 4).into_font(),
-                        )
-                    }),
+                    .map(|p| Circle::new((p.cpu_s, p.error), 6, c.filled())),
             )
             .map_err(err)?;
-        // Each knob's own front: its errors are against its own reference.
+        chart
+            .draw_series(resolved.iter().filter(|p| p.se > 0.0).map(|p| {
+                ErrorBar::new_vertical(
+                    p.cpu_s,
+                    (p.error - p.se).max(y_lo),
+                    p.error,
+                    p.error + p.se,
+                    c.stroke_width(2),
+                    10,
+                )
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(
+                bounded
+                    .iter()
+                    .map(|p| TriangleMarker::new((p.cpu_s, p.error), -8, c.stroke_width(2))),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(s.points.iter().filter(positive).map(|p| {
+                Text::new(
+                    format!("  {}", p.label),
+                    (p.cpu_s, p.error),
+                    ("sans-serif", LABEL - 4).into_font(),
+                )
+            }))
+            .map_err(err)?;
+        // Each knob's own front, through its resolved points: its errors are against its own
+        // reference, and a bound is not a value to trade.
+        let pts: Vec<(f64, f64)> = resolved.iter().map(|p| (p.cpu_s, p.error)).collect();
         let front = crate::tradeoff::pareto_front(&pts);
         if front.len() > 1 {
-            let line = chart
+            chart
                 .draw_series(LineSeries::new(front, c.stroke_width(2)))
                 .map_err(err)?;
-            if k == 0 {
-                line.label("Pareto front (per knob)").legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
-                });
-            }
         }
     }
     if let Some(f) = floor.filter(|f| *f > 0.0) {
@@ -890,16 +944,9 @@ fn tradeoff<DB: DrawingBackend>(
                 6,
                 RGBColor(127, 127, 127).stroke_width(2),
             ))
-            .map_err(err)?
-            .label("seed-to-seed spread")
-            .legend(|(x, y)| {
-                PathElement::new(
-                    vec![(x, y), (x + 20, y)],
-                    RGBColor(127, 127, 127).stroke_width(2),
-                )
-            });
+            .map_err(err)?;
     }
-    legend(&mut chart)
+    Ok(())
 }
 
 /// The convergence study's figure (`convergence.svg`/`.png` in `dir`): each quantity against the

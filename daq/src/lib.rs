@@ -8,6 +8,7 @@
 //! [`inspect`] what `shearcell check` says of an input.
 
 pub mod campaign;
+pub mod clock;
 pub mod error;
 pub mod inspect;
 pub mod log;

@@ -1,21 +1,25 @@
-//! `shearcell study accuracy`: what each accuracy knob costs in wall time and buys in error, on
+//! `shearcell study accuracy`: what each accuracy knob costs in CPU time and buys in error, on
 //! the paper's protocol (study/base-scene.toml, 200 disks, and the demo campaign's protocol: one
 //! training cycle then the shear) and on the head-on collision:
 //! - dt as a fraction of the collision time (1/10 … 1/200): restitution, Φ_1(P_max), ⟨δ⟩, D;
 //! - the equilibrium tolerance (kinetic energy per grain, 1e-6 … 1e-10 m g d);
+//! - dt from the current load (`[integration.dt_from_load]`, two margins) against the fixed dt;
 //! - the Verlet skin (a correct skin changes the time, never the result: the errors are 0);
 //! - the number of disks: the statistical error of D per CPU-hour, over seeds;
 //! - the precision: the engine computes in f64 only, so there is nothing to compare.
 //!
-//! Errors are against the finest setting of the same knob (the skin's: the default). A DEM
-//! pack is chaotic: any change of dt gives another realization, so the seed-to-seed spread at
-//! the base size is reported beside the errors as the floor below which an error is noise.
+//! Every setting runs the same K seeds, and its error against its knob's reference (the finest
+//! dt and tolerance, the fixed dt, the default skin) is the mean paired difference with its
+//! standard error ([`crate::paired`]): a DEM pack is chaotic, so one run per setting measures
+//! the realization, not the setting. An error below twice its standard error is reported as
+//! an upper bound. The report ends with what the user asks: for a target uncertainty of D and
+//! of Φ_1(P_max), which setting and how many realizations reach it at the least CPU time.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use shearcell_analysis::plot::{write_tradeoff_plot, TradeoffSeries};
+use shearcell_analysis::plot::{write_tradeoff_plot, TradeoffPoint, TradeoffSeries};
 use shearcell_daq::run::protocol::{self, Criterion, ProtocolSpec};
 use shearcell_daq::simulated::dem::DemRig;
 use shearcell_daq::simulated::record::{create_run_log, ProtocolSource};
@@ -23,6 +27,7 @@ use shearcell_sim::scene::spec::{EffectSpec, SceneSpec};
 use shearcell_sim::{Scene, World};
 
 use crate::error::{Result, StudyError};
+use crate::paired::{realizations_for, PairedError, Reading};
 
 /// The base scene (200 disks: the demo campaign's scene when the study was made, kept beside it
 /// so that the committed report stays reproducible) and the demo's protocol: the base every
@@ -39,7 +44,7 @@ pub struct StudyOptions {
     /// A small study (20 + 20 disks, two settings a knob, a short shear) that runs in a minute:
     /// for the tests and for trying the command.
     pub quick: bool,
-    /// Runs at once (1: each run's wall time is its own).
+    /// Runs at once (each run is timed on its own thread's CPU clock).
     pub jobs: usize,
 }
 
@@ -51,6 +56,8 @@ pub enum Knob {
     Dt,
     /// The equilibrium tolerance: kinetic energy per grain, m g d.
     Tolerance,
+    /// dt from the current load, with a margin, against the fixed dt of P_max.
+    LoadDt,
     /// The Verlet skin, d.
     Skin,
     /// Disks per species (the seed varies too).
@@ -62,6 +69,7 @@ impl Knob {
         match self {
             Knob::Dt => "dt / t_c",
             Knob::Tolerance => "KE per grain [m g d]",
+            Knob::LoadDt => "dt from load (margin)",
             Knob::Skin => "skin [d]",
             Knob::Grains => "disks per size",
         }
@@ -76,6 +84,8 @@ struct Setting {
     dt_fraction: f64,
     tolerance_mgd: f64,
     skin: f64,
+    /// `[integration.dt_from_load] margin`, or the fixed dt.
+    load_margin: Option<f64>,
     grains: usize,
     seed: u64,
 }
@@ -83,8 +93,11 @@ struct Setting {
 impl Setting {
     /// A name that says every value, so that runs shared by knobs are run once.
     fn id(&self) -> String {
+        let load = self
+            .load_margin
+            .map_or_else(String::new, |m| format!("-load{m}"));
         format!(
-            "dt{:.4}-ke{:.0e}-skin{}-g{}-s{}",
+            "dt{:.4}-ke{:.0e}-skin{}{load}-g{}-s{}",
             self.dt_fraction, self.tolerance_mgd, self.skin, self.grains, self.seed
         )
     }
@@ -111,6 +124,9 @@ impl Setting {
         }
         spec.integration.dt_fraction = self.dt_fraction;
         spec.integration.skin = self.skin;
+        spec.integration.dt_from_load = self
+            .load_margin
+            .map(|margin| shearcell_sim::scene::spec::DtFromLoadSpec { margin });
         Ok(spec)
     }
 
@@ -136,8 +152,9 @@ impl Setting {
 pub struct Measured {
     /// The run's id (its log is runs/ID.mcap).
     pub id: String,
-    /// Wall time of the protocol run, s.
-    pub wall_s: f64,
+    /// CPU time of the protocol run on its thread, s (the wall time where Linux's per-thread
+    /// clock is missing): what the run costs, not what else the machine ran beside it.
+    pub cpu_s: f64,
     /// Φ_1 at P_max.
     pub phi_max: Option<f64>,
     /// ⟨δ⟩ over the averaging window, m.
@@ -149,11 +166,11 @@ pub struct Measured {
 }
 
 impl Measured {
-    /// A setting that could not run (or did not finish) after `wall_s`, and why.
-    fn refused(id: &str, wall_s: f64, why: String) -> Measured {
+    /// A setting that could not run (or did not finish) after `cpu_s`, and why.
+    fn refused(id: &str, cpu_s: f64, why: String) -> Measured {
         Measured {
             id: id.to_string(),
-            wall_s,
+            cpu_s,
             phi_max: None,
             mean_dilation_m: None,
             dilatancy: None,
@@ -162,27 +179,51 @@ impl Measured {
     }
 }
 
-/// One row of the study: a setting, what it measured, its errors against its knob's reference.
+/// One observable of a setting over its seeds, and its error against the knob's reference.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Observable {
+    /// Mean over the seeds that finished.
+    pub mean: Option<f64>,
+    /// Seed-to-seed standard deviation.
+    pub spread: Option<f64>,
+    /// The paired error against the reference (absolute for Φ, relative to |the reference's
+    /// mean| for ⟨δ⟩ and D).
+    pub error: Option<PairedError>,
+}
+
+/// One row of the study: a setting, what its seeds measured, its errors against its knob's
+/// reference.
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
     /// The knob turned.
     pub knob: Knob,
     /// The setting, as the table says it.
     pub setting: String,
-    /// The seed.
-    pub seed: u64,
-    /// What the protocol run measured.
-    pub measured: Measured,
-    /// The head-on collision's restitution at this dt (the dt rows).
+    /// Its runs, one per seed.
+    pub runs: Vec<Measured>,
+    /// Mean CPU time of its runs that finished, s.
+    pub cpu_s: Option<f64>,
+    /// The head-on collision's restitution at this dt (the dt rows; deterministic).
     pub restitution: Option<f64>,
     /// |e − e_ref|.
     pub restitution_error: Option<f64>,
-    /// |Φ − Φ_ref|.
-    pub phi_error: Option<f64>,
-    /// |⟨δ⟩ − ⟨δ⟩_ref| / |⟨δ⟩_ref|.
-    pub dilation_error: Option<f64>,
-    /// |D − D_ref| / |D_ref|.
-    pub dilatancy_error: Option<f64>,
+    /// Φ_1(P_max).
+    pub phi: Observable,
+    /// ⟨δ⟩, m.
+    pub dilation: Observable,
+    /// D.
+    pub dilatancy: Observable,
+}
+
+impl Row {
+    /// Whether every run of the row was refused.
+    fn refused(&self) -> Option<&str> {
+        self.runs
+            .iter()
+            .all(|m| m.refused.is_some())
+            .then(|| self.runs.first().and_then(|m| m.refused.as_deref()))
+            .flatten()
+    }
 }
 
 /// The statistics of one system size over its seeds.
@@ -194,7 +235,7 @@ pub struct SizeRow {
     pub runs: usize,
     /// Runs that could not run (a pack that did not place, an unstable run).
     pub refused: usize,
-    /// Their total wall time, s.
+    /// Their total CPU time, s.
     pub cpu_s: f64,
     /// Mean D.
     pub dilatancy_mean: f64,
@@ -209,12 +250,14 @@ pub struct SizeRow {
 /// The whole study.
 #[derive(Debug, Clone, Serialize)]
 pub struct Study {
-    /// dt, tolerance and skin rows.
+    /// dt, tolerance, load-dt and skin rows.
     pub rows: Vec<Row>,
     /// One row per system size.
     pub sizes: Vec<SizeRow>,
     /// The seed-to-seed spread at the base size: Φ (absolute), ⟨δ⟩ and D (relative).
     pub floor: Option<[f64; 3]>,
+    /// The cheapest way to each target uncertainty.
+    pub budgets: Vec<Budget>,
     /// The files written.
     pub files: Vec<PathBuf>,
 }
@@ -267,31 +310,38 @@ struct Grid {
     dt: &'static [f64],
     /// Kinetic energy per grain, m g d, loose to tight.
     tolerance: &'static [f64],
+    /// Margins of dt from the load (the fixed dt is this knob's reference).
+    load_margin: &'static [f64],
     /// Verlet skin, d.
     skin: &'static [f64],
     /// Disks per size.
     grains: &'static [usize],
-    /// Seeds of each size.
+    /// The seeds every setting runs (K realizations, shared: the errors are paired).
     seeds: &'static [u64],
 }
 
+/// The full study: 15 values × 12 seeds, about 100 CPU-minutes (an hour with `--jobs 2` on 2
+/// cores, from the one-seed study's run times); 12 pairs resolve an error of about 0.8 of the
+/// seed-to-seed spread (2 √(2/12)).
 const FULL: Grid = Grid {
     dt: &[10.0, 20.0, 50.0, 100.0, 200.0],
     tolerance: &[1e-6, 1e-7, 1e-8, 1e-9, 1e-10],
+    load_margin: &[1.0, 2.0],
     skin: &[0.1, 0.3, 1.0],
     grains: &[50, 100, 200],
-    seeds: &[1, 2, 3],
+    seeds: &[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12],
 };
 
 const QUICK: Grid = Grid {
     dt: &[20.0, 50.0],
     tolerance: &[1e-7, 1e-9],
+    load_margin: &[2.0],
     skin: &[0.1, 0.3],
     grains: &[10, 20],
     seeds: &[1, 2],
 };
 
-/// The settings of a study.
+/// The settings of a study: every knob's values, each at every seed.
 fn settings(quick: bool) -> Vec<Setting> {
     let base = Setting {
         knob: Knob::Dt,
@@ -299,49 +349,66 @@ fn settings(quick: bool) -> Vec<Setting> {
         dt_fraction: 1.0 / 50.0,
         tolerance_mgd: 1e-9,
         skin: 0.3,
+        load_margin: None,
         grains: if quick { 20 } else { 100 },
         seed: 1,
     };
     let grid = if quick { &QUICK } else { &FULL };
-    let (dts, tols, skins, sizes, seeds) =
-        (grid.dt, grid.tolerance, grid.skin, grid.grains, grid.seeds);
-    let mut out = Vec::new();
-    for &d in dts {
-        out.push(Setting {
+    let mut values = Vec::new();
+    for &d in grid.dt {
+        values.push(Setting {
             knob: Knob::Dt,
             label: format!("1/{d}"),
             dt_fraction: 1.0 / d,
             ..base.clone()
         });
     }
-    for &t in tols {
-        out.push(Setting {
+    for &t in grid.tolerance {
+        values.push(Setting {
             knob: Knob::Tolerance,
             label: format!("{t:.0e}"),
             tolerance_mgd: t,
             ..base.clone()
         });
     }
-    for &s in skins {
-        out.push(Setting {
+    // The reference first: the fixed dt.
+    values.push(Setting {
+        knob: Knob::LoadDt,
+        label: "fixed".into(),
+        ..base.clone()
+    });
+    for &m in grid.load_margin {
+        values.push(Setting {
+            knob: Knob::LoadDt,
+            label: format!("{m}"),
+            load_margin: Some(m),
+            ..base.clone()
+        });
+    }
+    for &s in grid.skin {
+        values.push(Setting {
             knob: Knob::Skin,
             label: format!("{s}"),
             skin: s,
             ..base.clone()
         });
     }
-    for &g in sizes {
-        for &seed in seeds {
-            out.push(Setting {
-                knob: Knob::Grains,
-                label: format!("{g}"),
-                grains: g,
-                seed,
-                ..base.clone()
-            });
-        }
+    for &g in grid.grains {
+        values.push(Setting {
+            knob: Knob::Grains,
+            label: format!("{g}"),
+            grains: g,
+            ..base.clone()
+        });
     }
-    out
+    values
+        .into_iter()
+        .flat_map(|v| {
+            grid.seeds
+                .iter()
+                .map(move |&seed| Setting { seed, ..v.clone() })
+        })
+        .collect()
 }
 
 /// Run one setting, or read what an earlier study measured for it (runs/ID.json).
@@ -387,14 +454,16 @@ fn run_protocol(
         protocol.spec.training.control,
     )
     .map_err(daq_error(id))?;
-    let started = Instant::now();
+    // The thread's CPU time: what the run costs, whatever else the machine runs (`--jobs`, other
+    // work); the engine runs on one thread here.
+    let clock = shearcell_daq::clock::Clock::start(1);
     let run = shearcell_daq::run::executor::execute(&protocol, &mut rig, &mut log);
-    let wall_s = started.elapsed().as_secs_f64();
+    let cpu_s = clock.elapsed_s();
     log.finish()
         .map_err(|e| daq_error(id)(shearcell_daq::DaqError::from(e)))?;
     if let Err(e) = run {
         // An unstable run is a result of the study, not its failure.
-        return Ok(Measured::refused(id, wall_s, e.to_string()));
+        return Ok(Measured::refused(id, cpu_s, e.to_string()));
     }
     shearcell_daq::output::commit(&path).map_err(daq_error(id))?;
     let loaded = shearcell_analysis::load_run(&path, None).map_err(|source| StudyError::Load {
@@ -405,7 +474,7 @@ fn run_protocol(
     let shear = r.shear.as_ref();
     Ok(Measured {
         id: id.to_string(),
-        wall_s,
+        cpu_s,
         phi_max: r.phi_at_max.iter().find(|(n, _)| *n == 1).map(|(_, p)| *p),
         mean_dilation_m: shear.map(|s| s.mean_dilation_m),
         dilatancy: shear.map(|s| s.phi_before / s.phi_sheared - 1.0),
@@ -414,7 +483,7 @@ fn run_protocol(
 }
 
 /// The restitution of a head-on collision of two unit disks at unit speed, the demo's contact
-/// law, dt = `dt_fraction` × the collision time; and the wall time it took.
+/// law, dt = `dt_fraction` × the collision time; and the time it took.
 fn restitution(dt_fraction: f64) -> Result<(f64, f64)> {
     let text = format!(
         "cell = {{ width = 20.0, height = 20.0 }}\n[grains]\nkind = \"list\"\n\
@@ -484,24 +553,37 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
             run: id.to_string(),
         })
     };
-    let mut rows = Vec::new();
+    // One row per (knob, value), its seeds in order.
+    let mut rows: Vec<Row> = Vec::new();
     for s in settings.iter().filter(|s| s.knob != Knob::Grains) {
-        let (e, _) = if s.knob == Knob::Dt {
-            let (e, t) = restitution(s.dt_fraction)?;
-            (Some(e), t)
+        let m = lookup(&s.id())?;
+        if let Some(r) = rows
+            .iter_mut()
+            .find(|r| r.knob == s.knob && r.setting == s.label)
+        {
+            r.runs.push(m);
+            continue;
+        }
+        let restitution = if s.knob == Knob::Dt {
+            Some(restitution(s.dt_fraction)?.0)
         } else {
-            (None, 0.0)
+            None
+        };
+        let none = Observable {
+            mean: None,
+            spread: None,
+            error: None,
         };
         rows.push(Row {
             knob: s.knob,
             setting: s.label.clone(),
-            seed: s.seed,
-            measured: lookup(&s.id())?,
-            restitution: e,
+            runs: vec![m],
+            cpu_s: None,
+            restitution,
             restitution_error: None,
-            phi_error: None,
-            dilation_error: None,
-            dilatancy_error: None,
+            phi: none,
+            dilation: none,
+            dilatancy: none,
         });
     }
     fill_errors(&mut rows);
@@ -515,32 +597,68 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
         rows,
         sizes,
         floor,
+        budgets: Vec::new(),
         files: Vec::new(),
     };
     write(&mut study, out)?;
     Ok(study)
 }
 
-/// Each row's errors against its knob's reference: the finest dt and tolerance, the default
-/// skin.
+/// Each row's statistics over its seeds, and its errors against its knob's reference: the
+/// finest dt and tolerance, the fixed dt, the default skin.
 fn fill_errors(rows: &mut [Row]) {
-    for knob in [Knob::Dt, Knob::Tolerance, Knob::Skin] {
+    type Pick = fn(&Measured) -> Option<f64>;
+    let picks: [Pick; 3] = [|m| m.phi_max, |m| m.mean_dilation_m, |m| m.dilatancy];
+    for r in rows.iter_mut() {
+        let ok: Vec<&Measured> = r.runs.iter().filter(|m| m.refused.is_none()).collect();
+        r.cpu_s =
+            (!ok.is_empty()).then(|| ok.iter().map(|m| m.cpu_s).sum::<f64>() / ok.len() as f64);
+        for (k, pick) in picks.iter().enumerate() {
+            let v: Vec<f64> = ok.iter().filter_map(|m| pick(m)).collect();
+            let o = Observable {
+                mean: (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64),
+                spread: (v.len() > 1).then(|| spread(&v)),
+                error: None,
+            };
+            match k {
+                0 => r.phi = o,
+                1 => r.dilation = o,
+                _ => r.dilatancy = o,
+            }
+        }
+    }
+    for knob in [Knob::Dt, Knob::Tolerance, Knob::LoadDt, Knob::Skin] {
         let reference = match knob {
             Knob::Skin => rows.iter().find(|r| r.knob == knob && r.setting == "0.3"),
+            Knob::LoadDt => rows.iter().find(|r| r.knob == knob && r.setting == "fixed"),
             // The settings are listed coarse to fine.
             _ => rows.iter().rev().find(|r| r.knob == knob),
         }
         .cloned();
         let Some(reference) = reference else { continue };
-        let m0 = &reference.measured;
         for r in rows.iter_mut().filter(|r| r.knob == knob) {
-            let m = &r.measured;
-            let abs = |a: Option<f64>, b: Option<f64>| Some((a? - b?).abs());
-            let rel = |a: Option<f64>, b: Option<f64>| Some((a? - b?).abs() / b?.abs());
-            r.restitution_error = abs(r.restitution, reference.restitution);
-            r.phi_error = abs(m.phi_max, m0.phi_max);
-            r.dilation_error = rel(m.mean_dilation_m, m0.mean_dilation_m);
-            r.dilatancy_error = rel(m.dilatancy, m0.dilatancy);
+            r.restitution_error = r
+                .restitution
+                .zip(reference.restitution)
+                .map(|(a, b)| (a - b).abs());
+            for (k, pick) in picks.iter().enumerate() {
+                // Pairs by seed (every row holds its runs in the grid's seed order), where both
+                // runs finished.
+                let pairs: Vec<(f64, f64)> = r
+                    .runs
+                    .iter()
+                    .zip(&reference.runs)
+                    .filter_map(|(m, twin)| Some((pick(m)?, pick(twin)?)))
+                    .collect();
+                let (scale, target) = match k {
+                    0 => (Some(1.0), &mut r.phi),
+                    1 => (reference.dilation.mean.map(f64::abs), &mut r.dilation),
+                    _ => (reference.dilatancy.mean.map(f64::abs), &mut r.dilatancy),
+                };
+                target.error = scale
+                    .filter(|s| *s > 0.0)
+                    .and_then(|s| PairedError::from_pairs(&pairs, s));
+            }
         }
     }
 }
@@ -569,7 +687,7 @@ fn size_rows(
         let delta: Vec<f64> = ok.iter().filter_map(|m| m.mean_dilation_m).collect();
         let phi: Vec<f64> = ok.iter().filter_map(|m| m.phi_max).collect();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-        let cpu_s: f64 = ms.iter().map(|m| m.wall_s).sum();
+        let cpu_s: f64 = ms.iter().map(|m| m.cpu_s).sum();
         let se = spread(&d) / (d.len() as f64).sqrt();
         out.push(SizeRow {
             grains: g,
@@ -596,73 +714,237 @@ fn fmt(v: Option<f64>, digits: usize) -> String {
     }
 }
 
-/// accuracy.md, accuracy.csv, accuracy.json and the plots.
+/// An error as the table says it: `ref`, `0`, `3.1e-3 ± 8.0e-4`, or `< 4.2e-3` (not resolved).
+fn error_cell(e: Option<PairedError>, reference: bool) -> String {
+    if reference {
+        return "ref".into();
+    }
+    match e.map(|e| e.reading()) {
+        None => "-".into(),
+        Some(Reading::Zero) => "0".into(),
+        Some(Reading::Resolved { value, se }) => format!("{value:.1e} ± {se:.0e}"),
+        Some(Reading::Below(b)) if b.is_finite() => format!("< {b:.1e}"),
+        Some(Reading::Below(_)) => "not resolved".into(),
+    }
+}
+
+/// Whether `r` is its knob's reference.
+fn is_reference(rows: &[Row], r: &Row) -> bool {
+    match r.knob {
+        Knob::Skin => r.setting == "0.3",
+        Knob::LoadDt => r.setting == "fixed",
+        Knob::Grains => false,
+        k => rows
+            .iter()
+            .rev()
+            .find(|x| x.knob == k)
+            .is_some_and(|x| x.setting == r.setting),
+    }
+}
+
+/// The targets the budget table answers: D relative to its magnitude, Φ_1(P_max) absolute.
+const D_TARGETS: [f64; 3] = [0.3, 0.1, 0.03];
+const PHI_TARGETS: [f64; 3] = [1e-3, 3e-4, 1e-4];
+
+/// One way to reach a target: a setting at R realizations.
+#[derive(Debug, Clone, Serialize)]
+pub struct Budget {
+    /// D (relative) or Φ_1(P_max).
+    pub observable: &'static str,
+    /// The standard uncertainty asked for.
+    pub target: f64,
+    /// The cheapest setting, as `knob = value`.
+    pub setting: String,
+    /// The systematic error it was charged (the most its paired error allows).
+    pub bias: f64,
+    /// Realizations.
+    pub realizations: u64,
+    /// Their CPU time, s.
+    pub cpu_s: f64,
+}
+
+/// For each target, the setting that reaches it at the least CPU time: R realizations of
+/// spread s reach √(b² + s²/R) ≤ u with b the setting's systematic error at most (0 for the
+/// sizes, whose D differs by physics, not by discretisation: docs/results/convergence).
+fn budgets(study: &Study) -> Vec<Budget> {
+    let mut out = Vec::new();
+    type Pick = fn(&Row) -> &Observable;
+    let observables: [(&'static str, Pick, &[f64]); 2] = [
+        ("D (relative)", |r: &Row| &r.dilatancy, &D_TARGETS),
+        ("Φ_1(P_max)", |r: &Row| &r.phi, &PHI_TARGETS),
+    ];
+    for (name, pick, targets) in observables {
+        let relative = name.starts_with('D');
+        for &u in targets {
+            let mut best: Option<Budget> = None;
+            let mut consider =
+                |setting: String, bias: f64, spread: f64, run_cpu_s: f64, scale: f64| {
+                    let Some(r) = realizations_for(u, bias, spread / scale) else {
+                        return;
+                    };
+                    let cpu_s = r as f64 * run_cpu_s;
+                    if best.as_ref().is_none_or(|b| cpu_s < b.cpu_s) {
+                        best = Some(Budget {
+                            observable: name,
+                            target: u,
+                            setting,
+                            bias,
+                            realizations: r,
+                            cpu_s,
+                        });
+                    }
+                };
+            for r in study.rows.iter().filter(|r| r.refused().is_none()) {
+                let o = pick(r);
+                let (Some(spread), Some(run_cpu_s), Some(mean)) = (o.spread, r.cpu_s, o.mean)
+                else {
+                    continue;
+                };
+                let bias = if is_reference(&study.rows, r) {
+                    0.0
+                } else {
+                    match o.error {
+                        Some(e) => e.at_most(),
+                        None => continue,
+                    }
+                };
+                let scale = if relative { mean.abs() } else { 1.0 };
+                consider(
+                    format!("{} = {}", r.knob.name(), r.setting),
+                    bias,
+                    spread,
+                    run_cpu_s,
+                    scale,
+                );
+            }
+            for s in &study.sizes {
+                // The sizes' spread of D is relative already.
+                let (spread, scale) = (if relative { s.spread[2] } else { s.spread[0] }, 1.0);
+                if s.runs > s.refused && spread.is_finite() {
+                    let run_cpu_s = s.cpu_s / s.runs as f64;
+                    consider(
+                        format!("{} disks per size", s.grains),
+                        0.0,
+                        spread,
+                        run_cpu_s,
+                        scale,
+                    );
+                }
+            }
+            if let Some(b) = best {
+                out.push(b);
+            }
+        }
+    }
+    out
+}
+
+/// accuracy.md, accuracy.csv (a row per setting), accuracy_runs.csv (a row per run),
+/// accuracy.json and the plots.
 fn write(study: &mut Study, out: &Path) -> Result<()> {
-    let mut md = String::from(
+    let seeds = study.rows.first().map_or(0, |r| r.runs.len());
+    let mut md = format!(
         "# What accuracy costs\n\n`shearcell study accuracy`: study/base-scene.toml (200 disks) and the demo campaign's protocol \
          (one training cycle to P_max = 100 m g/d, then the shear at P_w = 5), one knob turned at a \
-         time; errors against the knob's finest setting (the skin's: the default 0.3). \
-         Restitution: the head-on collision of two disks at unit speed.\n\n\
-         | knob | setting | wall [s] | e | \\|Δe\\| | Φ_1(P_max) | \\|ΔΦ\\| | ⟨δ⟩ [m] | \\|Δ⟨δ⟩\\|/⟨δ⟩ | D | \\|ΔD\\|/D |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         time, every setting at the same {seeds} seeds. Errors are mean paired differences against the \
+         knob's reference (the finest dt and tolerance, the fixed dt, the default skin 0.3) with their \
+         standard error over the seeds; one below twice its standard error is not resolved and is \
+         given as an upper bound, `< bound`. Restitution: the head-on collision of two disks at \
+         unit speed (deterministic: one run). CPU time: the mean of a run, on its thread (`--jobs` and other work do not inflate it).\n\n\
+         | knob | setting | runs | CPU [s] | e | \\|Δe\\| | Φ_1(P_max) | \\|ΔΦ\\| | ⟨δ⟩ [m] | \\|Δ⟨δ⟩\\|/⟨δ⟩ | D | \\|ΔD\\|/D |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut csv = String::from(
-        "knob,setting,seed,id,wall_s,restitution,restitution_error,phi_max,phi_error,mean_dilation_m,dilation_error,dilatancy,dilatancy_error,refused\n",
+        "knob,setting,runs,refused,cpu_s,restitution,restitution_error,\
+         phi_max,phi_spread,phi_error,phi_error_se,\
+         mean_dilation_m,dilation_spread_m,dilation_error,dilation_error_se,\
+         dilatancy,dilatancy_spread,dilatancy_error,dilatancy_error_se\n",
     );
+    let mut runs_csv =
+        String::from("knob,setting,id,cpu_s,phi_max,mean_dilation_m,dilatancy,refused\n");
+    let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
     for r in &study.rows {
-        let m = &r.measured;
-        if let Some(why) = &m.refused {
+        let reference = is_reference(&study.rows, r);
+        let refused = r.runs.iter().filter(|m| m.refused.is_some()).count();
+        if let Some(why) = r.refused() {
             md.push_str(&format!(
-                "| {} | {} | - | {} | - | refused: {} | | | | | |\n",
+                "| {} | {} | {} | - | {} | - | refused: {} | | | | | |\n",
                 r.knob.name(),
                 r.setting,
+                r.runs.len(),
                 fmt(r.restitution, 4),
                 why.replace('|', "/")
             ));
         } else {
             md.push_str(&format!(
-                "| {} | {} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                 r.knob.name(),
                 r.setting,
-                m.wall_s,
+                r.runs.len() - refused,
+                if refused > 0 {
+                    format!(" ({refused} refused)")
+                } else {
+                    String::new()
+                },
+                r.cpu_s.map_or("-".into(), |w| format!("{w:.1}")),
                 fmt(r.restitution, 4),
-                fmt(r.restitution_error, 1),
-                fmt(m.phi_max, 5),
-                fmt(r.phi_error, 1),
-                fmt(m.mean_dilation_m, 3),
-                fmt(r.dilation_error, 1),
-                fmt(m.dilatancy, 3),
-                fmt(r.dilatancy_error, 1),
+                if reference && r.knob == Knob::Dt {
+                    "ref".into()
+                } else {
+                    fmt(r.restitution_error, 1)
+                },
+                fmt(r.phi.mean, 5),
+                error_cell(r.phi.error, reference),
+                fmt(r.dilation.mean, 3),
+                error_cell(r.dilation.error, reference),
+                fmt(r.dilatancy.mean, 3),
+                error_cell(r.dilatancy.error, reference),
             ));
         }
-        let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+        let e = |x: &Observable| (o(x.error.map(|e| e.mean)), o(x.error.map(|e| e.se)));
+        let (pe, pse) = e(&r.phi);
+        let (de, dse) = e(&r.dilation);
+        let (ke, kse) = e(&r.dilatancy);
         csv.push_str(&format!(
-            "{:?},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
+            "{:?},{},{},{refused},{},{},{},{},{},{pe},{pse},{},{},{de},{dse},{},{},{ke},{kse}\n",
             r.knob,
             r.setting,
-            r.seed,
-            m.id,
-            m.wall_s,
+            r.runs.len(),
+            o(r.cpu_s),
             o(r.restitution),
             o(r.restitution_error),
-            o(m.phi_max),
-            o(r.phi_error),
-            o(m.mean_dilation_m),
-            o(r.dilation_error),
-            o(m.dilatancy),
-            o(r.dilatancy_error),
-            m.refused.clone().unwrap_or_default().replace('"', "'")
+            o(r.phi.mean),
+            o(r.phi.spread),
+            o(r.dilation.mean),
+            o(r.dilation.spread),
+            o(r.dilatancy.mean),
+            o(r.dilatancy.spread),
         ));
+        for m in &r.runs {
+            runs_csv.push_str(&format!(
+                "{:?},{},{},{},{},{},{},\"{}\"\n",
+                r.knob,
+                r.setting,
+                m.id,
+                m.cpu_s,
+                o(m.phi_max),
+                o(m.mean_dilation_m),
+                o(m.dilatancy),
+                m.refused.clone().unwrap_or_default().replace('"', "'")
+            ));
+        }
     }
     if let Some([phi, delta, d]) = study.floor {
         md.push_str(&format!(
-            "\nSeed-to-seed spread at the base size (the floor below which an error is a different \
-             realization, not a discretisation error): Φ_1(P_max) {phi:.1e}, ⟨δ⟩ {delta:.1e} \
-             (relative), D {d:.1e} (relative).\n"
+            "\nSeed-to-seed spread at the base size: Φ_1(P_max) {phi:.1e}, ⟨δ⟩ {delta:.1e} \
+             (relative), D {d:.1e} (relative). A paired error is resolved only where the setting \
+             moves the mean by about {:.1} spreads or more ({seeds} seeds: 2 √(2/{seeds}), the \
+             pairs' own spread being up to √2 of the seeds' once the runs decorrelate).\n",
+            2.0 * (2.0 / seeds.max(1) as f64).sqrt()
         ));
     }
     md.push_str(
-        "\n| disks per size | runs (seeds) | refused | wall [s] | D (mean) | se(D) | se(D) for 1 CPU-hour |\n\
+        "\n| disks per size | runs (seeds) | refused | CPU [s] | D (mean) | se(D) | se(D) for 1 CPU-hour |\n\
          |---|---|---|---|---|---|---|\n",
     );
     for s in &study.sizes {
@@ -677,6 +959,31 @@ fn write(study: &mut Study, out: &Path) -> Result<()> {
             s.dilatancy_se_per_cpu_hour
         ));
     }
+    study.budgets = budgets(study);
+    md.push_str(
+        "\n## What a target uncertainty costs\n\nFor each target standard uncertainty, the setting \
+         that reaches it at the least CPU time: R realizations with √(b² + s²/R) ≤ target, b the \
+         most systematic error the setting's paired error allows (its value + 2 se, or its bound), s \
+         its seed-to-seed spread. Sizes are charged no systematic error: theirs is physics \
+         (finite size), not discretisation.\n\n\
+         | observable | target | cheapest setting | b charged | realizations | CPU [s] |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    for b in &study.budgets {
+        md.push_str(&format!(
+            "| {} | {:.0e} | {} | {} | {} | {:.0} |\n",
+            b.observable,
+            b.target,
+            b.setting,
+            if b.bias == 0.0 {
+                "0".into()
+            } else {
+                format!("{:.1e}", b.bias)
+            },
+            b.realizations,
+            b.cpu_s
+        ));
+    }
     md.push_str(
         "\nPrecision: the engine computes in f64 only (no single-precision build to compare).\n",
     );
@@ -685,48 +992,82 @@ fn write(study: &mut Study, out: &Path) -> Result<()> {
     let files = [
         (out.join("accuracy.md"), md),
         (out.join("accuracy.csv"), csv),
+        (out.join("accuracy_runs.csv"), runs_csv),
         (json_path, json),
     ];
     for (path, text) in &files {
         std::fs::write(path, text).map_err(write_error(path))?;
         study.files.push(path.clone());
     }
+    type PickError = fn(&Row) -> Option<PairedError>;
     for (name, y, pick, floor) in [
         (
             "accuracy",
             "|ΔD| / D",
-            (|r: &Row| r.dilatancy_error) as fn(&Row) -> Option<f64>,
+            (|r: &Row| r.dilatancy.error) as PickError,
             study.floor.map(|f| f[2]),
         ),
         (
             "accuracy_phi",
             "|ΔΦ_1(P_max)|",
-            |r: &Row| r.phi_error,
+            |r: &Row| r.phi.error,
             study.floor.map(|f| f[0]),
         ),
-        (
-            "accuracy_restitution",
-            "|Δe| (head-on collision)",
-            |r: &Row| r.restitution_error,
-            None,
-        ),
     ] {
-        let series: Vec<TradeoffSeries> = [Knob::Dt, Knob::Tolerance, Knob::Skin]
-            .iter()
-            .map(|&k| TradeoffSeries {
-                label: k.name().to_string(),
-                points: study
-                    .rows
-                    .iter()
-                    .filter(|r| r.knob == k && r.measured.refused.is_none())
-                    .filter_map(|r| Some((r.measured.wall_s, pick(r)?, r.setting.clone())))
-                    .collect(),
-            })
-            .filter(|s: &TradeoffSeries| !s.points.is_empty())
-            .collect();
+        let series = tradeoff_series(study, |r| pick(r).map(|e| e.reading()));
         let plots = write_tradeoff_plot(&series, floor, y, out, name)
             .map_err(|message| StudyError::Plot { name, message })?;
         study.files.extend(plots);
     }
+    // The restitution is deterministic: every nonzero error is resolved.
+    let series = tradeoff_series(study, |r| {
+        r.restitution_error.map(|e| {
+            if e == 0.0 {
+                Reading::Zero
+            } else {
+                Reading::Resolved { value: e, se: 0.0 }
+            }
+        })
+    });
+    let name = "accuracy_restitution";
+    let plots = write_tradeoff_plot(&series, None, "|Δe| (head-on collision)", out, name)
+        .map_err(|message| StudyError::Plot { name, message })?;
+    study.files.extend(plots);
     Ok(())
+}
+
+/// Each knob's (CPU time, error) points for the trade-off plots; the references and exact
+/// zeros are left out (a log axis cannot show 0).
+fn tradeoff_series(
+    study: &Study,
+    reading: impl Fn(&Row) -> Option<Reading>,
+) -> Vec<TradeoffSeries> {
+    [Knob::Dt, Knob::Tolerance, Knob::LoadDt, Knob::Skin]
+        .iter()
+        .map(|&k| TradeoffSeries {
+            label: k.name().to_string(),
+            points: study
+                .rows
+                .iter()
+                .filter(|r| r.knob == k && r.refused().is_none() && !is_reference(&study.rows, r))
+                .filter_map(|r| {
+                    let cpu_s = r.cpu_s?;
+                    let (error, se, resolved) = match reading(r)? {
+                        Reading::Zero => return None,
+                        Reading::Resolved { value, se } => (value, se, true),
+                        Reading::Below(b) if b.is_finite() => (b, 0.0, false),
+                        Reading::Below(_) => return None,
+                    };
+                    Some(TradeoffPoint {
+                        cpu_s,
+                        error,
+                        se,
+                        resolved,
+                        label: r.setting.clone(),
+                    })
+                })
+                .collect(),
+        })
+        .filter(|s| !s.points.is_empty())
+        .collect()
 }

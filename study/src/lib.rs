@@ -8,5 +8,6 @@
 pub mod accuracy;
 pub mod convergence;
 pub mod error;
+pub mod paired;
 
 pub use error::{Result, StudyError};

@@ -3,8 +3,8 @@
 //! training cycle 1, the compression to P_w and a fraction of the shear, on the calling thread,
 //! each timed on the thread's CPU clock. [`super::cost`] projects the campaign from them.
 
+use crate::clock::Clock;
 use std::path::Path;
-use std::time::Instant;
 
 use super::cost::UnitCosts;
 use super::{task, Campaign};
@@ -93,46 +93,6 @@ struct Timed {
     time_units: f64,
     /// Whether it ran to its end within the budget.
     completed: bool,
-}
-
-/// CPU time of the calling thread, s, and the clock's name; the wall clock where Linux's
-/// per-thread scheduler statistics are missing.
-struct Clock {
-    wall: Instant,
-    thread_cpu: Option<f64>,
-}
-
-fn thread_cpu_s() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
-}
-
-impl Clock {
-    /// A clock for an engine of `threads` force-loop threads: the thread's CPU clock counts one
-    /// thread only, so more than one are timed on the wall clock.
-    fn start(threads: usize) -> Clock {
-        Clock {
-            wall: Instant::now(),
-            thread_cpu: if threads > 1 { None } else { thread_cpu_s() },
-        }
-    }
-
-    /// Seconds since `start`, on the thread's CPU clock if it has one.
-    fn elapsed_s(&self) -> f64 {
-        match (self.thread_cpu, thread_cpu_s()) {
-            (Some(a), Some(b)) => b - a,
-            _ => self.wall.elapsed().as_secs_f64(),
-        }
-    }
-
-    fn name(threads: usize) -> &'static str {
-        if threads <= 1 && thread_cpu_s().is_some() {
-            "thread-cpu"
-        } else {
-            "wall"
-        }
-    }
 }
 
 /// The process's peak resident set (VmHWM of /proc/self/status), bytes.
