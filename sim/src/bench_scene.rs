@@ -179,3 +179,101 @@ pub fn without_friction(world: &World) -> Result<World> {
     w.recompute_forces()?;
     Ok(w)
 }
+
+/// What one effect costs on a pack: its step time with the effect as the scene has it, and
+/// with the effect switched (off where the scene has it, on where it does not).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EffectCost {
+    /// The effect.
+    pub effect: &'static str,
+    /// Whether the scene has it.
+    pub present: bool,
+    /// ns per particle-step of the pack as it is (median of its segments).
+    pub as_is_ns: f64,
+    /// ns per particle-step with the effect switched.
+    pub switched_ns: f64,
+}
+
+impl EffectCost {
+    /// What the effect costs, as a fraction of the step without it: (with − without)/without.
+    pub fn cost_fraction(&self) -> f64 {
+        let (with, without) = if self.present {
+            (self.as_is_ns, self.switched_ns)
+        } else {
+            (self.switched_ns, self.as_is_ns)
+        };
+        with / without - 1.0
+    }
+}
+
+/// `world`'s pack with one effect switched: friction (with rotation, which needs it: the
+/// springs, spins and torques dropped, μ = 0), rotation alone, gravity, or damping (rate 0.5
+/// where the scene has none).
+fn switched(world: &World, effect: &str) -> Result<World> {
+    if effect == "friction and rotation" {
+        return without_friction(world);
+    }
+    let mut s = world.snapshot();
+    let e = &mut s.config.effects;
+    match effect {
+        "rotation" => {
+            e.rotation = false;
+            let p = &mut s.state.particles;
+            p.omega = Vec::new();
+            p.torque = Vec::new();
+            p.inv_inertia = Vec::new();
+        }
+        "gravity" => e.gravity = e.gravity.xor(Some([0.0, -1.0])),
+        "damping" => {
+            e.damping = e.damping.xor(Some(crate::effects::damping::DampingRates {
+                rate: 0.5,
+                angular_rate: 0.5,
+            }));
+        }
+        _ => {}
+    }
+    let mut w = World::restore(s)?;
+    w.recompute_forces()?;
+    Ok(w)
+}
+
+/// What each switchable effect costs on `world`'s pack (friction with rotation, rotation alone,
+/// gravity, damping): `segments` runs of `steps` steps of the pack as it is and of the switched
+/// pack, alternated, so that a drift of the machine's speed falls on both alike; medians.
+/// Friction and rotation are only switched off (a frictionless pack has no μ to switch on).
+/// Walls, the piston and the periodic boundary are not flags but geometry: their cost is their
+/// particles', which the per-particle time counts.
+pub fn effect_costs(world: &World, steps: u64, segments: usize) -> Result<Vec<EffectCost>> {
+    let e = world.config().effects;
+    let candidates = [
+        ("friction and rotation", e.friction),
+        ("rotation", e.rotation),
+        ("gravity", e.gravity.is_some()),
+        ("damping", e.damping.is_some()),
+    ];
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut out = Vec::new();
+    for (effect, present) in candidates {
+        if !present && matches!(effect, "friction and rotation" | "rotation") {
+            continue;
+        }
+        let mut as_is = World::restore(world.snapshot())?;
+        as_is.recompute_forces()?;
+        let mut other = switched(world, effect)?;
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for _ in 0..segments.max(1) {
+            a.push(time_steps(&mut as_is, steps, 1)?.ns_per_particle_step);
+            b.push(time_steps(&mut other, steps, 1)?.ns_per_particle_step);
+        }
+        out.push(EffectCost {
+            effect,
+            present,
+            as_is_ns: median(a),
+            switched_ns: median(b),
+        });
+    }
+    Ok(out)
+}

@@ -13,7 +13,9 @@
 //! standard error ([`crate::paired`]): a DEM pack is chaotic, so one run per setting measures
 //! the realization, not the setting. An error below twice its standard error is reported as
 //! an upper bound. The report ends with what the user asks: for a target uncertainty of D and
-//! of Φ_1(P_max), which setting and how many realizations reach it at the least CPU time.
+//! of Φ_1(P_max), which setting and how many realizations reach it at the least CPU time; and
+//! with what each effect (friction, rotation, gravity, damping) costs per step on the LAMMPS
+//! peer scene and on the base scene.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -258,6 +260,8 @@ pub struct Study {
     pub floor: Option<[f64; 3]>,
     /// The cheapest way to each target uncertainty.
     pub budgets: Vec<Budget>,
+    /// What each effect costs per step, on the peer scene and on the base scene.
+    pub effects: Vec<EffectRow>,
     /// The files written.
     pub files: Vec<PathBuf>,
 }
@@ -593,11 +597,13 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
         .iter()
         .find(|s| s.grains == base_grains)
         .map(|s| s.spread);
+    let effects = effect_rows(&settings, out, options.quick)?;
     let mut study = Study {
         rows,
         sizes,
         floor,
         budgets: Vec::new(),
+        effects,
         files: Vec::new(),
     };
     write(&mut study, out)?;
@@ -740,6 +746,76 @@ fn is_reference(rows: &[Row], r: &Row) -> bool {
             .find(|x| x.knob == k)
             .is_some_and(|x| x.setting == r.setting),
     }
+}
+
+/// What one effect costs per step on one scene.
+#[derive(Debug, Clone, Serialize)]
+pub struct EffectRow {
+    /// The scene.
+    pub scene: String,
+    /// The effect.
+    pub effect: &'static str,
+    /// Whether the scene has it.
+    pub present: bool,
+    /// ns per particle-step of the scene as it is.
+    pub as_is_ns: f64,
+    /// With the effect switched (off where present, on where absent).
+    pub switched_ns: f64,
+    /// (with − without)/without.
+    pub cost_fraction: f64,
+}
+
+/// The effect costs on the peer scene (settled once and cached under `out`) and on the base
+/// scene (settled under its piston): full, the paper-size peer pack; quick, small packs.
+fn effect_rows(settings: &[Setting], out: &Path, quick: bool) -> Result<Vec<EffectRow>> {
+    use shearcell_sim::bench_scene;
+    let engine = |scene: &str| {
+        let scene = scene.to_string();
+        move |source| StudyError::Effects {
+            scene: scene.clone(),
+            source: Box::new(source),
+        }
+    };
+    let (per_species, steps, segments) = if quick { (50, 100, 3) } else { (2000, 2000, 5) };
+    let peer_name = format!("peer ({} disks)", 2 * per_species);
+    let cache = out.join(format!("peer-settled-{}.snap", 2 * per_species));
+    eprintln!("study: effect costs on the {peer_name} scene…");
+    let peer =
+        bench_scene::settled_world(per_species, 1, Some(&cache)).map_err(engine(&peer_name))?;
+    let mut rows = Vec::new();
+    let mut push = |scene: &str, costs: Vec<bench_scene::EffectCost>| {
+        for c in costs {
+            rows.push(EffectRow {
+                scene: scene.to_string(),
+                effect: c.effect,
+                present: c.present,
+                as_is_ns: c.as_is_ns,
+                switched_ns: c.switched_ns,
+                cost_fraction: c.cost_fraction(),
+            });
+        }
+    };
+    push(
+        &peer_name,
+        bench_scene::effect_costs(&peer, steps, segments).map_err(engine(&peer_name))?,
+    );
+    if let Some(base) = settings.iter().find(|s| s.knob == Knob::Dt) {
+        let base = Setting {
+            dt_fraction: 1.0 / 50.0,
+            ..base.clone()
+        };
+        let name = format!("base ({} disks)", 2 * base.grains);
+        eprintln!("study: effect costs on the {name} scene…");
+        let scene = Scene::from_spec(base.scene()?).map_err(engine(&name))?;
+        let mut world = World::new(&scene).map_err(engine(&name))?;
+        world.relax(1e-8, 1.0, 100.0).map_err(engine(&name))?;
+        let steps = steps * per_species as u64 / (2 * base.grains as u64).max(1);
+        push(
+            &name,
+            bench_scene::effect_costs(&world, steps.max(100), segments).map_err(engine(&name))?,
+        );
+    }
+    Ok(rows)
 }
 
 /// The targets the budget table answers: D relative to its magnitude, Φ_1(P_max) absolute.
@@ -982,6 +1058,26 @@ fn write(study: &mut Study, out: &Path) -> Result<()> {
             },
             b.realizations,
             b.cpu_s
+        ));
+    }
+    md.push_str(
+        "\n## What each effect costs\n\nThe step on the same pack with one effect switched (off \
+         where the scene has it, on where not), alternated segment by segment with the pack as it \
+         is; medians, wall clock, ns per particle-step. An absent effect is not computed at all: \
+         its cost is what switching it on adds. Walls, the piston and the periodic boundary are \
+         geometry, counted in the particles.\n\n\
+         | scene | effect | in the scene | as is [ns] | switched [ns] | the effect costs |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    for e in &study.effects {
+        md.push_str(&format!(
+            "| {} | {} | {} | {:.1} | {:.1} | {:+.0}% of the step without it |\n",
+            e.scene,
+            e.effect,
+            if e.present { "yes" } else { "no" },
+            e.as_is_ns,
+            e.switched_ns,
+            100.0 * e.cost_fraction
         ));
     }
     md.push_str(

@@ -83,6 +83,14 @@ pub enum StudyError {
         /// What the engine said.
         source: Box<SimError>,
     },
+    /// A scene of the effect-cost table could not be built, settled or stepped.
+    #[error("effect costs on the {scene} scene")]
+    Effects {
+        /// Which scene.
+        scene: String,
+        /// What the engine said.
+        source: Box<SimError>,
+    },
     /// The disks of the head-on collision were still together after 5 time units.
     #[error("head-on collision at dt = {dt_fraction} t_c: the disks never separated")]
     NeverSeparated {

@@ -2,7 +2,8 @@
 //! time (bit for bit: the engine's neighbour lists are exact for any skin, so its paired errors
 //! read 0), the restitution is physical and its error shrinks with dt, a dt change has a paired
 //! error with a standard error, the load-adaptive dt runs, the size table has its statistics
-//! and each target uncertainty its cheapest setting.
+//! and each target uncertainty its cheapest setting; each switchable effect is timed on both
+//! scenes.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -63,6 +64,12 @@ fn the_quick_study_writes_its_tables_and_plots_and_the_skin_changes_nothing() {
     let base = study.sizes.iter().find(|s| s.grains == 20).unwrap();
     assert_eq!((base.runs, base.refused), (2, 0));
     assert!(base.dilatancy_se.is_finite() && base.dilatancy_se > 0.0);
+    // The effect costs: four switchable effects on each of the two scenes.
+    assert_eq!(study.effects.len(), 8, "{:?}", study.effects);
+    assert!(study
+        .effects
+        .iter()
+        .all(|e| e.as_is_ns > 0.0 && e.switched_ns > 0.0 && e.cost_fraction.is_finite()));
     // Each target has its cheapest setting, and the table says it.
     assert!(!study.budgets.is_empty());
     let md = std::fs::read_to_string(dir.path().join("accuracy.md")).unwrap();
