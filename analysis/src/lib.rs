@@ -24,4 +24,4 @@ pub mod tradeoff;
 pub use error::{AnalysisError, Result};
 pub use pipeline::{analyze, Analysis};
 pub use run::{RecordedRun, RunBuilder};
-pub use runs::{analyze_logs, find_logs, load_run, Analyzed, LoadError, Loaded};
+pub use runs::{analyze_logs, find_logs, load_logs, load_run, Analyzed, LoadError, Loaded};

@@ -57,12 +57,18 @@ pub struct Analyzed {
     /// The runs, in the logs' order.
     pub runs: Vec<RecordedRun>,
     /// Each log that ends early, and why (analysed as far as it goes).
-    pub truncated: Vec<(PathBuf, String)>,
+    pub truncated: Truncated,
 }
 
-/// Load every log under `paths` ([`find_logs`]) and analyse them together; `window_s`
-/// overrides each protocol's averaging window.
-pub fn analyze_logs(paths: &[PathBuf], window_s: Option<[f64; 2]>) -> Result<Analyzed, LoadError> {
+/// Each log that ends early, and why (it is read as far as it goes).
+pub type Truncated = Vec<(PathBuf, String)>;
+
+/// The runs of every log under `paths` ([`find_logs`]), in order, with the logs that end early;
+/// `window_s` overrides each protocol's averaging window.
+pub fn load_logs(
+    paths: &[PathBuf],
+    window_s: Option<[f64; 2]>,
+) -> Result<(Vec<RecordedRun>, Truncated), LoadError> {
     let logs = find_logs(paths).map_err(LoadError::Search)?;
     if logs.is_empty() {
         return Err(LoadError::NoLogs {
@@ -78,6 +84,13 @@ pub fn analyze_logs(paths: &[PathBuf], window_s: Option<[f64; 2]>) -> Result<Ana
         }
         runs.push(loaded.run);
     }
+    Ok((runs, truncated))
+}
+
+/// Load every log under `paths` ([`load_logs`]) and analyse them together; `window_s`
+/// overrides each protocol's averaging window.
+pub fn analyze_logs(paths: &[PathBuf], window_s: Option<[f64; 2]>) -> Result<Analyzed, LoadError> {
+    let (runs, truncated) = load_logs(paths, window_s)?;
     let analysis = crate::analyze(&runs);
     if analysis.training.is_empty() && analysis.shear.is_empty() {
         return Err(LoadError::NothingToAnalyse { runs: runs.len() });

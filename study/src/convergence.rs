@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use shearcell_analysis::bootstrap::Options;
 use shearcell_analysis::convergence::{self, Convergence, Quantity, Size, Value, PAPER_DISKS};
 use shearcell_analysis::laws::families;
-use shearcell_analysis::{find_logs, load_run, LoadError};
+use shearcell_analysis::load_logs;
 
 use crate::error::{Result, StudyError};
 
@@ -55,30 +55,16 @@ pub struct Report {
 
 /// Read one size's campaign folder.
 fn load(input: &Input) -> Result<Size> {
-    let load_error = |path: &Path, e: LoadError| StudyError::Campaign {
-        path: path.to_path_buf(),
-        source: Box::new(e),
-    };
-    let logs = find_logs(std::slice::from_ref(&input.dir))
-        .map_err(|e| load_error(&input.dir, LoadError::Search(e)))?;
-    if logs.is_empty() {
-        return Err(load_error(
-            &input.dir,
-            LoadError::NoLogs {
-                paths: input.dir.display().to_string(),
-            },
-        ));
-    }
-    let mut runs = Vec::with_capacity(logs.len());
-    for log in &logs {
-        let loaded = load_run(log, None).map_err(|e| load_error(log, e))?;
-        if let Some(why) = loaded.truncated {
-            eprintln!(
-                "warning: {}: {why}; analysed as far as it goes",
-                log.display()
-            );
-        }
-        runs.push(loaded.run);
+    let (runs, truncated) =
+        load_logs(std::slice::from_ref(&input.dir), None).map_err(|e| StudyError::Campaign {
+            path: input.dir.clone(),
+            source: Box::new(e),
+        })?;
+    for (log, why) in truncated {
+        eprintln!(
+            "warning: {}: {why}; analysed as far as it goes",
+            log.display()
+        );
     }
     Ok(Size {
         disks: input.disks,
