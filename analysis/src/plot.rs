@@ -796,6 +796,38 @@ pub struct TradeoffPoint {
     pub label: String,
 }
 
+/// A legend drawn in `strip`, a band above a chart, clear of its data: each entry's mark in its
+/// colour and its label, left to right, wrapping to a new line at the strip's width.
+fn legend_strip<DB: DrawingBackend>(
+    strip: &DrawingArea<DB, Shift>,
+    entries: &[(String, RGBColor, &str)],
+) -> PlotResult {
+    let (mut x, mut y) = (20, 10);
+    for (label, c, mark) in entries {
+        let width = 40 + 11 * label.chars().count() as i32;
+        if x + width > SIZE.0 as i32 - 20 {
+            x = 20;
+            y += 32;
+        }
+        strip
+            .draw(&Text::new(
+                mark.to_string(),
+                (x, y),
+                ("sans-serif", LABEL).into_font().color(c),
+            ))
+            .map_err(err)?;
+        strip
+            .draw(&Text::new(
+                label.clone(),
+                (x + 30, y),
+                ("sans-serif", LABEL),
+            ))
+            .map_err(err)?;
+        x += width;
+    }
+    Ok(())
+}
+
 /// Error against CPU time on log axes, as NAME.svg and NAME.png in `dir`: one series per knob,
 /// resolved errors as dots with ± se bars, unresolved ones as ▽ at their upper bound, the
 /// knob's Pareto front through its resolved points (each knob's errors are against its own
@@ -856,29 +888,7 @@ fn tradeoff<DB: DrawingBackend>(
     if floor.is_some() {
         entries.push(("seed-to-seed spread".into(), RGBColor(127, 127, 127), "- -"));
     }
-    let (mut x, mut y) = (20, 10);
-    for (label, c, mark) in &entries {
-        let width = 40 + 11 * label.chars().count() as i32;
-        if x + width > SIZE.0 as i32 - 20 {
-            x = 20;
-            y += 32;
-        }
-        strip
-            .draw(&Text::new(
-                mark.to_string(),
-                (x, y),
-                ("sans-serif", LABEL).into_font().color(c),
-            ))
-            .map_err(err)?;
-        strip
-            .draw(&Text::new(
-                label.clone(),
-                (x + 30, y),
-                ("sans-serif", LABEL),
-            ))
-            .map_err(err)?;
-        x += width;
-    }
+    legend_strip(&strip, &entries)?;
     let mut chart = ChartBuilder::on(&body)
         .caption("error against CPU time", ("sans-serif", CAPTION))
         .margin(20)
@@ -1023,23 +1033,12 @@ fn convergence<DB: DrawingBackend>(
     }
     // The legend, once, in a strip above the panels.
     if let Some(first) = all_series.first() {
-        let mut x = 20;
-        for s in first {
-            strip
-                .draw(&Rectangle::new([(x, 18), (x + 14, 32)], s.color.filled()))
-                .map_err(err)?;
-            strip
-                .draw(&Text::new(
-                    s.label.clone(),
-                    (x + 20, 14),
-                    ("sans-serif", LABEL),
-                ))
-                .map_err(err)?;
-            x += 30 + 11 * s.label.chars().count() as i32;
-        }
-        strip
-            .draw(&Text::new("--- paper", (x, 14), ("sans-serif", LABEL)))
-            .map_err(err)?;
+        let mut entries: Vec<(String, RGBColor, &str)> = first
+            .iter()
+            .map(|s| (s.label.clone(), s.color, "■"))
+            .collect();
+        entries.push(("paper".into(), BLACK, "- -"));
+        legend_strip(&strip, &entries)?;
     }
     for ((panel, q), series) in panels.iter().zip(Quantity::ALL).zip(&all_series) {
         let cycles = c.rows.iter().map(|r| f64::from(r.cycles));

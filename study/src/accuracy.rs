@@ -18,7 +18,6 @@
 //! peer scene and on the base scene.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use shearcell_analysis::plot::{write_tradeoff_plot, TradeoffPoint, TradeoffSeries};
@@ -218,7 +217,7 @@ pub struct Row {
 }
 
 impl Row {
-    /// Whether every run of the row was refused.
+    /// Why the row could not run, where every one of its runs was refused (the first's reason).
     fn refused(&self) -> Option<&str> {
         self.runs
             .iter()
@@ -487,8 +486,8 @@ fn run_protocol(
 }
 
 /// The restitution of a head-on collision of two unit disks at unit speed, the demo's contact
-/// law, dt = `dt_fraction` × the collision time; and the time it took.
-fn restitution(dt_fraction: f64) -> Result<(f64, f64)> {
+/// law, dt = `dt_fraction` × the collision time.
+fn restitution(dt_fraction: f64) -> Result<f64> {
     let text = format!(
         "cell = {{ width = 20.0, height = 20.0 }}\n[grains]\nkind = \"list\"\n\
          disks = [ {{ x = 8.9, y = 10.0, vx = 0.5 }}, {{ x = 10.1, y = 10.0, vx = -0.5 }} ]\n\
@@ -500,7 +499,6 @@ fn restitution(dt_fraction: f64) -> Result<(f64, f64)> {
     };
     let scene = Scene::from_toml(&text, "collision").map_err(engine)?;
     let mut w = World::new(&scene).map_err(engine)?;
-    let started = Instant::now();
     let gap = |w: &World| {
         let p = &w.state().particles;
         p.x[1] - p.x[0] - 1.0
@@ -514,7 +512,7 @@ fn restitution(dt_fraction: f64) -> Result<(f64, f64)> {
         }
     }
     let p = &w.state().particles;
-    Ok((p.vx[1] - p.vx[0], started.elapsed().as_secs_f64()))
+    Ok(p.vx[1] - p.vx[0])
 }
 
 fn spread(values: &[f64]) -> f64 {
@@ -569,7 +567,7 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
             continue;
         }
         let restitution = if s.knob == Knob::Dt {
-            Some(restitution(s.dt_fraction)?.0)
+            Some(restitution(s.dt_fraction)?)
         } else {
             None
         };
@@ -634,13 +632,10 @@ fn fill_errors(rows: &mut [Row]) {
         }
     }
     for knob in [Knob::Dt, Knob::Tolerance, Knob::LoadDt, Knob::Skin] {
-        let reference = match knob {
-            Knob::Skin => rows.iter().find(|r| r.knob == knob && r.setting == "0.3"),
-            Knob::LoadDt => rows.iter().find(|r| r.knob == knob && r.setting == "fixed"),
-            // The settings are listed coarse to fine.
-            _ => rows.iter().rev().find(|r| r.knob == knob),
-        }
-        .cloned();
+        let reference = rows
+            .iter()
+            .find(|r| r.knob == knob && is_reference(rows, r))
+            .cloned();
         let Some(reference) = reference else { continue };
         for r in rows.iter_mut().filter(|r| r.knob == knob) {
             r.restitution_error = r
@@ -734,7 +729,8 @@ fn error_cell(e: Option<PairedError>, reference: bool) -> String {
     }
 }
 
-/// Whether `r` is its knob's reference.
+/// Whether `r` is its knob's reference: the default skin, the fixed dt, or the last (finest)
+/// value of dt and tolerance, which are listed coarse to fine.
 fn is_reference(rows: &[Row], r: &Row) -> bool {
     match r.knob {
         Knob::Skin => r.setting == "0.3",
