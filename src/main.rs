@@ -822,11 +822,13 @@ fn bench_step(
         || bench_scene::default_cache(grains_per_species),
         Path::to_path_buf,
     );
-    eprintln!(
-        "settling the peer pack ({} grains; cached at {})…",
-        2 * grains_per_species,
-        cache.display()
-    );
+    if !cache.exists() {
+        eprintln!(
+            "settling the peer pack ({} grains; cached at {})…",
+            2 * grains_per_species,
+            cache.display()
+        );
+    }
     let mut world = bench_scene::settled_world(grains_per_species, threads, Some(&cache))?;
     let o = world.observe();
     println!(

@@ -190,20 +190,26 @@ pub struct EffectCost {
     pub present: bool,
     /// ns per particle-step of the pack as it is (median of its segments).
     pub as_is_ns: f64,
-    /// ns per particle-step with the effect switched.
+    /// ns per particle-step with the effect switched (median of its segments).
     pub switched_ns: f64,
+    /// What the effect costs, as a fraction of the step without it, (with − without)/without,
+    /// from each pair of adjacent segments: the median and the quartiles over the pairs (the
+    /// quartiles say how much of it is the machine's noise).
+    pub cost_fraction: [f64; 3],
 }
 
 impl EffectCost {
-    /// What the effect costs, as a fraction of the step without it: (with − without)/without.
+    /// The median cost fraction, (with − without)/without.
     pub fn cost_fraction(&self) -> f64 {
-        let (with, without) = if self.present {
-            (self.as_is_ns, self.switched_ns)
-        } else {
-            (self.switched_ns, self.as_is_ns)
-        };
-        with / without - 1.0
+        self.cost_fraction[1]
     }
+}
+
+/// The median and the quartiles of `v` (not empty).
+fn quartiles(mut v: Vec<f64>) -> [f64; 3] {
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    [at(0.25), at(0.5), at(0.75)]
 }
 
 /// `world`'s pack with one effect switched: friction (with rotation, which needs it: the
@@ -239,10 +245,15 @@ fn switched(world: &World, effect: &str) -> Result<World> {
 
 /// What each switchable effect costs on `world`'s pack (friction with rotation, rotation alone,
 /// gravity, damping): `segments` runs of `steps` steps of the pack as it is and of the switched
-/// pack, alternated, so that a drift of the machine's speed falls on both alike; medians.
-/// Friction and rotation are only switched off (a frictionless pack has no μ to switch on).
-/// Walls, the piston and the periodic boundary are not flags but geometry: their cost is their
-/// particles', which the per-particle time counts.
+/// pack, alternated, so that a drift of the machine's speed falls on both alike.
+///
+/// The pack is held still (dt = 0): every stage does its full work, on the same contacts in
+/// every segment and in both worlds. Stepping it instead would measure the pack's response
+/// too: a pack that loses its weight or its friction opens and closes contacts, and the step's
+/// cost follows the contacts, not the effect's own arithmetic. Friction and rotation are only
+/// switched off (a frictionless pack has no μ to switch on). Walls, the piston and the periodic
+/// boundary are not flags but geometry: their cost is their particles', which the per-particle
+/// time counts.
 pub fn effect_costs(world: &World, steps: u64, segments: usize) -> Result<Vec<EffectCost>> {
     let e = world.config().effects;
     let candidates = [
@@ -251,28 +262,37 @@ pub fn effect_costs(world: &World, steps: u64, segments: usize) -> Result<Vec<Ef
         ("gravity", e.gravity.is_some()),
         ("damping", e.damping.is_some()),
     ];
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
+    let mut still = world.snapshot();
+    still.config.timestep.dt = 0.0;
+    still.config.dt_from_load = None;
+    let still = World::restore(still)?;
     let mut out = Vec::new();
     for (effect, present) in candidates {
         if !present && matches!(effect, "friction and rotation" | "rotation") {
             continue;
         }
-        let mut as_is = World::restore(world.snapshot())?;
+        let mut as_is = World::restore(still.snapshot())?;
         as_is.recompute_forces()?;
-        let mut other = switched(world, effect)?;
-        let (mut a, mut b) = (Vec::new(), Vec::new());
+        let mut other = switched(&still, effect)?;
+        let (mut a, mut b, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
         for _ in 0..segments.max(1) {
-            a.push(time_steps(&mut as_is, steps, 1)?.ns_per_particle_step);
-            b.push(time_steps(&mut other, steps, 1)?.ns_per_particle_step);
+            let t_as_is = time_steps(&mut as_is, steps, 1)?.ns_per_particle_step;
+            let t_other = time_steps(&mut other, steps, 1)?.ns_per_particle_step;
+            let (with, without) = if present {
+                (t_as_is, t_other)
+            } else {
+                (t_other, t_as_is)
+            };
+            a.push(t_as_is);
+            b.push(t_other);
+            pairs.push(with / without - 1.0);
         }
         out.push(EffectCost {
             effect,
             present,
-            as_is_ns: median(a),
-            switched_ns: median(b),
+            as_is_ns: quartiles(a)[1],
+            switched_ns: quartiles(b)[1],
+            cost_fraction: quartiles(pairs),
         });
     }
     Ok(out)

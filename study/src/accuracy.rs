@@ -257,6 +257,8 @@ pub struct Study {
     pub sizes: Vec<SizeRow>,
     /// The seed-to-seed spread at the base size: Φ (absolute), ⟨δ⟩ and D (relative).
     pub floor: Option<[f64; 3]>,
+    /// The base setting's first run (every knob's row that holds it is the base on that knob).
+    pub base_id: String,
     /// The cheapest way to each target uncertainty.
     pub budgets: Vec<Budget>,
     /// What each effect costs per step, on the peer scene and on the base scene.
@@ -344,9 +346,11 @@ const QUICK: Grid = Grid {
     seeds: &[1, 2],
 };
 
-/// The settings of a study: every knob's values, each at every seed.
-fn settings(quick: bool) -> Vec<Setting> {
-    let base = Setting {
+/// The base setting, at the first seed: the defaults (dt = t_c/50, 1e-9 m g d, skin 0.3, the
+/// fixed dt) on the base size.
+fn base_setting(quick: bool) -> Setting {
+    let grid = if quick { &QUICK } else { &FULL };
+    Setting {
         knob: Knob::Dt,
         label: String::new(),
         dt_fraction: 1.0 / 50.0,
@@ -354,8 +358,13 @@ fn settings(quick: bool) -> Vec<Setting> {
         skin: 0.3,
         load_margin: None,
         grains: if quick { 20 } else { 100 },
-        seed: 1,
-    };
+        seed: grid.seeds[0],
+    }
+}
+
+/// The settings of a study: every knob's values, each at every seed.
+fn settings(quick: bool) -> Vec<Setting> {
+    let base = base_setting(quick);
     let grid = if quick { &QUICK } else { &FULL };
     let mut values = Vec::new();
     for &d in grid.dt {
@@ -590,16 +599,17 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
     }
     fill_errors(&mut rows);
     let sizes = size_rows(&settings, &lookup)?;
-    let base_grains = if options.quick { 20 } else { 100 };
+    let base = base_setting(options.quick);
     let floor = sizes
         .iter()
-        .find(|s| s.grains == base_grains)
+        .find(|s| s.grains == base.grains)
         .map(|s| s.spread);
     let effects = effect_rows(&settings, out, options.quick)?;
     let mut study = Study {
         rows,
         sizes,
         floor,
+        base_id: base.id(),
         budgets: Vec::new(),
         effects,
         files: Vec::new(),
@@ -757,8 +767,10 @@ pub struct EffectRow {
     pub as_is_ns: f64,
     /// With the effect switched (off where present, on where absent).
     pub switched_ns: f64,
-    /// (with − without)/without.
+    /// (with − without)/without: the median over adjacent pairs of segments.
     pub cost_fraction: f64,
+    /// Its quartiles over the pairs: the machine's noise.
+    pub cost_fraction_quartiles: [f64; 2],
 }
 
 /// The effect costs on the peer scene (settled once and cached under `out`) and on the base
@@ -772,7 +784,11 @@ fn effect_rows(settings: &[Setting], out: &Path, quick: bool) -> Result<Vec<Effe
             source: Box::new(source),
         }
     };
-    let (per_species, steps, segments) = if quick { (50, 100, 3) } else { (2000, 2000, 5) };
+    let (per_species, steps, segments) = if quick {
+        (50, 100, 3)
+    } else {
+        (2000, 2000, 11)
+    };
     let peer_name = format!("peer ({} disks)", 2 * per_species);
     let cache = out.join(format!("peer-settled-{}.snap", 2 * per_species));
     eprintln!("study: effect costs on the {peer_name} scene…");
@@ -788,6 +804,7 @@ fn effect_rows(settings: &[Setting], out: &Path, quick: bool) -> Result<Vec<Effe
                 as_is_ns: c.as_is_ns,
                 switched_ns: c.switched_ns,
                 cost_fraction: c.cost_fraction(),
+                cost_fraction_quartiles: [c.cost_fraction[0], c.cost_fraction[2]],
             });
         }
     };
@@ -818,16 +835,12 @@ fn effect_rows(settings: &[Setting], out: &Path, quick: bool) -> Result<Vec<Effe
 const D_TARGETS: [f64; 3] = [0.3, 0.1, 0.03];
 const PHI_TARGETS: [f64; 3] = [1e-3, 3e-4, 1e-4];
 
-/// One way to reach a target: a setting at R realizations.
+/// A setting at R realizations, and what they cost.
 #[derive(Debug, Clone, Serialize)]
-pub struct Budget {
-    /// D (relative) or Φ_1(P_max).
-    pub observable: &'static str,
-    /// The standard uncertainty asked for.
-    pub target: f64,
-    /// The cheapest setting, as `knob = value`.
+pub struct Plan {
+    /// The setting, as `knob = value`.
     pub setting: String,
-    /// The systematic error it was charged (the most its paired error allows).
+    /// The systematic error it was charged.
     pub bias: f64,
     /// Realizations.
     pub realizations: u64,
@@ -835,9 +848,32 @@ pub struct Budget {
     pub cpu_s: f64,
 }
 
+/// What a target uncertainty costs.
+#[derive(Debug, Clone, Serialize)]
+pub struct Budget {
+    /// D (relative) or Φ_1(P_max).
+    pub observable: &'static str,
+    /// The standard uncertainty asked for.
+    pub target: f64,
+    /// The cheapest setting whose systematic error, as far as the study bounds it, leaves room
+    /// for the target; None where every setting's bound exceeds it.
+    pub certified: Option<Plan>,
+    /// The smallest systematic error the study can certify for any setting.
+    pub least_bias: f64,
+    /// The cheapest setting if systematic errors are left out (what statistics alone cost; a
+    /// lower bound where nothing is certified).
+    pub statistics_only: Option<Plan>,
+}
+
 /// For each target, the setting that reaches it at the least CPU time: R realizations of
-/// spread s reach √(b² + s²/R) ≤ u with b the setting's systematic error at most (0 for the
-/// sizes, whose D differs by physics, not by discretisation: docs/results/convergence).
+/// spread s reach √(b² + s²/R) ≤ u with b the setting's systematic error at most.
+///
+/// b is charged against the finest value of every knob, in quadrature: the setting's own knob's
+/// paired error (its value + 2 se, or its bound), and on each other knob the base setting's
+/// (every setting is the base but for one knob, so it shares the base's error there). A knob's
+/// reference is charged 0 on its own knob only: the finest tolerance still runs at the base dt.
+/// The sizes are charged the base's errors and nothing for their size: theirs is physics
+/// (finite size, docs/results/convergence), not discretisation.
 fn budgets(study: &Study) -> Vec<Budget> {
     let mut out = Vec::new();
     type Pick = fn(&Row) -> &Observable;
@@ -845,67 +881,87 @@ fn budgets(study: &Study) -> Vec<Budget> {
         ("D (relative)", |r: &Row| &r.dilatancy, &D_TARGETS),
         ("Φ_1(P_max)", |r: &Row| &r.phi, &PHI_TARGETS),
     ];
+    let rows = &study.rows;
     for (name, pick, targets) in observables {
         let relative = name.starts_with('D');
-        for &u in targets {
-            let mut best: Option<Budget> = None;
-            let mut consider =
-                |setting: String, bias: f64, spread: f64, run_cpu_s: f64, scale: f64| {
-                    let Some(r) = realizations_for(u, bias, spread / scale) else {
-                        return;
-                    };
-                    let cpu_s = r as f64 * run_cpu_s;
-                    if best.as_ref().is_none_or(|b| cpu_s < b.cpu_s) {
-                        best = Some(Budget {
-                            observable: name,
-                            target: u,
-                            setting,
-                            bias,
-                            realizations: r,
-                            cpu_s,
-                        });
-                    }
-                };
-            for r in study.rows.iter().filter(|r| r.refused().is_none()) {
-                let o = pick(r);
-                let (Some(spread), Some(run_cpu_s), Some(mean)) = (o.spread, r.cpu_s, o.mean)
-                else {
-                    continue;
-                };
-                let bias = if is_reference(&study.rows, r) {
-                    0.0
-                } else {
-                    match o.error {
-                        Some(e) => e.at_most(),
-                        None => continue,
-                    }
-                };
-                let scale = if relative { mean.abs() } else { 1.0 };
-                consider(
-                    format!("{} = {}", r.knob.name(), r.setting),
-                    bias,
+        let own_bias = |r: &Row| -> f64 {
+            if is_reference(rows, r) {
+                0.0
+            } else {
+                pick(r).error.map_or(f64::INFINITY, |e| e.at_most())
+            }
+        };
+        // The base setting's systematic error on each knob the study turns (unknown: infinite).
+        let base_bias: Vec<(Knob, f64)> = [Knob::Dt, Knob::Tolerance, Knob::LoadDt, Knob::Skin]
+            .into_iter()
+            .filter(|&k| rows.iter().any(|r| r.knob == k))
+            .map(|k| {
+                let b = rows
+                    .iter()
+                    .find(|r| r.knob == k && r.runs.first().is_some_and(|m| m.id == study.base_id))
+                    .map_or(f64::INFINITY, own_bias);
+                (k, b)
+            })
+            .collect();
+        let elsewhere = |knob: Option<Knob>| -> f64 {
+            base_bias
+                .iter()
+                .filter(|(k, _)| Some(*k) != knob)
+                .map(|(_, b)| b * b)
+                .sum()
+        };
+        // (setting, b, spread, CPU s of a run), every candidate.
+        let mut candidates: Vec<(String, f64, f64, f64)> = Vec::new();
+        for r in rows.iter().filter(|r| r.refused().is_none()) {
+            let o = pick(r);
+            let (Some(spread), Some(run_cpu_s), Some(mean)) = (o.spread, r.cpu_s, o.mean) else {
+                continue;
+            };
+            let scale = if relative { mean.abs() } else { 1.0 };
+            let bias = (own_bias(r).powi(2) + elsewhere(Some(r.knob))).sqrt();
+            candidates.push((
+                format!("{} = {}", r.knob.name(), r.setting),
+                bias,
+                spread / scale,
+                run_cpu_s,
+            ));
+        }
+        for s in &study.sizes {
+            // The sizes' spread of D is relative already.
+            let spread = if relative { s.spread[2] } else { s.spread[0] };
+            if s.runs > s.refused && spread.is_finite() {
+                candidates.push((
+                    format!("{} disks per size", s.grains),
+                    elsewhere(None).sqrt(),
                     spread,
-                    run_cpu_s,
-                    scale,
-                );
+                    s.cpu_s / s.runs as f64,
+                ));
             }
-            for s in &study.sizes {
-                // The sizes' spread of D is relative already.
-                let (spread, scale) = (if relative { s.spread[2] } else { s.spread[0] }, 1.0);
-                if s.runs > s.refused && spread.is_finite() {
-                    let run_cpu_s = s.cpu_s / s.runs as f64;
-                    consider(
-                        format!("{} disks per size", s.grains),
-                        0.0,
-                        spread,
-                        run_cpu_s,
-                        scale,
-                    );
-                }
-            }
-            if let Some(b) = best {
-                out.push(b);
-            }
+        }
+        let least_bias = candidates.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
+        for &u in targets {
+            let cheapest = |charged: &dyn Fn(f64) -> f64| -> Option<Plan> {
+                candidates
+                    .iter()
+                    .filter_map(|(setting, bias, spread, run_cpu_s)| {
+                        let b = charged(*bias);
+                        let r = realizations_for(u, b, *spread)?;
+                        Some(Plan {
+                            setting: setting.clone(),
+                            bias: b,
+                            realizations: r,
+                            cpu_s: r as f64 * run_cpu_s,
+                        })
+                    })
+                    .min_by(|a, b| a.cpu_s.total_cmp(&b.cpu_s))
+            };
+            out.push(Budget {
+                observable: name,
+                target: u,
+                certified: cheapest(&|b| b),
+                least_bias,
+                statistics_only: cheapest(&|_| 0.0),
+            });
         }
     }
     out
@@ -1034,46 +1090,75 @@ fn write(study: &mut Study, out: &Path) -> Result<()> {
     study.budgets = budgets(study);
     md.push_str(
         "\n## What a target uncertainty costs\n\nFor each target standard uncertainty, the setting \
-         that reaches it at the least CPU time: R realizations with √(b² + s²/R) ≤ target, b the \
-         most systematic error the setting's paired error allows (its value + 2 se, or its bound), s \
-         its seed-to-seed spread. Sizes are charged no systematic error: theirs is physics \
-         (finite size), not discretisation.\n\n\
-         | observable | target | cheapest setting | b charged | realizations | CPU [s] |\n\
-         |---|---|---|---|---|---|\n",
+         that reaches it at the least CPU time: R realizations with √(b² + s²/R) ≤ target, s the \
+         setting's seed-to-seed spread and b the most systematic error the study allows it, in \
+         quadrature over the knobs: its own knob's paired error (value + 2 se, or the bound), and \
+         on every other knob the base setting's, which it shares. A knob's reference is charged 0 \
+         on its own knob only. Sizes are charged the base's errors and nothing for their size \
+         (finite size is physics, not discretisation). Where no setting's b leaves room for the \
+         target, nothing is certified at this study's resolution; the last columns then give what \
+         statistics alone would cost (b left out), a lower bound.\n\n\
+         | observable | target | certified: cheapest setting | b charged | realizations | CPU [s] | smallest b of any setting | statistics alone: cheapest setting | realizations | CPU [s] |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
     );
+    let sci = |v: f64| {
+        if v == 0.0 {
+            "0".to_string()
+        } else if v.is_finite() {
+            format!("{v:.1e}")
+        } else {
+            "unknown".to_string()
+        }
+    };
     for b in &study.budgets {
+        let certified = b.certified.as_ref().map_or_else(
+            || "none | | | ".to_string(),
+            |p| {
+                format!(
+                    "{} | {} | {} | {:.0}",
+                    p.setting,
+                    sci(p.bias),
+                    p.realizations,
+                    p.cpu_s
+                )
+            },
+        );
+        let alone = b.statistics_only.as_ref().map_or_else(
+            || "- | | ".to_string(),
+            |p| format!("{} | {} | {:.0}", p.setting, p.realizations, p.cpu_s),
+        );
         md.push_str(&format!(
-            "| {} | {:.0e} | {} | {} | {} | {:.0} |\n",
+            "| {} | {:.0e} | {certified} | {} | {alone} |\n",
             b.observable,
             b.target,
-            b.setting,
-            if b.bias == 0.0 {
-                "0".into()
-            } else {
-                format!("{:.1e}", b.bias)
-            },
-            b.realizations,
-            b.cpu_s
+            sci(b.least_bias),
         ));
     }
     md.push_str(
         "\n## What each effect costs\n\nThe step on the same pack with one effect switched (off \
          where the scene has it, on where not), alternated segment by segment with the pack as it \
-         is; medians, wall clock, ns per particle-step. An absent effect is not computed at all: \
-         its cost is what switching it on adds. Walls, the piston and the periodic boundary are \
-         geometry, counted in the particles.\n\n\
-         | scene | effect | in the scene | as is [ns] | switched [ns] | the effect costs |\n\
+         is; wall clock, ns per particle-step, medians. The pack is held still (dt = 0), so every \
+         stage does its full work on the same contacts in both: what is timed is the effect's \
+         arithmetic, not the pack's response to losing it (a pack without its weight or its \
+         friction opens and closes contacts). The cost is (with − without)/without over each \
+         adjacent pair of segments: the median, and in brackets the quartiles, which are the \
+         machine's noise. An absent effect is not computed at all: its cost is what switching \
+         it on adds. Walls, the piston and the periodic boundary are geometry, counted in the \
+         particles.\n\n\
+         | scene | effect | in the scene | as is [ns] | switched [ns] | the effect costs [quartiles] |\n\
          |---|---|---|---|---|---|\n",
     );
     for e in &study.effects {
         md.push_str(&format!(
-            "| {} | {} | {} | {:.1} | {:.1} | {:+.0}% of the step without it |\n",
+            "| {} | {} | {} | {:.1} | {:.1} | {:+.1}% [{:+.1}, {:+.1}] |\n",
             e.scene,
             e.effect,
             if e.present { "yes" } else { "no" },
             e.as_is_ns,
             e.switched_ns,
-            100.0 * e.cost_fraction
+            100.0 * e.cost_fraction,
+            100.0 * e.cost_fraction_quartiles[0],
+            100.0 * e.cost_fraction_quartiles[1],
         ));
     }
     md.push_str(
@@ -1162,4 +1247,93 @@ fn tradeoff_series(
         })
         .filter(|s| !s.points.is_empty())
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A row of `knob` whose runs are `id` at two seeds, its Φ_1 with spread 1e-3 and `error`.
+    fn row(knob: Knob, setting: &str, id: &str, cpu_s: f64, error: Option<PairedError>) -> Row {
+        let run = |seed: u32| Measured {
+            id: format!("{id}-s{seed}"),
+            cpu_s,
+            phi_max: Some(0.82),
+            mean_dilation_m: None,
+            dilatancy: None,
+            refused: None,
+        };
+        let none = Observable {
+            mean: None,
+            spread: None,
+            error: None,
+        };
+        Row {
+            knob,
+            setting: setting.into(),
+            runs: vec![run(1), run(2)],
+            cpu_s: Some(cpu_s),
+            restitution: None,
+            restitution_error: None,
+            phi: Observable {
+                mean: Some(0.82),
+                spread: Some(1e-3),
+                error,
+            },
+            dilation: none,
+            dilatancy: none,
+        }
+    }
+
+    #[test]
+    fn a_budget_charges_a_setting_the_base_errors_of_the_knobs_it_does_not_turn() {
+        // The base (dt 1/50, tolerance 1e-9) carries a resolved dt error of 1e-3 ± 1e-4 (at most
+        // 1.2e-3) and a tolerance bound of 4e-4. The finest tolerance (the cheapest reference)
+        // still runs at dt 1/50, so it is charged 1.2e-3 and cannot reach a target of 1e-3; the
+        // finest dt is charged the base's tolerance bound, 4e-4, and is the one that can.
+        let dt_error = PairedError {
+            mean: 1e-3,
+            se: 1e-4,
+            pairs: 2,
+        };
+        let tolerance_bound = PairedError {
+            mean: 0.0,
+            se: 2e-4,
+            pairs: 2,
+        };
+        let study = Study {
+            rows: vec![
+                row(Knob::Dt, "1/50", "base", 10.0, Some(dt_error)),
+                row(Knob::Dt, "1/200", "fine-dt", 40.0, None),
+                row(Knob::Tolerance, "1e-9", "base", 10.0, Some(tolerance_bound)),
+                row(Knob::Tolerance, "1e-10", "fine-tolerance", 12.0, None),
+            ],
+            sizes: Vec::new(),
+            floor: None,
+            base_id: "base-s1".into(),
+            budgets: Vec::new(),
+            effects: Vec::new(),
+            files: Vec::new(),
+        };
+        let all = budgets(&study);
+        let phi: Vec<&Budget> = all
+            .iter()
+            .filter(|b| b.observable.starts_with('Φ'))
+            .collect();
+        let at_1e3 = phi.iter().find(|b| b.target == 1e-3).unwrap();
+        let certified = at_1e3.certified.as_ref().unwrap();
+        assert_eq!(certified.setting, "dt / t_c = 1/200");
+        assert!((certified.bias - 4e-4).abs() < 1e-12, "{certified:?}");
+        // R = ⌈s² / (u² − b²)⌉ = ⌈1e-6 / (1e-6 − 1.6e-7)⌉ = 2.
+        assert_eq!(certified.realizations, 2);
+        assert!((at_1e3.least_bias - 4e-4).abs() < 1e-12);
+        // Below the smallest bias nothing is certified; statistics alone pick the cheapest run.
+        let at_1e4 = phi.iter().find(|b| b.target == 1e-4).unwrap();
+        assert!(at_1e4.certified.is_none());
+        let alone = at_1e4.statistics_only.as_ref().unwrap();
+        assert_eq!(
+            (alone.setting.as_str(), alone.realizations),
+            ("dt / t_c = 1/50", 100)
+        );
+    }
 }

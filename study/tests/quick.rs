@@ -71,7 +71,15 @@ fn the_quick_study_writes_its_tables_and_plots_and_the_skin_changes_nothing() {
         .iter()
         .all(|e| e.as_is_ns > 0.0 && e.switched_ns > 0.0 && e.cost_fraction.is_finite()));
     // Each target has its cheapest setting, and the table says it.
-    assert!(!study.budgets.is_empty());
+    assert_eq!(study.budgets.len(), 6, "{:?}", study.budgets);
+    for b in &study.budgets {
+        // Statistics alone always find a setting; a certified one never charges less bias than
+        // the least the study can certify.
+        assert!(b.statistics_only.is_some(), "{b:?}");
+        if let Some(c) = &b.certified {
+            assert!(c.bias >= b.least_bias && c.bias < b.target, "{b:?}");
+        }
+    }
     let md = std::fs::read_to_string(dir.path().join("accuracy.md")).unwrap();
     assert!(md.contains("What a target uncertainty costs"), "{md}");
     let csv = std::fs::read_to_string(dir.path().join("accuracy.csv")).unwrap();
