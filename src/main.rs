@@ -848,12 +848,12 @@ fn bench_step(
     }
     let t = world.timers();
     println!(
-        "stages (s): integrate {:.3}, neighbours {:.3} ({} builds), contacts {:.3}, fields {:.3}",
-        t.integrate.as_secs_f64(),
+        "stages (s): grains {:.3}, walls {:.3}, neighbours {:.3} ({} builds), contacts {:.3}",
+        t.grains.as_secs_f64(),
+        t.walls.as_secs_f64(),
         t.neighbors.as_secs_f64(),
         world.neighbor_builds(),
         t.contacts.as_secs_f64(),
-        t.fields.as_secs_f64()
     );
     println!("ns_per_particle_step={:.3}", timing.ns_per_particle_step);
     Ok(())

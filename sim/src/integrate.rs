@@ -120,21 +120,30 @@ pub fn kick_drift(
     };
     let (fx, fy, inv_mass) = (&c.fx[..n], &c.fy[..n], &c.inv_mass[..n]);
     let (vx, vy, x, y) = (&mut c.vx[..n], &mut c.vy[..n], &mut c.x[..n], &mut c.y[..n]);
+    let (ref_x, ref_y) = (&ref_x[..n], &ref_y[..n]);
     let l = period_x.unwrap_or(f64::INFINITY);
+    let periodic = period_x.is_some();
     let mut moved = false;
+    // Written as selects, not jumps, so that the loop vectorises: it is a tenth of a step on one
+    // thread. The values are those of the branches they replace, bit for bit.
     for i in 0..n {
-        vx[i] += half * fx[i] * inv_mass[i];
-        vy[i] += half * fy[i] * inv_mass[i];
-        let mut xi = x[i] + dt * vx[i];
+        let vxi = vx[i] + half * fx[i] * inv_mass[i];
+        let vyi = vy[i] + half * fy[i] * inv_mass[i];
+        vx[i] = vxi;
+        vy[i] = vyi;
+        let drifted = x[i] + dt * vxi;
         // Wrap into [0, L) (never taken without a period: L = ∞).
-        if xi >= l {
-            xi -= l;
-        } else if xi < 0.0 && period_x.is_some() {
-            xi += l;
-        }
+        let xi = if drifted >= l {
+            drifted - l
+        } else if periodic && drifted < 0.0 {
+            drifted + l
+        } else {
+            drifted
+        };
         x[i] = xi;
-        y[i] += dt * vy[i];
-        moved |= displaced_beyond(xi - ref_x[i], y[i] - ref_y[i], l, limit2);
+        let yi = y[i] + dt * vyi;
+        y[i] = yi;
+        moved |= displaced_beyond(xi - ref_x[i], yi - ref_y[i], l, limit2);
     }
     for ((w, t), ii) in c.omega.iter_mut().zip(c.torque.iter()).zip(c.inv_inertia) {
         *w += half * t * ii;

@@ -175,12 +175,13 @@ impl Threads {
     }
 
     /// Add the other workers' contact forces into the particles' arrays, then run `work` on each
-    /// worker's grains (each worker sums the buffers over its own grains first).
-    pub fn with_forces_summed(
+    /// worker's grains (each worker sums the buffers over its own grains first); its results in
+    /// worker order.
+    pub fn with_forces_summed<R: Send>(
         &self,
         particles: &mut Particles,
-        work: impl Fn(&mut GrainChunk<'_>) + Sync + Send,
-    ) {
+        work: impl Fn(&mut GrainChunk<'_>) -> R + Sync + Send,
+    ) -> Vec<R> {
         let buffers = self.pool.as_ref().map_or(&[][..], |p| &p.buffers[..]);
         let n_grains = particles.n_grains;
         let n = particles.len();
@@ -200,8 +201,8 @@ impl Threads {
         self.map_chunks(particles, |mut c| {
             let first = c.first;
             add_buffers(buffers, first..first + c.len(), c.fx, c.fy, c.torque);
-            work(&mut c);
-        });
+            work(&mut c)
+        })
     }
 
     /// The contact force loop over the workers: worker 0 into `out`, workers 1.. into their

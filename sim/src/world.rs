@@ -19,32 +19,34 @@ use crate::walls;
 /// Wall-clock time spent in each stage of the step (rapier-style counters).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StageTimers {
-    /// Kicks and drifts of grains and walls, and the Verlet displacement check.
-    pub integrate: Duration,
+    /// The passes over the grains: kicks and drift with the Verlet displacement check, field
+    /// forces, the other workers' forces added in (in a step loop the pass ending one step and
+    /// the pass starting the next are one).
+    pub grains: Duration,
+    /// The walls: their advance and the glued particles placed, their load sums, the pistons.
+    pub walls: Duration,
     /// Neighbour-list rebuilds.
     pub neighbors: Duration,
     /// The contact force loop.
     pub contacts: Duration,
-    /// Reduction of worker buffers, gravity, damping, wall force sums.
-    pub fields: Duration,
 }
 
 /// The timer a stage counts in.
 #[derive(Debug, Clone, Copy)]
 enum Stage {
-    Integrate,
+    Grains,
+    Walls,
     Neighbors,
     Contacts,
-    Fields,
 }
 
 impl StageTimers {
     fn of(&mut self, stage: Stage) -> &mut Duration {
         match stage {
-            Stage::Integrate => &mut self.integrate,
+            Stage::Grains => &mut self.grains,
+            Stage::Walls => &mut self.walls,
             Stage::Neighbors => &mut self.neighbors,
             Stage::Contacts => &mut self.contacts,
-            Stage::Fields => &mut self.fields,
         }
     }
 }
@@ -117,36 +119,75 @@ impl World {
         Ok(())
     }
 
-    /// Advance `steps` timesteps. With worker threads the whole loop runs inside the pool, so
-    /// the serial stages run on a worker and no thread hand-off happens per step.
+    /// Advance `steps` timesteps: the steps of [`World::step`], with the pass that ends a step
+    /// (field forces and the grains' second half kick) fused with the pass that starts the next
+    /// (first half kick and drift), so a step makes two passes over the grains, and hands work
+    /// to the other threads twice, instead of three times. The grains see the same operations in
+    /// the same order: the run is bit-identical to `steps` calls of [`World::step`]. With worker
+    /// threads the whole loop runs inside the pool, so the serial stages run on a worker and no
+    /// thread hand-off happens per step.
     pub fn run_steps(&mut self, steps: u64) -> Result<()> {
+        if steps == 0 {
+            return Ok(());
+        }
         let pool = self.threads.pool();
-        parallel::install(pool.as_deref(), || (0..steps).try_for_each(|_| self.step()))
+        parallel::install(pool.as_deref(), || {
+            let mut dt = self.config.dt();
+            let moved = self.timed(Stage::Grains, |w| w.grains_kick_drift(dt));
+            self.step_forces(dt, moved)?;
+            for _ in 1..steps {
+                // Step 8, then 5 fused with the next step's 1, then 6, 7 and the next step's 2–4.
+                self.follow_load_if_asked();
+                let next_dt = self.config.dt();
+                let moved = self.timed(Stage::Grains, |w| w.kick_and_kick_drift(dt, next_dt));
+                self.timed(Stage::Walls, World::wall_loads);
+                walls::kick(&mut self.state, dt);
+                dt = next_dt;
+                self.step_forces(dt, moved)?;
+            }
+            self.step_end(dt);
+            Ok(())
+        })
     }
 
     /// Advance one timestep (velocity Verlet).
     pub fn step(&mut self) -> Result<()> {
         let dt = self.config.dt();
         // 1. Grains: half kick with the old forces, drift, forces zeroed; and the Verlet check.
-        let grains_moved = self.timed(Stage::Integrate, |w| w.grains_kick_drift(dt));
+        let grains_moved = self.timed(Stage::Grains, |w| w.grains_kick_drift(dt));
+        self.step_forces(dt, grains_moved)?;
+        self.step_end(dt);
+        Ok(())
+    }
+
+    /// Steps 2–4 of a step of `dt`: walls advanced, the neighbour list kept, the contact forces.
+    fn step_forces(&mut self, dt: f64, grains_moved: bool) -> Result<()> {
         // 2. Walls: piston half kick and drift, stage travel, shear drive; glued particles follow.
-        self.timed(Stage::Integrate, |w| w.walls_advance(dt));
+        self.timed(Stage::Walls, |w| w.walls_advance(dt));
         // 3. Neighbour list: rebuilt when a disk moved more than skin/2; history carried over.
         self.timed(Stage::Neighbors, |w| w.update_neighbors(grains_moved))?;
         // 4. Contacts: Hertz normal force, Mindlin tangential spring with Coulomb slip, torques.
-        self.timed(Stage::Contacts, World::contacts)?;
+        self.timed(Stage::Contacts, World::contacts)
+    }
+
+    /// Steps 5–8 of a step of `dt`.
+    fn step_end(&mut self, dt: f64) {
         // 5. Field forces (the other workers' contact forces added in, then gravity and velocity
         //    damping, if the scene has them) and, in the same pass, the grains' second half kick.
-        self.timed(Stage::Fields, |w| w.field_forces(Some(dt)));
+        self.timed(Stage::Grains, |w| w.field_forces(Some(dt)));
         // 6. Walls: contact loads, and the piston's acceleration under its pressure and weight.
-        self.timed(Stage::Fields, World::wall_loads);
+        self.timed(Stage::Walls, World::wall_loads);
         // 7. Pistons: second half kick.
         walls::kick(&mut self.state, dt);
         // 8. dt_from_load scenes only: the load's peak, and dt tightened if a contact exceeds it.
+        self.follow_load_if_asked();
+    }
+
+    /// Step 8 (it reads only the contact stage's overlaps, so it may run before steps 5–7).
+    fn follow_load_if_asked(&mut self) {
         if self.config.dt_from_load.is_some() {
             self.follow_load();
         }
-        Ok(())
     }
 
     /// Forces, torques and wall loads at the current positions (forces already zeroed): steps
@@ -154,8 +195,8 @@ impl World {
     pub(crate) fn evaluate_forces(&mut self, grains_moved: bool) -> Result<()> {
         self.timed(Stage::Neighbors, |w| w.update_neighbors(grains_moved))?;
         self.timed(Stage::Contacts, World::contacts)?;
-        self.timed(Stage::Fields, |w| w.field_forces(None));
-        self.timed(Stage::Fields, World::wall_loads);
+        self.timed(Stage::Grains, |w| w.field_forces(None));
+        self.timed(Stage::Walls, World::wall_loads);
         Ok(())
     }
 
@@ -178,6 +219,27 @@ impl World {
             integrate::zero_forces(&mut c);
             moved
         });
+        moved.into_iter().any(|m| m)
+    }
+
+    /// Step 5 of a step of `dt` and step 1 of the next, of `next_dt`, in one pass over each
+    /// worker's grains; returns whether a grain moved more than skin/2 since the list was built.
+    fn kick_and_kick_drift(&mut self, dt: f64, next_dt: f64) -> bool {
+        let effects = self.config.effects;
+        let period = self.config.period_x();
+        let limit2 = 0.25 * self.config.skin * self.config.skin;
+        let list = &self.list;
+        let moved = self
+            .threads
+            .with_forces_summed(&mut self.state.particles, |c| {
+                effects::apply_field_forces(&effects, c);
+                integrate::kick(c, dt);
+                let range = c.first..c.first + c.len();
+                let moved =
+                    integrate::kick_drift(c, next_dt, period, list.reference(range), limit2);
+                integrate::zero_forces(c);
+                moved
+            });
         moved.into_iter().any(|m| m)
     }
 

@@ -50,3 +50,55 @@ fn threaded_runs_repeat_exactly_and_match_one_thread_to_round_off() {
     eprintln!("1 vs 2 threads: positions differ by at most {max_diff:.3e} d");
     assert!(max_diff < 1e-6, "1 vs 2 threads differ by {max_diff}");
 }
+
+/// Every disk's position, velocity and spin, bit for bit, and the walls' loads.
+fn exact_state(w: &shearcell_sim::World) -> Vec<u64> {
+    let p = &w.state().particles;
+    let mut bits: Vec<u64> = [&p.x, &p.y, &p.vx, &p.vy, &p.omega]
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.to_bits()))
+        .collect();
+    bits.extend(w.state().bodies.iter().map(|b| b.contact_fy.to_bits()));
+    bits.push(w.dt().to_bits());
+    bits
+}
+
+#[test]
+fn a_step_loop_is_its_single_steps_bit_for_bit() {
+    // run_steps fuses the pass that ends a step with the one that starts the next; it must be
+    // the same arithmetic. A pile falling onto a piston-loaded floor, with friction, periodic x,
+    // gravity, damping and dt from the load (dt changes between steps), on 1 and 2 threads.
+    for threads in [1, 2] {
+        let extra = format!(
+            "[[effect]]\nkind = \"piston\"\nmass = 10.0\npressure = 1.0\n\
+             [[effect]]\nkind = \"damping\"\nrate = 0.1\n\
+             [integration]\nthreads = {threads}\nmax_pressure = 1.0\ndt_from_load = {{ margin = 2.0 }}"
+        );
+        let toml = common::pile_toml(60, 12.0, 30.0, 0.5, &extra);
+        let (mut fused, mut single) = (common::world(&toml), common::world(&toml));
+        let mut total = 0;
+        // Six time units, in loops of about one (the last step's dt decides the next loop's).
+        let mut dts = std::collections::BTreeSet::new();
+        for _ in 0..6 {
+            // A new window of the load, as a protocol step opens one: dt re-derived from the
+            // last loop's peak, then tightened within the loop whenever a contact exceeds it.
+            fused.retime(0.0);
+            single.retime(0.0);
+            let steps = (1.0 / fused.dt()).round() as u64;
+            fused.run_steps(steps).unwrap();
+            for _ in 0..steps {
+                single.step().unwrap();
+            }
+            total += steps;
+            dts.insert(fused.dt().to_bits());
+            assert_eq!(
+                exact_state(&fused),
+                exact_state(&single),
+                "{threads} threads"
+            );
+        }
+        assert!(fused.observe().contacts > 30, "the pile must have collided");
+        assert_eq!(fused.state().step, total);
+        assert!(dts.len() > 2, "dt never changed: {dts:?}");
+    }
+}

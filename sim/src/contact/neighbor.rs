@@ -242,12 +242,14 @@ impl NeighborList {
 /// period (∞ when not periodic), is longer than √`limit2`. NaN counts as displaced: the rebuild
 /// that follows reports it.
 #[inline(always)]
-pub(crate) fn displaced_beyond(mut dx: f64, dy: f64, period: f64, limit2: f64) -> bool {
-    if dx > 0.5 * period {
-        dx -= period;
+pub(crate) fn displaced_beyond(dx: f64, dy: f64, period: f64, limit2: f64) -> bool {
+    let dx = if dx > 0.5 * period {
+        dx - period
     } else if dx < -0.5 * period {
-        dx += period;
-    }
+        dx + period
+    } else {
+        dx
+    };
     let d2 = dx * dx + dy * dy;
     d2 > limit2 || d2.is_nan()
 }
