@@ -897,6 +897,8 @@ fn tradeoff<DB: DrawingBackend>(
         .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale())
         .map_err(err)?;
     axes(&mut chart, "CPU time per run [s]", y_desc)?;
+    // Labels placed so far (pixel boxes): a label that would cover one moves down a line.
+    let mut placed: Vec<(i32, i32, i32)> = Vec::new();
     for (k, s) in series.iter().enumerate() {
         let c = color(k);
         let (resolved, bounded): (Vec<&TradeoffPoint>, Vec<&TradeoffPoint>) =
@@ -927,15 +929,19 @@ fn tradeoff<DB: DrawingBackend>(
                     .map(|p| TriangleMarker::new((p.cpu_s, p.error), -8, c.stroke_width(2))),
             )
             .map_err(err)?;
-        chart
-            .draw_series(s.points.iter().filter(positive).map(|p| {
-                Text::new(
-                    format!("  {}", p.label),
-                    (p.cpu_s, p.error),
-                    ("sans-serif", LABEL - 4).into_font(),
-                )
-            }))
-            .map_err(err)?;
+        let labels: Vec<_> = s
+            .points
+            .iter()
+            .filter(positive)
+            .map(|p| {
+                let text = format!("  {}", p.label);
+                let (x, y) = chart.backend_coord(&(p.cpu_s, p.error));
+                let offset = label_offset(&mut placed, x, y, &text);
+                EmptyElement::at((p.cpu_s, p.error))
+                    + Text::new(text, offset, ("sans-serif", LABEL - 4).into_font())
+            })
+            .collect();
+        chart.draw_series(labels).map_err(err)?;
         // Each knob's own front, through its resolved points: its errors are against its own
         // reference, and a bound is not a value to trade.
         let pts: Vec<(f64, f64)> = resolved.iter().map(|p| (p.cpu_s, p.error)).collect();
@@ -957,6 +963,36 @@ fn tradeoff<DB: DrawingBackend>(
             .map_err(err)?;
     }
     Ok(())
+}
+
+/// The offset, in pixels, that keeps a label of `text` at pixel (x, y) clear of the labels in
+/// `placed` (left, right, top of each): to the right of its point if that is free, else to its
+/// left, else a line below or above; records where it went.
+fn label_offset(placed: &mut Vec<(i32, i32, i32)>, x: i32, y: i32, text: &str) -> (i32, i32) {
+    // The glyphs' height, and about half an em a character, in this font.
+    let line = (LABEL as i32 - 4) * 4 / 5;
+    let width = (text.trim().chars().count() as i32 + 2) * line / 2;
+    let free = |dx: i32, dy: i32| {
+        let (l, t) = (x + dx, y + dy);
+        !placed
+            .iter()
+            .any(|&(pl, pr, pt)| l < pr && pl < l + width && (t - pt).abs() < line)
+    };
+    let left = -width - 4;
+    let candidates = [
+        (0, 0),
+        (left, 0),
+        (0, line),
+        (left, line),
+        (0, -line),
+        (left, -line),
+    ];
+    let (dx, dy) = candidates
+        .into_iter()
+        .find(|&(dx, dy)| free(dx, dy))
+        .unwrap_or((0, 0));
+    placed.push((x + dx, x + dx + width, y + dy));
+    (dx, dy)
 }
 
 /// The convergence study's figure (`convergence.svg`/`.png` in `dir`): each quantity against the
@@ -1125,4 +1161,31 @@ fn convergence<DB: DrawingBackend>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::label_offset;
+
+    #[test]
+    fn a_label_that_would_cover_another_moves_beside_it() {
+        let mut placed = Vec::new();
+        // Far apart: both where they belong.
+        assert_eq!(label_offset(&mut placed, 100, 100, "  1/10"), (0, 0));
+        assert_eq!(label_offset(&mut placed, 400, 300, "  1/20"), (0, 0));
+        // A point just left of the first, whose label would run over the first: it goes to
+        // the left of its point.
+        let (dx, dy) = label_offset(&mut placed, 90, 105, "  1e-7");
+        assert!(dx < 0 && dy == 0, "({dx}, {dy})");
+        // A third in the same place: neither right nor left is free, so a line below.
+        let (dx, dy) = label_offset(&mut placed, 90, 105, "  1e-8");
+        assert!(dy > 0, "({dx}, {dy})");
+        // Every placed box is clear of every other.
+        for (a, &(al, ar, at)) in placed.iter().enumerate() {
+            for &(bl, br, bt) in &placed[a + 1..] {
+                let apart = ar <= bl || br <= al || (at - bt).abs() >= 16;
+                assert!(apart, "{placed:?}");
+            }
+        }
+    }
 }
