@@ -81,7 +81,14 @@ struct Pool {
 /// The workers of a world and the grain range each owns (one range, no pool, with one thread).
 pub(crate) struct Threads {
     pool: Option<Pool>,
+    /// Each worker's grains in the contact loop and the list rebuild: balanced by list entries.
     ranges: Vec<Range<usize>>,
+    /// Each worker's grains in the passes over the grains (kicks, drift, field forces): an
+    /// even split, since their work is the same for every grain. Each grain's arithmetic is
+    /// the same whatever the split, so the split changes no result. Balanced by list entries
+    /// instead, the worker with the pack's sparse top got more grains, and the 2-thread step
+    /// was 13% slower (paired median of 15 interleaved runs on the peer pack).
+    grain_ranges: Vec<Range<usize>>,
 }
 
 impl Threads {
@@ -89,11 +96,16 @@ impl Threads {
     /// neighbour list balances them.
     pub fn new(threads: usize, n_grains: usize) -> Result<Threads> {
         let t = threads.max(1);
-        let ranges = (0..t)
+        let ranges: Vec<Range<usize>> = (0..t)
             .map(|k| (k * n_grains / t)..((k + 1) * n_grains / t))
             .collect();
+        let grain_ranges = ranges.clone();
         if t == 1 {
-            return Ok(Threads { pool: None, ranges });
+            return Ok(Threads {
+                pool: None,
+                ranges,
+                grain_ranges,
+            });
         }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -111,6 +123,7 @@ impl Threads {
                 buffers: (1..t).map(|_| ForceBuffer::default()).collect(),
             }),
             ranges,
+            grain_ranges,
         })
     }
 
@@ -161,13 +174,14 @@ impl Threads {
         list.assemble(parts, disks);
     }
 
-    /// Run `work` on each worker's grains, on its thread; the results in worker order.
+    /// Run `work` on each worker's grains (its even share), on its thread; the results in
+    /// worker order.
     pub fn map_chunks<R: Send>(
         &self,
         particles: &mut Particles,
         work: impl Fn(GrainChunk<'_>) -> R + Sync + Send,
     ) -> Vec<R> {
-        let chunks = particles.grain_chunks(&self.ranges);
+        let chunks = particles.grain_chunks(&self.grain_ranges);
         match &self.pool {
             Some(p) => p.pool.install(|| split_map(chunks, &work)),
             None => chunks.into_iter().map(work).collect(),
