@@ -151,9 +151,7 @@ pub fn time_steps(world: &mut World, steps: u64, segments: usize) -> Result<Step
         let ns = started.elapsed().as_secs_f64() * 1e9;
         per.push(ns / (steps as f64 * particles as f64));
     }
-    let mut sorted = per.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
+    let median = quartiles(per.clone())[1];
     Ok(StepTiming {
         particles,
         grains: world.state().particles.n_grains,

@@ -124,8 +124,8 @@ pub fn kick_drift(
     let l = period_x.unwrap_or(f64::INFINITY);
     let periodic = period_x.is_some();
     let mut moved = false;
-    // Written as selects, not jumps, so that the loop vectorises: it is a tenth of a step on one
-    // thread. The values are those of the branches they replace, bit for bit.
+    // Each value is computed once and selected, not updated in place under branches (the loop
+    // is a tenth of a step on one thread); the values are those of the branches, bit for bit.
     for i in 0..n {
         let vxi = vx[i] + half * fx[i] * inv_mass[i];
         let vyi = vy[i] + half * fy[i] * inv_mass[i];

@@ -10,7 +10,7 @@ use crate::contact::neighbor::{Disks, ListGeometry};
 use crate::contact::{ContactStats, NeighborList};
 use crate::effects;
 use crate::error::{Result, SimError};
-use crate::integrate;
+use crate::integrate::{self, GrainChunk};
 use crate::parallel::{self, Threads};
 use crate::scene::Scene;
 use crate::state::{State, WallRole};
@@ -210,15 +210,10 @@ impl World {
 
     /// Step 1: returns whether a grain moved more than skin/2 since the list was built.
     fn grains_kick_drift(&mut self, dt: f64) -> bool {
-        let period = self.config.period_x();
-        let limit2 = 0.25 * self.config.skin * self.config.skin;
-        let list = &self.list;
-        let moved = self.threads.map_chunks(&mut self.state.particles, |mut c| {
-            let range = c.first..c.first + c.len();
-            let moved = integrate::kick_drift(&mut c, dt, period, list.reference(range), limit2);
-            integrate::zero_forces(&mut c);
-            moved
-        });
+        let start = step_start(&self.config, &self.list, dt);
+        let moved = self
+            .threads
+            .map_chunks(&mut self.state.particles, |mut c| start(&mut c));
         moved.into_iter().any(|m| m)
     }
 
@@ -226,19 +221,13 @@ impl World {
     /// worker's grains; returns whether a grain moved more than skin/2 since the list was built.
     fn kick_and_kick_drift(&mut self, dt: f64, next_dt: f64) -> bool {
         let effects = self.config.effects;
-        let period = self.config.period_x();
-        let limit2 = 0.25 * self.config.skin * self.config.skin;
-        let list = &self.list;
+        let start = step_start(&self.config, &self.list, next_dt);
         let moved = self
             .threads
             .with_forces_summed(&mut self.state.particles, |c| {
                 effects::apply_field_forces(&effects, c);
                 integrate::kick(c, dt);
-                let range = c.first..c.first + c.len();
-                let moved =
-                    integrate::kick_drift(c, next_dt, period, list.reference(range), limit2);
-                integrate::zero_forces(c);
-                moved
+                start(c)
             });
         moved.into_iter().any(|m| m)
     }
@@ -451,5 +440,22 @@ impl World {
     /// Time spent per stage since the world was built.
     pub fn timers(&self) -> StageTimers {
         self.timers
+    }
+}
+
+/// Step 1 of a step of `dt` on one worker's grains: half kick, drift, forces zeroed; returns
+/// whether a grain moved more than skin/2 since `list` was built.
+fn step_start<'a>(
+    config: &EngineConfig,
+    list: &'a NeighborList,
+    dt: f64,
+) -> impl Fn(&mut GrainChunk<'_>) -> bool + Sync + 'a {
+    let period = config.period_x();
+    let limit2 = 0.25 * config.skin * config.skin;
+    move |c| {
+        let range = c.first..c.first + c.len();
+        let moved = integrate::kick_drift(c, dt, period, list.reference(range), limit2);
+        integrate::zero_forces(c);
+        moved
     }
 }
