@@ -270,7 +270,22 @@ pub(crate) enum BenchCommand {
         /// Default: target/bench-cache/peer-settled-<grains>.snap.
         #[arg(long)]
         cache: Option<PathBuf>,
+        /// The contact loop (the same forces bit for bit; only the speed differs): `fastest`
+        /// picks SIMD lanes where the CPU has AVX2, `scalar` one entry at a time.
+        #[arg(long, value_enum, default_value_t = KernelChoice::Fastest)]
+        kernel: KernelChoice,
     },
+}
+
+/// Contact loops of `bench step`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum KernelChoice {
+    /// The engine's choice for this CPU.
+    Fastest,
+    /// One list entry at a time.
+    Scalar,
+    /// SIMD lanes (AVX-512 or AVX2 where present, else SSE2).
+    Lanes,
 }
 
 /// Rigs of `run`.

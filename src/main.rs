@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 mod cli;
-use cli::{BenchCommand, Cli, Command, ExportFormat, RigKind, StudyCommand};
+use cli::{BenchCommand, Cli, Command, ExportFormat, KernelChoice, RigKind, StudyCommand};
 use std::io::Write;
 
 use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
@@ -16,6 +16,7 @@ use shearcell_daq::run::{protocol, session};
 use shearcell_daq::simulated::scene_run;
 use shearcell_daq::DaqError;
 use shearcell_format::LogError;
+use shearcell_sim::contact::ContactKernel;
 use shearcell_sim::{bench_scene, SimError};
 use shearcell_study::StudyError;
 
@@ -199,6 +200,7 @@ fn run(command: Command) -> Result<(), Failure> {
                     segments,
                     grains_per_species,
                     cache,
+                    kernel,
                 },
         } => bench_step(
             threads,
@@ -206,6 +208,7 @@ fn run(command: Command) -> Result<(), Failure> {
             segments,
             grains_per_species,
             cache.as_deref(),
+            kernel,
         ),
     };
     result.map_err(Failure::from)
@@ -817,6 +820,7 @@ fn bench_step(
     segments: usize,
     grains_per_species: usize,
     cache: Option<&Path>,
+    kernel: KernelChoice,
 ) -> anyhow::Result<()> {
     let cache = cache.map_or_else(
         || bench_scene::default_cache(grains_per_species),
@@ -830,9 +834,14 @@ fn bench_step(
         );
     }
     let mut world = bench_scene::settled_world(grains_per_species, threads, Some(&cache))?;
+    match kernel {
+        KernelChoice::Fastest => {}
+        KernelChoice::Scalar => world.set_contact_kernel(ContactKernel::Scalar),
+        KernelChoice::Lanes => world.set_contact_kernel(ContactKernel::Lanes),
+    }
     let o = world.observe();
     println!(
-        "scene: {} particles ({} grains), contacts {}, Z = {:.3}, KE/grain = {:.3e}, dt = {}, skin = {}, threads = {}",
+        "scene: {} particles ({} grains), contacts {}, Z = {:.3}, KE/grain = {:.3e}, dt = {}, skin = {}, threads = {}, kernel = {:?}",
         world.state().particles.len(),
         world.state().particles.n_grains,
         o.contacts,
@@ -840,7 +849,8 @@ fn bench_step(
         o.kinetic_energy / world.state().particles.n_grains as f64,
         world.dt(),
         world.config().skin,
-        threads
+        threads,
+        world.contact_kernel(),
     );
     let timing = bench_scene::time_steps(&mut world, steps, segments)?;
     for (k, ns) in timing.segments_ns_per_particle_step.iter().enumerate() {

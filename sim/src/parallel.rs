@@ -13,8 +13,9 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use crate::contact::kernel::accumulate;
-use crate::contact::kernel::{KernelInput, KernelOutput};
+use crate::contact::kernel::{
+    accumulate, accumulate_in_passes, ContactKernel, EntryForces, KernelInput, KernelOutput,
+};
 use crate::contact::neighbor::{Disks, ListGeometry, Rebuild};
 use crate::contact::{ContactStats, NeighborList};
 use crate::error::{Result, SimError};
@@ -89,6 +90,8 @@ pub(crate) struct Threads {
     /// instead, the worker with the pack's sparse top got more grains, and the 2-thread step
     /// was 13% slower (paired median of 15 interleaved runs on the peer pack).
     grain_ranges: Vec<Range<usize>>,
+    /// Which contact loop the workers run (the same forces either way).
+    pub(crate) kernel: ContactKernel,
 }
 
 impl Threads {
@@ -105,6 +108,7 @@ impl Threads {
                 pool: None,
                 ranges,
                 grain_ranges,
+                kernel: ContactKernel::fastest(),
             });
         }
         let pool = rayon::ThreadPoolBuilder::new()
@@ -124,6 +128,7 @@ impl Threads {
             }),
             ranges,
             grain_ranges,
+            kernel: ContactKernel::fastest(),
         })
     }
 
@@ -229,56 +234,59 @@ impl Threads {
         n_grains: usize,
     ) -> ContactStats {
         let n = input.x.len();
-        let (start, neighbors, pair) = (&list.start, &list.neighbors, &list.pair);
-        let Some(pool) = self.pool.as_mut() else {
-            return accumulate::<FRICTION, ROTATION>(
-                input,
-                start,
-                neighbors,
-                pair,
-                0..n_grains,
-                n_grains,
-                &mut list.history,
-                out,
-            );
-        };
-        // Each worker owns a contiguous range of grains and the history entries of their pairs.
-        let mut histories = Vec::with_capacity(self.ranges.len());
-        let mut rest: &mut [f64] = &mut list.history;
-        for range in &self.ranges {
-            let len = if FRICTION {
-                (start[range.end] - start[range.start]) as usize
-            } else {
-                0
-            };
-            let (mine, tail) = rest.split_at_mut(len);
-            histories.push(mine);
-            rest = tail;
+        let kernel = self.kernel;
+        if kernel == ContactKernel::Lanes {
+            list.prepare_passes(FRICTION);
         }
-        let first_history = histories.remove(0);
+        let (start, neighbors, pair, owner) =
+            (&list.start, &list.neighbors, &list.pair, &list.owner);
+        // One worker's share of the loop: its grains, its entries' springs and scratch.
+        let run = |range: Range<usize>,
+                   history: &mut [f64],
+                   entry: &mut EntryForces<'_>,
+                   out: &mut KernelOutput<'_>| match kernel {
+            ContactKernel::Lanes => accumulate_in_passes::<FRICTION, ROTATION>(
+                input, start, neighbors, owner, pair, range, n_grains, history, entry, out,
+            ),
+            ContactKernel::Scalar => accumulate::<FRICTION, ROTATION>(
+                input, start, neighbors, pair, range, n_grains, history, out,
+            ),
+        };
+        // Each worker owns a contiguous range of grains, so the springs of their entries and
+        // the lanes' scratch split alike (the scratch is empty for the scalar loop).
+        let mut shares = Vec::with_capacity(self.ranges.len());
+        let mut history: &mut [f64] = &mut list.history;
+        let mut scratch = [
+            &mut list.entry_fx[..],
+            &mut list.entry_fy[..],
+            &mut list.entry_ft[..],
+        ];
+        for range in &self.ranges {
+            let entries = (start[range.end] - start[range.start]) as usize;
+            let springs = if FRICTION { entries } else { 0 };
+            let [fx, fy, ft] = scratch.each_mut().map(|v| split_front(v, entries));
+            shares.push((
+                split_front(&mut history, springs),
+                EntryForces { fx, fy, ft },
+            ));
+        }
+        let Some(pool) = self.pool.as_mut() else {
+            let (history, mut entry) = shares.remove(0);
+            return run(0..n_grains, history, &mut entry, out);
+        };
+        let (first_history, mut first_entry) = shares.remove(0);
         let first_range = self.ranges[0].clone();
         let other_ranges = &self.ranges[1..];
         let buffers = &mut pool.buffers;
         let (first, others) = pool.pool.install(|| {
             rayon::join(
-                || {
-                    accumulate::<FRICTION, ROTATION>(
-                        input,
-                        start,
-                        neighbors,
-                        pair,
-                        first_range,
-                        n_grains,
-                        first_history,
-                        out,
-                    )
-                },
+                || run(first_range, first_history, &mut first_entry, out),
                 || {
                     buffers
                         .par_iter_mut()
-                        .zip(histories.into_par_iter())
+                        .zip(shares.into_par_iter())
                         .zip(other_ranges.par_iter())
-                        .map(|((buf, history), range)| {
+                        .map(|((buf, (history, mut entry)), range)| {
                             // Only disks from the worker's first grain on are written: zero those.
                             buf.first = range.start;
                             for v in [&mut buf.fx, &mut buf.fy] {
@@ -294,16 +302,7 @@ impl Threads {
                                 fy: &mut buf.fy,
                                 torque: &mut buf.torque,
                             };
-                            accumulate::<FRICTION, ROTATION>(
-                                input,
-                                start,
-                                neighbors,
-                                pair,
-                                range.clone(),
-                                n_grains,
-                                history,
-                                &mut out,
-                            )
+                            run(range.clone(), history, &mut entry, &mut out)
                         })
                         .reduce(ContactStats::default, ContactStats::merge)
                 },
@@ -311,6 +310,14 @@ impl Threads {
         });
         first.merge(others)
     }
+}
+
+/// The first `len` values of `rest` (fewer if it is shorter), leaving it the remainder.
+fn split_front<'a>(rest: &mut &'a mut [f64], len: usize) -> &'a mut [f64] {
+    let all = std::mem::take(rest);
+    let (front, tail) = all.split_at_mut(len.min(all.len()));
+    *rest = tail;
+    front
 }
 
 /// `work` on every item, the halves in parallel by `rayon::join` (a step's stages are tens of

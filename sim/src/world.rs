@@ -5,7 +5,7 @@
 use std::time::{Duration, Instant};
 
 use crate::config::EngineConfig;
-use crate::contact::kernel::{KernelInput, KernelOutput};
+use crate::contact::kernel::{ContactKernel, KernelInput, KernelOutput};
 use crate::contact::neighbor::{Disks, ListGeometry};
 use crate::contact::{ContactStats, NeighborList};
 use crate::effects;
@@ -113,10 +113,23 @@ impl World {
     /// different counts sum forces in a different order (round-off differences only).
     pub fn set_threads(&mut self, threads: usize) -> Result<()> {
         self.config.threads = threads.max(1);
+        let kernel = self.threads.kernel;
         self.threads = Threads::new(threads, self.state.particles.n_grains)?;
+        self.threads.kernel = kernel;
         self.threads
             .balance(&self.list, self.state.particles.n_grains);
         Ok(())
+    }
+
+    /// Run the contact forces through `kernel` (by default [`ContactKernel::fastest`]). Every
+    /// kernel gives the same forces bit for bit: this changes the speed, never the run.
+    pub fn set_contact_kernel(&mut self, kernel: ContactKernel) {
+        self.threads.kernel = kernel;
+    }
+
+    /// The contact loop in use.
+    pub fn contact_kernel(&self) -> ContactKernel {
+        self.threads.kernel
     }
 
     /// Advance `steps` timesteps: the steps of [`World::step`], with the pass that ends a step

@@ -51,18 +51,6 @@ fn threaded_runs_repeat_exactly_and_match_one_thread_to_round_off() {
     assert!(max_diff < 1e-6, "1 vs 2 threads differ by {max_diff}");
 }
 
-/// Every disk's position, velocity and spin, bit for bit, and the walls' loads.
-fn exact_state(w: &shearcell_sim::World) -> Vec<u64> {
-    let p = &w.state().particles;
-    let mut bits: Vec<u64> = [&p.x, &p.y, &p.vx, &p.vy, &p.omega]
-        .iter()
-        .flat_map(|v| v.iter().map(|x| x.to_bits()))
-        .collect();
-    bits.extend(w.state().bodies.iter().map(|b| b.contact_fy.to_bits()));
-    bits.push(w.dt().to_bits());
-    bits
-}
-
 #[test]
 fn a_step_loop_is_its_single_steps_bit_for_bit() {
     // run_steps fuses the pass that ends a step with the one that starts the next; it must be
@@ -92,8 +80,8 @@ fn a_step_loop_is_its_single_steps_bit_for_bit() {
             total += steps;
             dts.insert(fused.dt().to_bits());
             assert_eq!(
-                exact_state(&fused),
-                exact_state(&single),
+                common::exact_state(&fused),
+                common::exact_state(&single),
                 "{threads} threads"
             );
         }

@@ -2,6 +2,17 @@
 //! frictionless scene compiles to a loop with no tangential code and no history (the tangential
 //! force is the friction effect's hook, `effects/friction.rs`), and a scene without rotation has
 //! no torque code.
+//!
+//! Two loops run the same arithmetic ([`pair_force`]) and give the same forces bit for bit:
+//! - [`accumulate_in_passes`] (the default on x86-64 with AVX2): every list entry's force at
+//!   once in a branch-free loop that the compiler turns into SIMD lanes (8 f64 lanes with
+//!   gathers on AVX-512, 4 on AVX2, chosen at run time), then the sums into the disks in the
+//!   list's order. An entry out of contact costs as much as a contact there.
+//! - [`accumulate`] (the scalar loop, elsewhere): one entry at a time, skipping an entry out of
+//!   contact after its distance test. Compiled for SSE2 alone, the lanes loop is 7% slower
+//!   than it (`docs/engine.md`).
+
+use multiversion::multiversion;
 
 use super::law::ContactLaw;
 use crate::effects::friction;
@@ -30,6 +41,27 @@ pub struct KernelInput<'a> {
     pub dt: f64,
 }
 
+impl<'a> KernelInput<'a> {
+    /// The same input with every disk array sliced to the disks' count (ω only with rotation),
+    /// so that the compiler checks an index once for all of them.
+    #[inline(always)]
+    fn trimmed<const ROTATION: bool>(&self) -> KernelInput<'a> {
+        let n = self.x.len();
+        KernelInput {
+            y: &self.y[..n],
+            vx: &self.vx[..n],
+            vy: &self.vy[..n],
+            omega: if ROTATION {
+                &self.omega[..n]
+            } else {
+                self.omega
+            },
+            radius: &self.radius[..n],
+            ..*self
+        }
+    }
+}
+
 /// Where the force loop accumulates: one set per worker.
 pub struct KernelOutput<'a> {
     /// Force x.
@@ -38,6 +70,28 @@ pub struct KernelOutput<'a> {
     pub fy: &'a mut [f64],
     /// Torque (empty without rotation).
     pub torque: &'a mut [f64],
+}
+
+/// Which loop computes the contact forces. Both give the same forces bit for bit; they differ
+/// only in speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactKernel {
+    /// [`accumulate`]: one entry at a time.
+    Scalar,
+    /// [`accumulate_in_passes`]: all entries on SIMD lanes, then the sums.
+    Lanes,
+}
+
+impl ContactKernel {
+    /// The faster loop on this CPU: the lanes where AVX2 is present (measured 0.66× the scalar
+    /// loop's time with AVX-512, 0.78× with AVX2 alone, 1.07× with SSE2 alone), else the scalar.
+    pub fn fastest() -> ContactKernel {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return ContactKernel::Lanes;
+        }
+        ContactKernel::Scalar
+    }
 }
 
 /// What the force loop saw, for observables and checks.
@@ -62,14 +116,140 @@ impl ContactStats {
     }
 }
 
-/// Accumulate contact forces of grains `grains` (their list entries `start[i]..start[i+1]`, with
-/// `pair[k]` = [R_i + R_j, R_eff, m_eff γ_n′, m_eff γ_t′] of entry k) into `out`. `history` holds the tangential springs of
-/// exactly those entries (empty without friction); `n_grains` tells grains from wall particles for
-/// the stats.
+/// The periodic cell's x extent as both loops use it.
+#[derive(Clone, Copy)]
+struct Period {
+    periodic: bool,
+    length: f64,
+    half: f64,
+}
+
+impl Period {
+    fn of(period_x: Option<f64>) -> Period {
+        let length = period_x.unwrap_or(0.0);
+        Period {
+            periodic: period_x.is_some(),
+            length,
+            half: 0.5 * length,
+        }
+    }
+
+    /// `dx` taken to its minimum image (the lanes loop's compiler turns the branches into
+    /// selects).
+    #[inline(always)]
+    fn wrap(self, dx: f64) -> f64 {
+        if !self.periodic {
+            dx
+        } else if dx > self.half {
+            dx - self.length
+        } else if dx < -self.half {
+            dx + self.length
+        } else {
+            dx
+        }
+    }
+}
+
+/// One list entry's forces, from the entry's own data only.
+struct PairForce {
+    /// Force on the owner i (−F on j).
+    fx: f64,
+    fy: f64,
+    /// Tangential force along t̂ (0 without friction); torques are −R f_t on each disk.
+    ft: f64,
+    /// The spring after this step.
+    spring: f64,
+    /// Δ = R_i + R_j − r (negative out of contact, where the forces are meaningless).
+    overlap: f64,
+}
+
+/// The contact law on one entry: branch-vector Δ `(dx, dy)` from j to i, relative velocity
+/// `(dvx, dvy)` = v_i − v_j, `pair` = [R_i + R_j, R_eff, m_eff γ_n′, m_eff γ_t′], radius and
+/// spin of i, spin of j, and the entry's spring. Valid only when the disks touch; out of
+/// contact it returns garbage (NaN from √ of a negative Δ) that the lanes loop masks.
 ///
 /// In 2D the tangent plane is a line, t̂ = ẑ × n, so the spring is the scalar ξ along t̂. Storing
 /// ξ is the same as keeping the spring vector in the current tangent plane by rigid rotation
 /// (its length is preserved exactly), and costs no projection at all.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pair_force<const FRICTION: bool, const ROTATION: bool>(
+    law: &ContactLaw,
+    dt: f64,
+    (dx, dy): (f64, f64),
+    r2: f64,
+    (dvx, dvy): (f64, f64),
+    [rsum, reff, damp_n, damp_t]: [f64; 4],
+    (ri, wi, wj): (f64, f64, f64),
+    spring: f64,
+) -> PairForce {
+    let r = r2.sqrt();
+    // Coincident centres (r = 0) would give a NaN normal; they cannot occur: an overlap
+    // beyond half the smallest radius stops the run first (`ExcessiveOverlap`).
+    let inv_r = 1.0 / r;
+    let (nx, ny) = (dx * inv_r, dy * inv_r);
+    let overlap = rsum - r;
+    // R_j from the stored sum: spares a gather per entry (round-off of R_i only).
+    let rj = rsum - ri;
+    let sq = (overlap * reff).sqrt();
+    let vn = dvx * nx + dvy * ny;
+    let fn_mag = law.normal_force(overlap, sq, damp_n, vn);
+    let mut force = PairForce {
+        fx: fn_mag * nx,
+        fy: fn_mag * ny,
+        ft: 0.0,
+        spring,
+        overlap,
+    };
+    if FRICTION {
+        // Tangential velocity of the contact point along t̂ = (−n_y, n_x).
+        let wsum = if ROTATION { ri * wi + rj * wj } else { 0.0 };
+        let vt = dvy * nx - dvx * ny - wsum;
+        let ft = friction::tangential_force(law, &mut force.spring, vt, dt, sq, damp_t, fn_mag);
+        force.fx -= ft * ny;
+        force.fy += ft * nx;
+        force.ft = ft;
+    }
+    force
+}
+
+/// Add one entry's force into the owner's running sums and into disk j, in the one order both
+/// loops use: the owner's sums go into its disk after its last entry.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn add_to_disks<const ROTATION: bool>(
+    owner_sums: &mut [f64; 3],
+    out: &mut KernelOutput<'_>,
+    j: usize,
+    (fpx, fpy, ft): (f64, f64, f64),
+    ri: f64,
+    rj: f64,
+) {
+    owner_sums[0] += fpx;
+    owner_sums[1] += fpy;
+    out.fx[j] -= fpx;
+    out.fy[j] -= fpy;
+    if ROTATION {
+        // τ = −R n × F_t, and n × (ft t̂) = ft.
+        owner_sums[2] -= ri * ft;
+        out.torque[j] -= rj * ft;
+    }
+}
+
+/// The owner's sums into its disk.
+#[inline(always)]
+fn close_owner<const ROTATION: bool>(owner_sums: [f64; 3], out: &mut KernelOutput<'_>, i: usize) {
+    out.fx[i] += owner_sums[0];
+    out.fy[i] += owner_sums[1];
+    if ROTATION {
+        out.torque[i] += owner_sums[2];
+    }
+}
+
+/// Accumulate contact forces of grains `grains` (their list entries `start[i]..start[i+1]`, with
+/// `pair[k]` = [R_i + R_j, R_eff, m_eff γ_n′, m_eff γ_t′] of entry k) into `out`, one entry at a
+/// time. `history` holds the tangential springs of exactly those entries (empty without
+/// friction); `n_grains` tells grains from wall particles for the stats.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
@@ -93,27 +273,14 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
         period_x,
         dt,
         ..
-    } = *input;
-    // Slicing every array to one length lets the compiler check an index once for all of them.
-    let n = x.len();
-    let (y, vx, vy, radius) = (&y[..n], &vx[..n], &vy[..n], &radius[..n]);
-    let omega = if ROTATION { &omega[..n] } else { omega };
-    let fx = &mut out.fx[..n];
-    let fy = &mut out.fy[..n];
-    let torque: &mut [f64] = if ROTATION {
-        &mut out.torque[..n]
-    } else {
-        &mut out.torque[..]
-    };
-    let periodic = period_x.is_some();
-    let period = period_x.unwrap_or(0.0);
-    let half_period = 0.5 * period;
+    } = input.trimmed::<ROTATION>();
+    let period = Period::of(period_x);
     let history_base = start[grains.start] as usize;
     let mut stats = ContactStats::default();
     for i in grains {
         let (xi, yi, vxi, vyi, ri) = (x[i], y[i], vx[i], vy[i], radius[i]);
         let wi = if ROTATION { omega[i] } else { 0.0 };
-        let (mut fxi, mut fyi, mut ti) = (0.0, 0.0, 0.0);
+        let mut owner_sums = [0.0; 3];
         // This grain's entries, sliced once so that the loop indexes them without checks.
         let (s, e) = (start[i] as usize, start[i + 1] as usize);
         let len = e - s;
@@ -126,17 +293,10 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
         };
         for m in 0..len {
             let j = nb[m] as usize;
-            let mut dx = xi - x[j];
-            if periodic {
-                if dx > half_period {
-                    dx -= period;
-                } else if dx < -half_period {
-                    dx += period;
-                }
-            }
+            let dx = period.wrap(xi - x[j]);
             let dy = yi - y[j];
-            let [rsum, reff, damp_n, damp_t] = pr[m];
             let r2 = dx * dx + dy * dy;
+            let rsum = pr[m][0];
             if r2 >= rsum * rsum {
                 if FRICTION {
                     // The contact (if any) broke: the spring starts from zero at the next one.
@@ -144,54 +304,194 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
                 }
                 continue;
             }
-            let r = r2.sqrt();
-            // Coincident centres (r = 0) would give a NaN normal; they cannot occur: an overlap
-            // beyond half the smallest radius stops the run first (`ExcessiveOverlap`).
-            let inv_r = 1.0 / r;
-            let (nx, ny) = (dx * inv_r, dy * inv_r);
-            let overlap = rsum - r;
-            // R_j from the stored sum: spares a gather per entry (round-off of R_i only).
-            let rj = rsum - ri;
-            let sq = (overlap * reff).sqrt();
-            let dvx = vxi - vx[j];
-            let dvy = vyi - vy[j];
-            let vn = dvx * nx + dvy * ny;
-            let fn_mag = law.normal_force(overlap, sq, damp_n, vn);
-            let mut fpx = fn_mag * nx;
-            let mut fpy = fn_mag * ny;
+            let wj = if ROTATION { omega[j] } else { 0.0 };
+            let spring = if FRICTION { hs[m] } else { 0.0 };
+            let f = pair_force::<FRICTION, ROTATION>(
+                &law,
+                dt,
+                (dx, dy),
+                r2,
+                (vxi - vx[j], vyi - vy[j]),
+                pr[m],
+                (ri, wi, wj),
+                spring,
+            );
             if FRICTION {
-                // Tangential velocity of the contact point along t̂ = (−n_y, n_x).
-                let wsum = if ROTATION {
-                    ri * wi + rj * omega[j]
-                } else {
-                    0.0
-                };
-                let vt = dvy * nx - dvx * ny - wsum;
-                let ft = friction::tangential_force(&law, &mut hs[m], vt, dt, sq, damp_t, fn_mag);
-                fpx -= ft * ny;
-                fpy += ft * nx;
-                if ROTATION {
-                    // τ = −R n × F_t, and n × (ft t̂) = ft.
-                    ti -= ri * ft;
-                    torque[j] -= rj * ft;
-                }
+                hs[m] = f.spring;
             }
-            fxi += fpx;
-            fyi += fpy;
-            fx[j] -= fpx;
-            fy[j] -= fpy;
-            let with_wall = (j >= n_grains) as usize;
+            add_to_disks::<ROTATION>(&mut owner_sums, out, j, (f.fx, f.fy, f.ft), ri, rsum - ri);
+            let with_wall = usize::from(j >= n_grains);
             stats.grain_wall += with_wall;
             stats.grain_grain += 1 - with_wall;
-            if overlap > stats.max_overlap {
-                stats.max_overlap = overlap;
+            if f.overlap > stats.max_overlap {
+                stats.max_overlap = f.overlap;
             }
         }
-        fx[i] += fxi;
-        fy[i] += fyi;
-        if ROTATION {
-            torque[i] += ti;
-        }
+        close_owner::<ROTATION>(owner_sums, out, i);
     }
     stats
+}
+
+/// Where the first pass of [`accumulate_in_passes`] writes each list entry's force on its
+/// owner (F_x, F_y) and its tangential force f_t: +0.0 for an entry out of contact, which
+/// leaves every sum it is added to unchanged.
+pub(crate) struct EntryForces<'a> {
+    /// F_x on the owner.
+    pub fx: &'a mut [f64],
+    /// F_y on the owner.
+    pub fy: &'a mut [f64],
+    /// f_t (empty without friction).
+    pub ft: &'a mut [f64],
+}
+
+/// [`accumulate`]'s result, in two passes: [`entry_forces`] on SIMD lanes, then the sums into
+/// the disks in the list's order. `owner[k]` is entry k's grain; `entry` is scratch of the
+/// entries' length.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
+    input: &KernelInput<'_>,
+    start: &[u32],
+    neighbors: &[u32],
+    owner: &[u32],
+    pair: &[[f64; 4]],
+    grains: std::ops::Range<usize>,
+    n_grains: usize,
+    history: &mut [f64],
+    entry: &mut EntryForces<'_>,
+    out: &mut KernelOutput<'_>,
+) -> ContactStats {
+    let (k0, k1) = (start[grains.start] as usize, start[grains.end] as usize);
+    let stats = entry_forces::<FRICTION, ROTATION>(
+        input,
+        &neighbors[k0..k1],
+        &owner[k0..k1],
+        &pair[k0..k1],
+        n_grains,
+        history,
+        entry.fx,
+        entry.fy,
+        entry.ft,
+    );
+    let radius = input.radius;
+    for i in grains {
+        let ri = radius[i];
+        let mut owner_sums = [0.0; 3];
+        let (s, e) = (start[i] as usize, start[i + 1] as usize);
+        let (nb, pr) = (&neighbors[s..e], &pair[s..e]);
+        let (efx, efy) = (&entry.fx[s - k0..e - k0], &entry.fy[s - k0..e - k0]);
+        let eft: &[f64] = if ROTATION {
+            &entry.ft[s - k0..e - k0]
+        } else {
+            &[]
+        };
+        for m in 0..nb.len() {
+            let ft = if ROTATION { eft[m] } else { 0.0 };
+            // An entry out of contact adds +0.0 everywhere: the sums are `accumulate`'s.
+            add_to_disks::<ROTATION>(
+                &mut owner_sums,
+                out,
+                nb[m] as usize,
+                (efx[m], efy[m], ft),
+                ri,
+                pr[m][0] - ri,
+            );
+        }
+        close_owner::<ROTATION>(owner_sums, out, i);
+    }
+    stats
+}
+
+/// The first pass: each entry's forces, [`pair_force`] on every entry with selects in place of
+/// the scalar loop's branches, so that the compiler runs it on SIMD lanes. The outputs are
+/// separate `&mut` arguments: through a struct the compiler cannot tell that they do not alias
+/// the inputs, and does not vectorise.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq", "x86_64+avx2+fma"))]
+#[allow(clippy::too_many_arguments)]
+fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
+    input: &KernelInput<'_>,
+    neighbors: &[u32],
+    owner: &[u32],
+    pair: &[[f64; 4]],
+    n_grains: usize,
+    history: &mut [f64],
+    entry_fx: &mut [f64],
+    entry_fy: &mut [f64],
+    entry_ft: &mut [f64],
+) -> ContactStats {
+    let KernelInput {
+        x,
+        y,
+        vx,
+        vy,
+        omega,
+        radius,
+        law,
+        period_x,
+        dt,
+        ..
+    } = input.trimmed::<ROTATION>();
+    let n = x.len();
+    let len = neighbors.len();
+    if n == 0 || len == 0 {
+        return ContactStats::default();
+    }
+    let (owner, pair) = (&owner[..len], &pair[..len]);
+    let (efx, efy) = (&mut entry_fx[..len], &mut entry_fy[..len]);
+    let eft: &mut [f64] = if FRICTION {
+        &mut entry_ft[..len]
+    } else {
+        &mut []
+    };
+    let hs: &mut [f64] = if FRICTION {
+        &mut history[..len]
+    } else {
+        &mut []
+    };
+    let period = Period::of(period_x);
+    let (mut touching, mut touching_walls) = (0usize, 0usize);
+    // The largest overlap as the largest bit pattern: for non-negative f64 the two orders
+    // agree, and an integer maximum vectorises where a float one (NaN rules) does not.
+    let mut max_overlap_bits = 0u64;
+    for k in 0..len {
+        // Clamped so that the compiler sees every index in bounds (a list index always is).
+        let i = (owner[k] as usize).min(n - 1);
+        let j = (neighbors[k] as usize).min(n - 1);
+        let dx = period.wrap(x[i] - x[j]);
+        let dy = y[i] - y[j];
+        let r2 = dx * dx + dy * dy;
+        let contact = r2 < pair[k][0] * pair[k][0];
+        let (wi, wj) = if ROTATION {
+            (omega[i], omega[j])
+        } else {
+            (0.0, 0.0)
+        };
+        let spring = if FRICTION { hs[k] } else { 0.0 };
+        let f = pair_force::<FRICTION, ROTATION>(
+            &law,
+            dt,
+            (dx, dy),
+            r2,
+            (vx[i] - vx[j], vy[i] - vy[j]),
+            pair[k],
+            (radius[i], wi, wj),
+            spring,
+        );
+        efx[k] = if contact { f.fx } else { 0.0 };
+        efy[k] = if contact { f.fy } else { 0.0 };
+        if FRICTION {
+            // The contact (if any) broke: the spring starts from zero at the next one.
+            hs[k] = if contact { f.spring } else { 0.0 };
+            eft[k] = if contact { f.ft } else { 0.0 };
+        }
+        let c = usize::from(contact);
+        touching += c;
+        touching_walls += c & usize::from(j >= n_grains);
+        let overlap = if contact { f.overlap } else { 0.0 };
+        max_overlap_bits = max_overlap_bits.max(overlap.to_bits());
+    }
+    ContactStats {
+        grain_grain: touching - touching_walls,
+        grain_wall: touching_walls,
+        max_overlap: f64::from_bits(max_overlap_bits),
+    }
 }

@@ -4,6 +4,6 @@ pub mod kernel;
 pub mod law;
 pub mod neighbor;
 
-pub use kernel::ContactStats;
+pub use kernel::{ContactKernel, ContactStats};
 pub use law::ContactLaw;
 pub use neighbor::NeighborList;

@@ -27,6 +27,16 @@ pub struct NeighborList {
     ref_y: Vec<f64>,
     /// How many times the list was built.
     pub builds: u64,
+    /// The grain i owning each entry, derived from `start` (rebuilt after a restore).
+    #[serde(skip)]
+    pub(crate) owner: Vec<u32>,
+    /// Scratch of the contact loop's first pass: each entry's F_x, F_y and f_t.
+    #[serde(skip)]
+    pub(crate) entry_fx: Vec<f64>,
+    #[serde(skip)]
+    pub(crate) entry_fy: Vec<f64>,
+    #[serde(skip)]
+    pub(crate) entry_ft: Vec<f64>,
 }
 
 /// The disks a list is built over: grains `0..n_grains`, then wall particles.
@@ -221,9 +231,27 @@ impl NeighborList {
         self.neighbors = neighbors;
         self.pair = pair;
         self.history = history;
+        self.owner.clear();
         self.ref_x = disks.x.to_vec();
         self.ref_y = disks.y.to_vec();
         self.builds += 1;
+    }
+
+    /// Size the owner array and the first pass's scratch to the entries (a no-op but after a
+    /// rebuild or a restore).
+    pub(crate) fn prepare_passes(&mut self, friction: bool) {
+        let entries = self.neighbors.len();
+        if self.owner.len() != entries {
+            self.owner.clear();
+            for (i, w) in self.start.windows(2).enumerate() {
+                self.owner
+                    .extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
+            }
+        }
+        self.entry_fx.resize(entries, 0.0);
+        self.entry_fy.resize(entries, 0.0);
+        self.entry_ft
+            .resize(if friction { entries } else { 0 }, 0.0);
     }
 
     /// Force a rebuild at the next check (history is still carried).

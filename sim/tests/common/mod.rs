@@ -65,3 +65,15 @@ pub fn positions(w: &World) -> Vec<(f64, f64)> {
     let p = &w.state().particles;
     p.grains().map(|i| (p.x[i], p.y[i])).collect()
 }
+
+/// Every disk's position, velocity and spin, bit for bit, the walls' loads and dt.
+pub fn exact_state(w: &World) -> Vec<u64> {
+    let p = &w.state().particles;
+    let mut bits: Vec<u64> = [&p.x, &p.y, &p.vx, &p.vy, &p.omega]
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.to_bits()))
+        .collect();
+    bits.extend(w.state().bodies.iter().map(|b| b.contact_fy.to_bits()));
+    bits.push(w.dt().to_bits());
+    bits
+}
