@@ -7,6 +7,8 @@
 
 use std::ops::Range;
 
+use multiversion::multiversion;
+
 use crate::contact::neighbor::displaced_beyond;
 use crate::state::Particles;
 
@@ -112,20 +114,54 @@ pub fn kick_drift(
     reference: Option<(&[f64], &[f64])>,
     limit2: f64,
 ) -> bool {
-    let half = 0.5 * dt;
     let n = c.len();
     let Some((ref_x, ref_y)) = reference.filter(|(rx, ry)| rx.len() == n && ry.len() == n) else {
         drift_only(c, dt, period_x);
         return true;
     };
-    let (fx, fy, inv_mass) = (&c.fx[..n], &c.fy[..n], &c.inv_mass[..n]);
-    let (vx, vy, x, y) = (&mut c.vx[..n], &mut c.vy[..n], &mut c.x[..n], &mut c.y[..n]);
-    let (ref_x, ref_y) = (&ref_x[..n], &ref_y[..n]);
+    let moved = kick_drift_lanes(
+        c.x,
+        c.y,
+        c.vx,
+        c.vy,
+        c.fx,
+        c.fy,
+        c.inv_mass,
+        (ref_x, ref_y),
+        dt,
+        period_x,
+        limit2,
+    );
+    spin_kick(c.omega, c.torque, c.inv_inertia, 0.5 * dt);
+    moved
+}
+
+/// The loop of [`kick_drift`]. Its arrays are separate `&mut` arguments, which the compiler
+/// knows do not alias, so it runs the loop on SIMD lanes (8 with AVX-512, 4 with AVX2, chosen at
+/// run time); each value is computed once and selected, with the values of the branches, bit
+/// for bit.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq", "x86_64+avx2+fma"))]
+#[allow(clippy::too_many_arguments)]
+fn kick_drift_lanes(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &mut [f64],
+    vy: &mut [f64],
+    fx: &[f64],
+    fy: &[f64],
+    inv_mass: &[f64],
+    (ref_x, ref_y): (&[f64], &[f64]),
+    dt: f64,
+    period_x: Option<f64>,
+    limit2: f64,
+) -> bool {
+    let half = 0.5 * dt;
+    let n = x.len();
+    let (y, vx, vy, fx, fy) = (&mut y[..n], &mut vx[..n], &mut vy[..n], &fx[..n], &fy[..n]);
+    let (inv_mass, ref_x, ref_y) = (&inv_mass[..n], &ref_x[..n], &ref_y[..n]);
     let l = period_x.unwrap_or(f64::INFINITY);
     let periodic = period_x.is_some();
     let mut moved = false;
-    // Each value is computed once and selected, not updated in place under branches (the loop
-    // is a tenth of a step on one thread); the values are those of the branches, bit for bit.
     for i in 0..n {
         let vxi = vx[i] + half * fx[i] * inv_mass[i];
         let vyi = vy[i] + half * fy[i] * inv_mass[i];
@@ -145,10 +181,15 @@ pub fn kick_drift(
         y[i] = yi;
         moved |= displaced_beyond(xi - ref_x[i], yi - ref_y[i], l, limit2);
     }
-    for ((w, t), ii) in c.omega.iter_mut().zip(c.torque.iter()).zip(c.inv_inertia) {
+    moved
+}
+
+/// ω += (dt/2) τ / I for each grain (no grain without rotation: the arrays are empty).
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq", "x86_64+avx2+fma"))]
+fn spin_kick(omega: &mut [f64], torque: &[f64], inv_inertia: &[f64], half: f64) {
+    for ((w, t), ii) in omega.iter_mut().zip(torque).zip(inv_inertia) {
         *w += half * t * ii;
     }
-    moved
 }
 
 /// [`kick_drift`] without a Verlet reference.
@@ -163,22 +204,24 @@ fn drift_only(c: &mut GrainChunk<'_>, dt: f64, period_x: Option<f64>) {
             c.x[i] = c.x[i].rem_euclid(l);
         }
     }
-    for ((w, t), ii) in c.omega.iter_mut().zip(c.torque.iter()).zip(c.inv_inertia) {
-        *w += half * t * ii;
-    }
+    spin_kick(c.omega, c.torque, c.inv_inertia, half);
 }
 
 /// Second half kick with the new forces.
 pub fn kick(c: &mut GrainChunk<'_>, dt: f64) {
     let half = 0.5 * dt;
-    let n = c.len();
-    let (fx, fy, inv_mass) = (&c.fx[..n], &c.fy[..n], &c.inv_mass[..n]);
+    kick_lanes(c.vx, c.vy, c.fx, c.fy, c.inv_mass, half);
+    spin_kick(c.omega, c.torque, c.inv_inertia, half);
+}
+
+/// The loop of [`kick`], on SIMD lanes as [`kick_drift_lanes`].
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq", "x86_64+avx2+fma"))]
+fn kick_lanes(vx: &mut [f64], vy: &mut [f64], fx: &[f64], fy: &[f64], inv_mass: &[f64], half: f64) {
+    let n = vx.len();
+    let (vy, fx, fy, inv_mass) = (&mut vy[..n], &fx[..n], &fy[..n], &inv_mass[..n]);
     for i in 0..n {
-        c.vx[i] += half * fx[i] * inv_mass[i];
-        c.vy[i] += half * fy[i] * inv_mass[i];
-    }
-    for ((w, t), ii) in c.omega.iter_mut().zip(c.torque.iter()).zip(c.inv_inertia) {
-        *w += half * t * ii;
+        vx[i] += half * fx[i] * inv_mass[i];
+        vy[i] += half * fy[i] * inv_mass[i];
     }
 }
 

@@ -1,6 +1,7 @@
 //! Gravity: a uniform acceleration on every grain (and the piston), pointing down, optionally
 //! tilted, which is the same as tilting the whole cell (an incline).
 
+use multiversion::multiversion;
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan};
@@ -32,8 +33,14 @@ impl Effect for Gravity {
 }
 
 /// Stage hook (field forces): add each grain's weight m g.
-pub fn add_weight([gx, gy]: [f64; 2], c: &mut GrainChunk<'_>) {
-    for ((fx, fy), m) in c.fx.iter_mut().zip(c.fy.iter_mut()).zip(c.mass) {
+pub fn add_weight(g: [f64; 2], c: &mut GrainChunk<'_>) {
+    add_weight_lanes(g, c.fx, c.fy, c.mass);
+}
+
+/// The loop of [`add_weight`], its arrays separate arguments so that it runs on SIMD lanes.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq", "x86_64+avx2+fma"))]
+fn add_weight_lanes([gx, gy]: [f64; 2], fx: &mut [f64], fy: &mut [f64], mass: &[f64]) {
+    for ((fx, fy), m) in fx.iter_mut().zip(fy.iter_mut()).zip(mass) {
         *fx += m * gx;
         *fy += m * gy;
     }
