@@ -72,6 +72,23 @@ pub struct KernelOutput<'a> {
     pub torque: &'a mut [f64],
 }
 
+impl KernelOutput<'_> {
+    /// The same output with each array sliced to `n` disks (torque only with rotation), so that
+    /// the compiler checks an index once for all three.
+    #[inline(always)]
+    fn trimmed<const ROTATION: bool>(&mut self, n: usize) -> KernelOutput<'_> {
+        KernelOutput {
+            fx: &mut self.fx[..n],
+            fy: &mut self.fy[..n],
+            torque: if ROTATION {
+                &mut self.torque[..n]
+            } else {
+                &mut []
+            },
+        }
+    }
+}
+
 /// Which loop computes the contact forces. Both give the same forces bit for bit; they differ
 /// only in speed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -274,6 +291,7 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
         dt,
         ..
     } = input.trimmed::<ROTATION>();
+    let out = &mut out.trimmed::<ROTATION>(x.len());
     let period = Period::of(period_x);
     let history_base = start[grains.start] as usize;
     let mut stats = ContactStats::default();
@@ -373,6 +391,7 @@ pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
         entry.ft,
     );
     let radius = input.radius;
+    let out = &mut out.trimmed::<ROTATION>(radius.len());
     for i in grains {
         let ri = radius[i];
         let mut owner_sums = [0.0; 3];

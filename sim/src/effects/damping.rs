@@ -1,6 +1,7 @@
 //! Velocity damping, the paper's equilibration aid: a drag proportional to each grain's velocity
 //! (and spin), and the same rate on the piston's vertical motion.
 
+use multiversion::multiversion;
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan};
@@ -50,14 +51,29 @@ impl Damping {
 
 /// Stage hook (field forces): the drag −rate m v on each grain, and −angular_rate ω I on its spin.
 pub fn add_drag(d: &DampingRates, c: &mut GrainChunk<'_>) {
-    let n = c.len();
-    for i in 0..n {
-        c.fx[i] -= d.rate * c.mass[i] * c.vx[i];
-        c.fy[i] -= d.rate * c.mass[i] * c.vy[i];
-    }
+    add_linear_drag(d.rate, c.fx, c.fy, c.mass, c.vx, c.vy);
     if d.angular_rate > 0.0 {
         for ((t, w), ii) in c.torque.iter_mut().zip(c.omega.iter()).zip(c.inv_inertia) {
             *t -= d.angular_rate * w / ii;
         }
+    }
+}
+
+/// The translational part of [`add_drag`], its arrays separate arguments so that the compiler
+/// knows they do not alias and runs it on SIMD lanes.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq", "x86_64+avx2+fma"))]
+fn add_linear_drag(
+    rate: f64,
+    fx: &mut [f64],
+    fy: &mut [f64],
+    mass: &[f64],
+    vx: &[f64],
+    vy: &[f64],
+) {
+    let n = fx.len();
+    let (fy, mass, vx, vy) = (&mut fy[..n], &mass[..n], &vx[..n], &vy[..n]);
+    for i in 0..n {
+        fx[i] -= rate * mass[i] * vx[i];
+        fy[i] -= rate * mass[i] * vy[i];
     }
 }
