@@ -30,11 +30,14 @@ pub struct NeighborList {
     /// The grain i owning each entry, derived from `start` (rebuilt after a restore).
     #[serde(skip)]
     pub(crate) owner: Vec<u32>,
-    /// Scratch of the contact loop's first pass: each entry's F_x, F_y and f_t.
+    /// Scratch of the lanes' first pass (`kernel::accumulate_in_passes`), one value an entry:
+    /// F_x on the owner,
     #[serde(skip)]
     pub(crate) entry_fx: Vec<f64>,
+    /// F_y on the owner,
     #[serde(skip)]
     pub(crate) entry_fy: Vec<f64>,
+    /// and the tangential force f_t (empty without friction).
     #[serde(skip)]
     pub(crate) entry_ft: Vec<f64>,
 }
