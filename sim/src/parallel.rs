@@ -19,7 +19,7 @@ use crate::contact::kernel::{
 use crate::contact::neighbor::{Disks, ListGeometry, Rebuild};
 use crate::contact::{ContactStats, NeighborList};
 use crate::error::{Result, SimError};
-use crate::integrate::GrainChunk;
+use crate::integrate::{take, GrainChunk};
 use crate::state::Particles;
 
 /// Run `f` inside `pool` (so that the serial stages of a step loop run on a worker and no
@@ -264,11 +264,8 @@ impl Threads {
         for range in &self.ranges {
             let entries = (start[range.end] - start[range.start]) as usize;
             let springs = if FRICTION { entries } else { 0 };
-            let [fx, fy, ft] = scratch.each_mut().map(|v| split_front(v, entries));
-            shares.push((
-                split_front(&mut history, springs),
-                EntryForces { fx, fy, ft },
-            ));
+            let [fx, fy, ft] = scratch.each_mut().map(|v| take(v, 0, entries));
+            shares.push((take(&mut history, 0, springs), EntryForces { fx, fy, ft }));
         }
         let Some(pool) = self.pool.as_mut() else {
             let (history, mut entry) = shares.remove(0);
@@ -310,14 +307,6 @@ impl Threads {
         });
         first.merge(others)
     }
-}
-
-/// The first `len` values of `rest` (fewer if it is shorter), leaving it the remainder.
-fn split_front<'a>(rest: &mut &'a mut [f64], len: usize) -> &'a mut [f64] {
-    let all = std::mem::take(rest);
-    let (front, tail) = all.split_at_mut(len.min(all.len()));
-    *rest = tail;
-    front
 }
 
 /// `work` on every item, the halves in parallel by `rayon::join` (a step's stages are tens of
