@@ -276,7 +276,7 @@ impl Threads {
         let other_ranges = &self.ranges[1..];
         let buffers = &mut pool.buffers;
         let (first, others) = pool.pool.install(|| {
-            rayon::join(
+            join_spinning(
                 || run(first_range, first_history, &mut first_entry, out),
                 || {
                     buffers
@@ -309,7 +309,35 @@ impl Threads {
     }
 }
 
-/// `work` on every item, the halves in parallel by `rayon::join` (a step's stages are tens of
+/// `rayon::join(a, b)`, with the calling thread spinning (and running `b` itself if no other
+/// thread took it) until `b` is done, before join waits for it. Join's own wait yields to the
+/// operating system each round (a `sched_yield` system call, about a microsecond here, then
+/// sleep): on the 2-thread peer pack that was 1.7 calls a step, whenever the other half
+/// finished last.
+fn join_spinning<RA: Send, RB: Send>(
+    a: impl FnOnce() -> RA + Send,
+    b: impl FnOnce() -> RB + Send,
+) -> (RA, RB) {
+    let b_done = AtomicBool::new(false);
+    rayon::join(
+        || {
+            let ra = a();
+            while !b_done.load(Ordering::Acquire) {
+                if rayon::yield_local() != Some(rayon::Yield::Executed) {
+                    std::hint::spin_loop();
+                }
+            }
+            ra
+        },
+        || {
+            let rb = b();
+            b_done.store(true, Ordering::Release);
+            rb
+        },
+    )
+}
+
+/// `work` on every item, the halves in parallel by `join_spinning` (a step's stages are tens of
 /// microseconds: a parallel iterator's splitting and collecting cost a measurable part of that,
 /// a join of two closures almost nothing). Results in the items' order.
 fn split_map<T: Send, R: Send>(mut items: Vec<T>, work: &(impl Fn(T) -> R + Sync)) -> Vec<R> {
@@ -317,7 +345,7 @@ fn split_map<T: Send, R: Send>(mut items: Vec<T>, work: &(impl Fn(T) -> R + Sync
         return items.into_iter().map(work).collect();
     }
     let back = items.split_off(items.len() / 2);
-    let (mut front, back) = rayon::join(|| split_map(items, work), || split_map(back, work));
+    let (mut front, back) = join_spinning(|| split_map(items, work), || split_map(back, work));
     front.extend(back);
     front
 }
