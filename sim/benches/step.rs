@@ -1,7 +1,7 @@
 //! Criterion benchmark of the DEM step on the LAMMPS peer scene (shared/peers/lammps): 4000
 //! grains + glued walls, settled dense pack, μ = 0.5, g = 1, dt = 1e-4, skin 0.3; 1 and 2 threads,
-//! the scalar contact loop on 1 thread, and the same pack without friction (what an absent effect saves). Under `cargo test` (debug
-//! assertions) a 400-grain pack keeps the setup short.
+//! the scalar contact loop on 1 thread, and the same pack without friction (what an absent
+//! effect saves). Under `cargo test` (debug assertions) a 400-grain pack keeps the setup short.
 #![expect(clippy::unwrap_used)]
 #![allow(missing_docs)]
 

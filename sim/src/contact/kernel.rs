@@ -233,7 +233,6 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
 /// Add one entry's force into the owner's running sums and into disk j, in the one order both
 /// loops use: the owner's sums go into its disk after its last entry.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn add_to_disks<const ROTATION: bool>(
     owner_sums: &mut [f64; 3],
     out: &mut KernelOutput<'_>,
