@@ -172,3 +172,56 @@ fn a_protocol_pressing_harder_than_the_scene_was_made_for_is_refused() {
     silent.integration.max_expected_force = Some(100.0);
     check_protocol_pressure(&silent, &at(9.81), "p.toml").unwrap();
 }
+
+/// With worker threads the rig runs stretches of engine steps on them and hands each stretch's
+/// samples to the sink after it (`HANDOFF_STEPS`, 2 048 steps). One disk thrown out of an open
+/// cell at dt = 1e-4 (about 13 000 steps, so several stretches): on two threads the sink gets
+/// the samples one thread gives, in the same order (one grain: the same run bit for bit), and
+/// when the engine stops the run mid-stretch every sample taken before is handed over.
+#[test]
+fn on_worker_threads_the_rig_hands_over_every_sample_one_thread_does() {
+    use shearcell_daq::run::protocol::Sampling;
+    use shearcell_daq::run::rig::{Rig, Sample};
+    let samples_until_the_escape = |threads: usize| {
+        let scene = Scene::from_toml(
+            &format!(
+                "cell = {{ width = 10.0, height = 5.0 }}\n[grains]\nkind = \"list\"\n\
+                 disks = [ {{ x = 5.0, y = 2.0, vy = 10.0 }} ]\n[[effect]]\nkind = \"periodic_x\"\n\
+                 [[effect]]\nkind = \"bottom_wall\"\n[integration]\ndt = 1e-4\nthreads = {threads}\n"
+            ),
+            "escape.toml",
+        )
+        .unwrap();
+        let sampling = Sampling {
+            particles_interval_s: Some(1e-4),
+            ..Sampling::default()
+        };
+        let mut rig = DemRig::free(scene, sampling).unwrap();
+        let mut got: Vec<Sample> = Vec::new();
+        let err = rig
+            .advance(10.0, &mut |s| {
+                got.push(s.clone());
+                Ok(())
+            })
+            .unwrap_err();
+        (got, format!("{err:?}"), rig.time_s())
+    };
+    let (one, one_err, one_end_s) = samples_until_the_escape(1);
+    let (two, two_err, two_end_s) = samples_until_the_escape(2);
+    assert!(one_err.contains("ParticleEscaped"), "{one_err}");
+    assert_eq!(one_err, two_err);
+    assert_eq!(one_end_s, two_end_s);
+    // The particles' stream alone is 10 kHz (the disk escapes after 0.043 s): hundreds of
+    // samples, up to just before the escape.
+    let last_t_s = |samples: &[Sample]| match samples.last() {
+        Some(Sample::Particles(p)) => p.t_s,
+        other => panic!("expected a particles sample last, got {other:?}"),
+    };
+    assert!(one.len() > 300, "{}", one.len());
+    assert!(
+        two_end_s - last_t_s(&two) <= 1e-4,
+        "{two_end_s} {}",
+        last_t_s(&two)
+    );
+    assert!(one == two, "{} samples against {}", one.len(), two.len());
+}

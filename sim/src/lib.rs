@@ -32,6 +32,7 @@ pub mod world;
 pub use config::EngineConfig;
 pub use error::{Result, SimError};
 pub use observe::Observables;
+pub use parallel::Workers;
 pub use scene::{Scene, SceneSpec};
 pub use snapshot::Snapshot;
 pub use state::WallRole;

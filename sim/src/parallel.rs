@@ -37,6 +37,10 @@ pub(crate) fn install<R: Send>(
     let Some(pool) = pool else {
         return f();
     };
+    if pool.current_thread_index().is_some() {
+        // Already inside: the `install` this runs under keeps the other workers awake.
+        return f();
+    }
     pool.install(|| {
         let done = Arc::new(AtomicBool::new(false));
         let runner = rayon::current_thread_index();
@@ -51,6 +55,27 @@ pub(crate) fn install<R: Send>(
         done.store(true, Ordering::Release);
         result
     })
+}
+
+/// A handle on a world's worker threads ([`crate::World::workers`]), for running a caller's
+/// loop of many short engine calls inside them: [`Workers::run`].
+#[derive(Clone, Default)]
+pub struct Workers(pub(crate) Option<Arc<rayon::ThreadPool>>);
+
+impl Workers {
+    /// Whether there are worker threads to run on (a world of one thread has none).
+    pub fn parallel(&self) -> bool {
+        self.0.is_some()
+    }
+
+    /// Run `f` on one of the workers, the others kept awake for the stages' jobs until it
+    /// returns (without workers, right here). Each `run_steps` entered from outside the pool
+    /// hands the loop to a worker and back, and the workers fall asleep between calls: a rig
+    /// that samples its devices every few steps would pay that at every sample. Inside `f`
+    /// the engine's calls run where they are.
+    pub fn run<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        install(self.0.as_deref(), f)
+    }
 }
 
 /// Run the pool's pending jobs as they appear, spinning in between, until `done`.

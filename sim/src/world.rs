@@ -11,7 +11,7 @@ use crate::contact::{ContactStats, NeighborList};
 use crate::effects;
 use crate::error::{Result, SimError};
 use crate::integrate::{self, GrainChunk};
-use crate::parallel::{self, Threads};
+use crate::parallel::{self, Threads, Workers};
 use crate::scene::Scene;
 use crate::state::{State, WallRole};
 use crate::walls;
@@ -119,6 +119,13 @@ impl World {
         self.threads
             .balance(&self.list, self.state.particles.n_grains);
         Ok(())
+    }
+
+    /// This world's worker threads, for running a loop of many short calls to the engine
+    /// inside them ([`Workers::run`]). The handle stays with the threads of now: after
+    /// [`World::set_threads`] the world runs on new ones.
+    pub fn workers(&self) -> Workers {
+        Workers(self.threads.pool())
     }
 
     /// Run the contact forces through `kernel` (by default [`ContactKernel::fastest`]). Every

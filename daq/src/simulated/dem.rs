@@ -23,6 +23,13 @@ use crate::schema::{Pressure, SimParticles, StagePosition};
 /// Diagnostics rate, Hz of simulated time.
 const DIAGNOSTICS_HZ: f64 = 10.0;
 
+/// With worker threads, the engine steps a rig runs on them at a stretch, its samples held
+/// until the stretch ends. Each entry into the workers from this thread is a hand-off and a
+/// wake-up (futex calls, and idle workers yielding to the OS while they wait), which the rig paid
+/// at every device sample (17 steps apart at 10 kHz in the paper's scene); 2 048 steps are
+/// about 0.1 s of wall time for 4 000 disks, so a live dashboard still sees the run move.
+const HANDOFF_STEPS: u64 = 2048;
+
 /// The stage's force feedback, in the engine's units (all zero for a piston).
 #[derive(Debug, Clone, Copy, Default)]
 struct StageControl {
@@ -298,6 +305,48 @@ impl DemRig {
         ]
     }
 
+    /// Run until the rig's clock reaches `end_s` (true), or until at least `max_steps` engine
+    /// steps ran (false), passing every sample due on the way to `sink`.
+    fn advance_until(
+        &mut self,
+        end_s: f64,
+        max_steps: u64,
+        sink: &mut dyn FnMut(&Sample) -> Result<()>,
+    ) -> Result<bool> {
+        let mut ran = 0u64;
+        loop {
+            // Every device whose next sample is due now takes it, on the simulated clock.
+            let now = self.time_s();
+            for k in 0..4 {
+                while self.sample_times(k) <= now {
+                    let t = self.sample_times(k);
+                    self.emit(k, t, sink)?;
+                }
+            }
+            if now >= end_s {
+                return Ok(true);
+            }
+            if ran >= max_steps {
+                return Ok(false);
+            }
+            if self.stage_step > 0.0 {
+                // The stage's feedback looks at the gauge every step.
+                self.stage_feedback()?;
+                self.world
+                    .step()
+                    .map_err(DaqError::engine(&self.scene.source))?;
+                ran += 1;
+                continue;
+            }
+            let next_due = (0..4).map(|k| self.sample_times(k)).fold(end_s, f64::min);
+            let steps = self.steps_before(next_due, now);
+            self.world
+                .run_steps(steps)
+                .map_err(DaqError::engine(&self.scene.source))?;
+            ran += steps;
+        }
+    }
+
     /// How many steps can run from `now_s` in one batch with none reaching `due_s`: one short
     /// of the estimate, so that the accumulated clock's round-off cannot carry a batch past a
     /// sample (the steps are the same whether run one by one or in a batch; a batch runs
@@ -460,31 +509,27 @@ impl Rig for DemRig {
         sink: &mut dyn FnMut(&Sample) -> Result<()>,
     ) -> Result<()> {
         let end = self.time_s() + duration_s.max(0.0);
+        let workers = self.world.workers();
+        if !workers.parallel() {
+            return self.advance_until(end, u64::MAX, sink).map(|_| ());
+        }
+        // With worker threads the rig runs its loop on them, a stretch of at most
+        // HANDOFF_STEPS at a time, holding the stretch's samples for the sink (which stays on
+        // this thread); see `HANDOFF_STEPS`.
         loop {
-            // Every device whose next sample is due now takes it, on the simulated clock.
-            let now = self.time_s();
-            for k in 0..4 {
-                while self.sample_times(k) <= now {
-                    let t = self.sample_times(k);
-                    self.emit(k, t, sink)?;
-                }
+            let mut held: Vec<Sample> = Vec::new();
+            let mut hold = |s: &Sample| {
+                held.push(s.clone());
+                Ok(())
+            };
+            let reached = workers.run(|| self.advance_until(end, HANDOFF_STEPS, &mut hold));
+            // Every sample taken is handed over, also when the engine stopped the stretch.
+            for s in &held {
+                sink(s)?;
             }
-            if now >= end {
+            if reached? {
                 return Ok(());
             }
-            if self.stage_step > 0.0 {
-                // The stage's feedback looks at the gauge every step.
-                self.stage_feedback()?;
-                self.world
-                    .step()
-                    .map_err(DaqError::engine(&self.scene.source))?;
-                continue;
-            }
-            let next_due = (0..4).map(|k| self.sample_times(k)).fold(end, f64::min);
-            let steps = self.steps_before(next_due, now);
-            self.world
-                .run_steps(steps)
-                .map_err(DaqError::engine(&self.scene.source))?;
         }
     }
 
