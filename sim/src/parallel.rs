@@ -286,11 +286,26 @@ impl Threads {
             &mut list.entry_fy[..],
             &mut list.entry_ft[..],
         ];
+        let mut owner_scratch = [
+            &mut list.owner_fx[..],
+            &mut list.owner_fy[..],
+            &mut list.owner_torque[..],
+        ];
         for range in &self.ranges {
             let entries = (start[range.end] - start[range.start]) as usize;
             let springs = if FRICTION { entries } else { 0 };
             let [fx, fy, ft] = scratch.each_mut().map(|v| take(v, 0, entries));
-            shares.push((take(&mut history, 0, springs), EntryForces { fx, fy, ft }));
+            let [owner_fx, owner_fy, owner_torque] =
+                owner_scratch.each_mut().map(|v| take(v, 0, range.len()));
+            let entry = EntryForces {
+                fx,
+                fy,
+                ft,
+                owner_fx,
+                owner_fy,
+                owner_torque,
+            };
+            shares.push((take(&mut history, 0, springs), entry));
         }
         let Some(pool) = self.pool.as_mut() else {
             let (history, mut entry) = shares.remove(0);

@@ -351,7 +351,8 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
 
 /// Where the first pass of [`accumulate_in_passes`] writes each list entry's force on its
 /// owner (F_x, F_y) and its tangential force f_t: +0.0 for an entry out of contact, which
-/// leaves every sum it is added to unchanged.
+/// leaves every sum it is added to unchanged. The second pass sums each owner's entries into
+/// `owner_*` (one value a grain of the worker's range, all +0.0 between calls).
 pub(crate) struct EntryForces<'a> {
     /// F_x on the owner.
     pub fx: &'a mut [f64],
@@ -359,11 +360,22 @@ pub(crate) struct EntryForces<'a> {
     pub fy: &'a mut [f64],
     /// f_t (empty without friction).
     pub ft: &'a mut [f64],
+    /// The owner's sums of F_x, F_y and of the torques −R_i f_t (empty without rotation).
+    pub owner_fx: &'a mut [f64],
+    pub owner_fy: &'a mut [f64],
+    pub owner_torque: &'a mut [f64],
 }
 
 /// [`accumulate`]'s result, in two passes: [`entry_forces`] on SIMD lanes, then the sums into
 /// the disks in the list's order. `owner[k]` is entry k's grain; `entry` is scratch of the
 /// entries' length.
+///
+/// The second pass runs over the entries in one flat loop, with no branch on how many entries
+/// a grain has (a loop per grain mispredicts its exit at almost every grain of a loose pack):
+/// disk j's sum is taken in the list's order as in `accumulate`, the owner's in `owner_*`,
+/// added to its disk at the end. Every entry adding into grain i as a neighbour belongs to a
+/// grain before i (the list holds j > i), so `accumulate` also added the owner's sum after
+/// all of them: the same operations in the same order, the same forces bit for bit.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
     input: &KernelInput<'_>,
@@ -378,43 +390,45 @@ pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
     out: &mut KernelOutput<'_>,
 ) -> ContactStats {
     let (k0, k1) = (start[grains.start] as usize, start[grains.end] as usize);
+    let (nb, own, pr) = (&neighbors[k0..k1], &owner[k0..k1], &pair[k0..k1]);
     let stats = entry_forces::<FRICTION, ROTATION>(
-        input,
-        &neighbors[k0..k1],
-        &owner[k0..k1],
-        &pair[k0..k1],
-        n_grains,
-        history,
-        entry.fx,
-        entry.fy,
-        entry.ft,
+        input, nb, own, pr, n_grains, history, entry.fx, entry.fy, entry.ft,
     );
     let radius = input.radius;
     let out = &mut out.trimmed::<ROTATION>(radius.len());
-    for i in grains {
-        let ri = radius[i];
-        let mut owner_sums = [0.0; 3];
-        let (s, e) = (start[i] as usize, start[i + 1] as usize);
-        let (nb, pr) = (&neighbors[s..e], &pair[s..e]);
-        let (efx, efy) = (&entry.fx[s - k0..e - k0], &entry.fy[s - k0..e - k0]);
-        let eft: &[f64] = if ROTATION {
-            &entry.ft[s - k0..e - k0]
-        } else {
-            &[]
-        };
-        for m in 0..nb.len() {
-            let ft = if ROTATION { eft[m] } else { 0.0 };
-            // An entry out of contact adds +0.0 everywhere: the sums are `accumulate`'s.
-            add_to_disks::<ROTATION>(
-                &mut owner_sums,
-                out,
-                nb[m] as usize,
-                (efx[m], efy[m], ft),
-                ri,
-                pr[m][0] - ri,
-            );
+    let g0 = grains.start;
+    let n_own = grains.len();
+    let (sx, sy) = (&mut entry.owner_fx[..n_own], &mut entry.owner_fy[..n_own]);
+    let st: &mut [f64] = if ROTATION {
+        &mut entry.owner_torque[..n_own]
+    } else {
+        &mut []
+    };
+    let (efx, efy) = (&entry.fx[..nb.len()], &entry.fy[..nb.len()]);
+    let eft: &[f64] = if ROTATION { &entry.ft[..nb.len()] } else { &[] };
+    for k in 0..nb.len() {
+        let i = own[k] as usize;
+        let j = nb[k] as usize;
+        let o = i.wrapping_sub(g0).min(n_own.saturating_sub(1));
+        // An entry out of contact adds +0.0 everywhere.
+        sx[o] += efx[k];
+        sy[o] += efy[k];
+        out.fx[j] -= efx[k];
+        out.fy[j] -= efy[k];
+        if ROTATION {
+            // τ = −R n × F_t, and n × (ft t̂) = ft.
+            let ri = radius[i];
+            st[o] -= ri * eft[k];
+            out.torque[j] -= (pr[k][0] - ri) * eft[k];
         }
-        close_owner::<ROTATION>(owner_sums, out, i);
+    }
+    for (o, i) in grains.enumerate() {
+        close_owner::<ROTATION>([sx[o], sy[o], if ROTATION { st[o] } else { 0.0 }], out, i);
+        sx[o] = 0.0;
+        sy[o] = 0.0;
+        if ROTATION {
+            st[o] = 0.0;
+        }
     }
     stats
 }

@@ -40,6 +40,14 @@ pub struct NeighborList {
     /// and the tangential force f_t (empty without friction).
     #[serde(skip)]
     pub(crate) entry_ft: Vec<f64>,
+    /// Scratch of the second pass, one value a grain, +0.0 between steps: the sums of each
+    /// owner's entries (F_x, F_y, and the torque, empty without friction).
+    #[serde(skip)]
+    pub(crate) owner_fx: Vec<f64>,
+    #[serde(skip)]
+    pub(crate) owner_fy: Vec<f64>,
+    #[serde(skip)]
+    pub(crate) owner_torque: Vec<f64>,
 }
 
 /// The disks a list is built over: grains `0..n_grains`, then wall particles.
@@ -240,8 +248,8 @@ impl NeighborList {
         self.builds += 1;
     }
 
-    /// Size the owner array and the first pass's scratch to the entries (a no-op but after a
-    /// rebuild or a restore).
+    /// Size the owner array and the passes' scratch to the entries and the grains (a no-op but
+    /// after a rebuild or a restore).
     pub(crate) fn prepare_passes(&mut self, friction: bool) {
         let entries = self.neighbors.len();
         if self.owner.len() != entries {
@@ -255,6 +263,11 @@ impl NeighborList {
         self.entry_fy.resize(entries, 0.0);
         self.entry_ft
             .resize(if friction { entries } else { 0 }, 0.0);
+        let grains = self.start.len().saturating_sub(1);
+        self.owner_fx.resize(grains, 0.0);
+        self.owner_fy.resize(grains, 0.0);
+        self.owner_torque
+            .resize(if friction { grains } else { 0 }, 0.0);
     }
 
     /// Force a rebuild at the next check (history is still carried).
