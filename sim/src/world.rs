@@ -241,13 +241,14 @@ impl World {
     /// worker's grains; returns whether a grain moved more than skin/2 since the list was built.
     fn kick_and_kick_drift(&mut self, dt: f64, next_dt: f64) -> bool {
         let effects = self.config.effects;
-        let start = step_start(&self.config, &self.list, next_dt);
+        let period = self.config.period_x();
+        let limit2 = verlet_limit2(&self.config);
+        let list = &self.list;
         let moved = self
             .threads
             .with_forces_summed(&mut self.state.particles, |c| {
-                effects::apply_field_forces(&effects, c);
-                integrate::kick(c, dt);
-                start(c)
+                let reference = list.reference(c.first..c.first + c.len());
+                integrate::end_and_start(c, &effects, dt, next_dt, period, reference, limit2)
             });
         moved.into_iter().any(|m| m)
     }
@@ -471,11 +472,17 @@ fn step_start<'a>(
     dt: f64,
 ) -> impl Fn(&mut GrainChunk<'_>) -> bool + Sync + 'a {
     let period = config.period_x();
-    let limit2 = 0.25 * config.skin * config.skin;
+    let limit2 = verlet_limit2(config);
     move |c| {
         let range = c.first..c.first + c.len();
         let moved = integrate::kick_drift(c, dt, period, list.reference(range), limit2);
         integrate::zero_forces(c);
         moved
     }
+}
+
+/// The Verlet check's limit, (skin/2)²: a grain farther than skin/2 from where it was at the
+/// list's build may have a contact the list lacks.
+fn verlet_limit2(config: &EngineConfig) -> f64 {
+    0.25 * config.skin * config.skin
 }

@@ -55,11 +55,16 @@ fn threaded_runs_repeat_exactly_and_match_one_thread_to_round_off() {
 fn a_step_loop_is_its_single_steps_bit_for_bit() {
     // run_steps fuses the pass that ends a step with the one that starts the next; it must be
     // the same arithmetic. A pile falling onto a piston-loaded floor, with friction, periodic x,
-    // gravity, damping and dt from the load (dt changes between steps), on 1 and 2 threads.
-    for threads in [1, 2] {
+    // gravity, damping and dt from the load (dt changes between steps), on 1 and 2 threads, and
+    // without damping (the fused pass is compiled for each set of field forces).
+    for (threads, damping) in [(1, true), (2, true), (1, false)] {
+        let damping = if damping {
+            "[[effect]]\nkind = \"damping\"\nrate = 0.1\n"
+        } else {
+            ""
+        };
         let extra = format!(
-            "[[effect]]\nkind = \"piston\"\nmass = 10.0\npressure = 1.0\n\
-             [[effect]]\nkind = \"damping\"\nrate = 0.1\n\
+            "[[effect]]\nkind = \"piston\"\nmass = 10.0\npressure = 1.0\n{damping}\
              [integration]\nthreads = {threads}\nmax_pressure = 1.0\ndt_from_load = {{ margin = 2.0 }}"
         );
         let toml = common::pile_toml(60, 12.0, 30.0, 0.5, &extra);

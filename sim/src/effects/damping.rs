@@ -54,7 +54,7 @@ pub fn add_drag(d: &DampingRates, c: &mut GrainChunk<'_>) {
     add_linear_drag(d.rate, c.fx, c.fy, c.mass, c.vx, c.vy);
     if d.angular_rate > 0.0 {
         for ((t, w), ii) in c.torque.iter_mut().zip(c.omega.iter()).zip(c.inv_inertia) {
-            *t -= d.angular_rate * w / ii;
+            *t = angular_drag_added(*t, d.angular_rate, *w, *ii);
         }
     }
 }
@@ -73,7 +73,23 @@ fn add_linear_drag(
     let n = fx.len();
     let (fy, mass, vx, vy) = (&mut fy[..n], &mass[..n], &vx[..n], &vy[..n]);
     for i in 0..n {
-        fx[i] -= rate * mass[i] * vx[i];
-        fy[i] -= rate * mass[i] * vy[i];
+        [fx[i], fy[i]] = drag_added([fx[i], fy[i]], rate, mass[i], [vx[i], vy[i]]);
     }
+}
+
+/// A grain's force with the drag −rate m v added (every loop adding drag runs this).
+#[inline(always)]
+pub(crate) fn drag_added([fx, fy]: [f64; 2], rate: f64, m: f64, [vx, vy]: [f64; 2]) -> [f64; 2] {
+    [fx - rate * m * vx, fy - rate * m * vy]
+}
+
+/// A grain's torque with the angular drag −angular_rate ω I added (`inv_inertia` = 1/I).
+#[inline(always)]
+pub(crate) fn angular_drag_added(
+    torque: f64,
+    angular_rate: f64,
+    omega: f64,
+    inv_inertia: f64,
+) -> f64 {
+    torque - angular_rate * omega / inv_inertia
 }

@@ -41,7 +41,12 @@ pub fn add_weight(g: [f64; 2], c: &mut GrainChunk<'_>) {
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq", "x86_64+avx2+fma"))]
 fn add_weight_lanes([gx, gy]: [f64; 2], fx: &mut [f64], fy: &mut [f64], mass: &[f64]) {
     for ((fx, fy), m) in fx.iter_mut().zip(fy.iter_mut()).zip(mass) {
-        *fx += m * gx;
-        *fy += m * gy;
+        [*fx, *fy] = weight_added([*fx, *fy], *m, [gx, gy]);
     }
+}
+
+/// A grain's force with its weight m g added (every loop adding weights runs this).
+#[inline(always)]
+pub(crate) fn weight_added([fx, fy]: [f64; 2], m: f64, [gx, gy]: [f64; 2]) -> [f64; 2] {
+    [fx + m * gx, fy + m * gy]
 }
