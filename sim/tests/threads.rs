@@ -42,13 +42,26 @@ fn threaded_runs_repeat_exactly_and_match_one_thread_to_round_off() {
     );
     // Round-off differences (1e-16 per force sum) grow in a colliding pile, exponentially in a
     // dense flow; over these 6 time units they stay far below a grain size.
-    let max_diff = one
-        .iter()
-        .zip(&two_a)
-        .map(|(a, b)| (a.0 - b.0).abs().max((a.1 - b.1).abs()))
-        .fold(0.0, f64::max);
-    eprintln!("1 vs 2 threads: positions differ by at most {max_diff:.3e} d");
-    assert!(max_diff < 1e-6, "1 vs 2 threads differ by {max_diff}");
+    let max_diff = |other: &[(f64, f64)]| {
+        one.iter()
+            .zip(other)
+            .map(|(a, b)| (a.0 - b.0).abs().max((a.1 - b.1).abs()))
+            .fold(0.0, f64::max)
+    };
+    let diff = max_diff(&two_a);
+    eprintln!("1 vs 2 threads: positions differ by at most {diff:.3e} d");
+    assert!(diff < 1e-6, "1 vs 2 threads differ by {diff}");
+    // Three workers: two force buffers, each summed over every chunk and the walls.
+    let (three, loads_three) = run(3);
+    let diff = max_diff(&three);
+    eprintln!("1 vs 3 threads: positions differ by at most {diff:.3e} d");
+    assert!(diff < 1e-6, "1 vs 3 threads differ by {diff}");
+    for (a, b) in loads_one.iter().zip(&loads_three) {
+        assert!(
+            (a - b).abs() <= 1e-4 * a.abs().max(1.0),
+            "wall load {a} (1 thread) vs {b} (3 threads)"
+        );
+    }
 }
 
 #[test]
