@@ -284,8 +284,10 @@ pub enum KernelChoice {
     Fastest,
     /// One list entry at a time.
     Scalar,
-    /// SIMD lanes (AVX-512 or AVX2 where present, else SSE2).
+    /// The widest SIMD lanes present (AVX-512, else AVX2, else SSE2).
     Lanes,
+    /// SIMD lanes, at most AVX2's 4.
+    Lanes4,
 }
 
 /// Rigs of `run`.

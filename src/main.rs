@@ -838,6 +838,7 @@ fn bench_step(
         KernelChoice::Fastest => {}
         KernelChoice::Scalar => world.set_contact_kernel(ContactKernel::Scalar),
         KernelChoice::Lanes => world.set_contact_kernel(ContactKernel::Lanes),
+        KernelChoice::Lanes4 => world.set_contact_kernel(ContactKernel::Lanes4),
     }
     let o = world.observe();
     println!(

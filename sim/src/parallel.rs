@@ -260,7 +260,7 @@ impl Threads {
     ) -> ContactStats {
         let n = input.x.len();
         let kernel = self.kernel;
-        if kernel == ContactKernel::Lanes {
+        if kernel.on_lanes() {
             list.prepare_passes(FRICTION);
         }
         let (start, neighbors, pair, owner) =
@@ -270,9 +270,12 @@ impl Threads {
                    history: &mut [f64],
                    entry: &mut EntryForces<'_>,
                    out: &mut KernelOutput<'_>| match kernel {
-            ContactKernel::Lanes => accumulate_in_passes::<FRICTION, ROTATION>(
-                input, start, neighbors, owner, pair, range, n_grains, history, entry, out,
-            ),
+            ContactKernel::Lanes | ContactKernel::Lanes4 => {
+                accumulate_in_passes::<FRICTION, ROTATION>(
+                    kernel, input, start, neighbors, owner, pair, range, n_grains, history, entry,
+                    out,
+                )
+            }
             ContactKernel::Scalar => accumulate::<FRICTION, ROTATION>(
                 input, start, neighbors, pair, range, n_grains, history, out,
             ),

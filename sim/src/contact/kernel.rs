@@ -89,26 +89,56 @@ impl KernelOutput<'_> {
     }
 }
 
-/// Which loop computes the contact forces. Both give the same forces bit for bit; they differ
+/// Which loop computes the contact forces. All give the same forces bit for bit; they differ
 /// only in speed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ContactKernel {
     /// [`accumulate`]: one entry at a time.
     Scalar,
-    /// [`accumulate_in_passes`]: all entries on SIMD lanes, then the sums.
+    /// [`accumulate_in_passes`]: all entries on the widest SIMD lanes the CPU has (8 f64 with
+    /// AVX-512, 4 with AVX2), then the sums.
     Lanes,
+    /// The same on at most 4 lanes (AVX2), also where AVX-512 is present.
+    Lanes4,
 }
 
 impl ContactKernel {
-    /// The faster loop on this CPU: the lanes where AVX2 is present (measured 0.66× the scalar
-    /// loop's time with AVX-512, 0.78× with AVX2 alone, 1.07× with SSE2 alone), else the scalar.
+    /// The fastest loop on this CPU, as measured on the peer pack (one thread, interleaved
+    /// pairs): the lanes where AVX2 is present, else the scalar loop (on an Intel Xeon with
+    /// AVX-512: 0.66× the scalar loop's step time on 8 lanes, 0.78× on 4; built for SSE2 alone
+    /// the lanes were 1.07× slower). 8 lanes only on Intel: on an AMD EPYC with AVX-512 the
+    /// contact stage took 0.85× as long on 4 lanes as on 8 (its 512-bit gathers are slow), which
+    /// no feature flag tells, so the vendor decides.
     pub fn fastest() -> ContactKernel {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
-            return ContactKernel::Lanes;
+            return if std::arch::is_x86_feature_detected!("avx512f") && cpu_vendor_is_intel() {
+                ContactKernel::Lanes
+            } else {
+                ContactKernel::Lanes4
+            };
         }
         ContactKernel::Scalar
     }
+
+    /// Whether this loop runs on lanes (and so needs the list's scratch for its passes).
+    pub fn on_lanes(self) -> bool {
+        self != ContactKernel::Scalar
+    }
+}
+
+/// Whether the CPU is an Intel one, from the kernel's `/proc/cpuinfo` (read once; false where
+/// it cannot be read). The standard library offers `cpuid` safely only from Rust 1.9x on, later
+/// than the workspace's `rust-version`, and the workspace has no `unsafe`.
+fn cpu_vendor_is_intel() -> bool {
+    static INTEL: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *INTEL.get_or_init(|| {
+        std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|info| {
+            info.lines()
+                .find(|l| l.starts_with("vendor_id"))
+                .is_some_and(|l| l.contains("GenuineIntel"))
+        })
+    })
 }
 
 /// What the force loop saw, for observables and checks.
@@ -378,6 +408,7 @@ pub(crate) struct EntryForces<'a> {
 /// all of them: the same operations in the same order, the same forces bit for bit.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
+    lanes: ContactKernel,
     input: &KernelInput<'_>,
     start: &[u32],
     neighbors: &[u32],
@@ -391,9 +422,15 @@ pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
 ) -> ContactStats {
     let (k0, k1) = (start[grains.start] as usize, start[grains.end] as usize);
     let (nb, own, pr) = (&neighbors[k0..k1], &owner[k0..k1], &pair[k0..k1]);
-    let stats = entry_forces::<FRICTION, ROTATION>(
-        input, nb, own, pr, n_grains, history, entry.fx, entry.fy, entry.ft,
-    );
+    let stats = if lanes == ContactKernel::Lanes4 {
+        entry_forces_on_4_lanes::<FRICTION, ROTATION>(
+            input, nb, own, pr, n_grains, history, entry.fx, entry.fy, entry.ft,
+        )
+    } else {
+        entry_forces_on_widest_lanes::<FRICTION, ROTATION>(
+            input, nb, own, pr, n_grains, history, entry.fx, entry.fy, entry.ft,
+        )
+    };
     let radius = input.radius;
     let out = &mut out.trimmed::<ROTATION>(radius.len());
     let g0 = grains.start;
@@ -433,11 +470,48 @@ pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
     stats
 }
 
+/// A function running [`entry_forces`] compiled for the given instruction sets, the best the
+/// CPU has chosen at run time (the `multiversion` crate; without any, the baseline x86-64).
+macro_rules! entry_forces_compiled_for {
+    ($(#[$doc:meta])* $name:ident, $($target:literal),+) => {
+        $(#[$doc])*
+        #[multiversion(targets($($target),+))]
+        #[allow(clippy::too_many_arguments)]
+        fn $name<const FRICTION: bool, const ROTATION: bool>(
+            input: &KernelInput<'_>,
+            neighbors: &[u32],
+            owner: &[u32],
+            pair: &[[f64; 4]],
+            n_grains: usize,
+            history: &mut [f64],
+            entry_fx: &mut [f64],
+            entry_fy: &mut [f64],
+            entry_ft: &mut [f64],
+        ) -> ContactStats {
+            entry_forces::<FRICTION, ROTATION>(
+                input, neighbors, owner, pair, n_grains, history, entry_fx, entry_fy, entry_ft,
+            )
+        }
+    };
+}
+
+entry_forces_compiled_for!(
+    /// [`entry_forces`] on the widest lanes the CPU has: 8 with AVX-512, 4 with AVX2.
+    entry_forces_on_widest_lanes,
+    "x86_64+avx512f+avx512vl+avx512dq",
+    "x86_64+avx2+fma"
+);
+entry_forces_compiled_for!(
+    /// [`entry_forces`] on AVX2's 4 lanes at most.
+    entry_forces_on_4_lanes,
+    "x86_64+avx2+fma"
+);
+
 /// The first pass: each entry's forces, [`pair_force`] on every entry with selects in place of
 /// the scalar loop's branches, so that the compiler runs it on SIMD lanes. The outputs are
 /// separate `&mut` arguments: through a struct the compiler cannot tell that they do not alias
 /// the inputs, and does not vectorise.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx512dq", "x86_64+avx2+fma"))]
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     input: &KernelInput<'_>,
