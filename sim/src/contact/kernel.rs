@@ -260,8 +260,8 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
     force
 }
 
-/// Add one entry's force into the owner's running sums and into disk j, in the one order both
-/// loops use: the owner's sums go into its disk after its last entry.
+/// Add one entry's force into the owner's running sums and into disk j, as both loops do: the
+/// owner's sums go into its disk after its last entry ([`close_owner`]).
 #[inline(always)]
 fn add_to_disks<const ROTATION: bool>(
     owner_sums: &mut [f64; 3],
@@ -448,15 +448,12 @@ pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
         let j = nb[k] as usize;
         let o = i.wrapping_sub(g0).min(n_own.saturating_sub(1));
         // An entry out of contact adds +0.0 everywhere.
-        sx[o] += efx[k];
-        sy[o] += efy[k];
-        out.fx[j] -= efx[k];
-        out.fy[j] -= efy[k];
+        let mut sums = [sx[o], sy[o], if ROTATION { st[o] } else { 0.0 }];
+        let (ri, ft) = (radius[i], if ROTATION { eft[k] } else { 0.0 });
+        add_to_disks::<ROTATION>(&mut sums, out, j, (efx[k], efy[k], ft), ri, pr[k][0] - ri);
+        [sx[o], sy[o]] = [sums[0], sums[1]];
         if ROTATION {
-            // τ = −R n × F_t, and n × (ft t̂) = ft.
-            let ri = radius[i];
-            st[o] -= ri * eft[k];
-            out.torque[j] -= (pr[k][0] - ri) * eft[k];
+            st[o] = sums[2];
         }
     }
     for (o, i) in grains.enumerate() {
