@@ -220,8 +220,7 @@ fn spin_kick(omega: &mut [f64], torque: &[f64], inv_inertia: &[f64], half: f64) 
 fn drift_only(c: &mut GrainChunk<'_>, dt: f64, period_x: Option<f64>) {
     let half = 0.5 * dt;
     for i in 0..c.len() {
-        c.vx[i] += half * c.fx[i] * c.inv_mass[i];
-        c.vy[i] += half * c.fy[i] * c.inv_mass[i];
+        [c.vx[i], c.vy[i]] = kicked([c.vx[i], c.vy[i]], [c.fx[i], c.fy[i]], c.inv_mass[i], half);
         c.x[i] += dt * c.vx[i];
         c.y[i] += dt * c.vy[i];
         if let Some(l) = period_x {
