@@ -1,11 +1,11 @@
-//! The worker threads of the step: which grains each worker owns, the force buffers of workers
-//! beyond the first, and the split of the tangential history among them. The physics they run
-//! is in the modules the stages call; this file only spreads it over threads.
+//! The worker threads of the step: which grains each worker owns and the split of the list's
+//! per-entry arrays among them. The physics they run is in the modules the stages call; this
+//! file only spreads it over threads.
 //!
-//! Each worker owns a contiguous range of grains, balanced by neighbour-list entries at each
-//! rebuild. In the contact loop worker 0 accumulates straight into the particles' arrays and
-//! workers 1.. into their buffers, which the field-force stage adds in worker order: runs are
-//! bit-identical for a given thread count, and agree with other counts to round-off.
+//! In the contact stage each worker computes the forces of its own grains' list entries
+//! (contiguous ranges, balanced by entries at each rebuild) and writes nothing else. In the
+//! grain stage each worker sums those into its own disks, each disk in the same order whatever
+//! the split (`kernel::sum_into_disks`): runs are the same bit for bit on any number of threads.
 
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -14,7 +14,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use crate::contact::kernel::{
-    accumulate, accumulate_in_passes, ContactKernel, EntryForces, KernelInput, KernelOutput,
+    entry_forces_through, sum_into_disks, ContactKernel, DiskSums, EntryForces, KernelInput,
 };
 use crate::contact::neighbor::{Disks, ListGeometry, Rebuild};
 use crate::contact::{ContactStats, NeighborList};
@@ -87,26 +87,20 @@ fn keep_awake(done: &AtomicBool) {
     }
 }
 
-/// A force buffer of one worker beyond the first, indexed by disk. A worker writes forces only
-/// on its own grains, on grains after them (the half list holds j > i) and on wall particles, so
-/// only the disks from `first` on are zeroed and read.
+/// Scratch of the grain stage's sums: each grain's running sum of its own entries (F_x, F_y,
+/// the torque; +0.0 between steps), split among the workers as the grains are.
 #[derive(Default)]
-struct ForceBuffer {
-    first: usize,
+struct OwnerSums {
     fx: Vec<f64>,
     fy: Vec<f64>,
     torque: Vec<f64>,
 }
 
-/// The worker pool and the buffers of workers 1.. (none with one thread).
-struct Pool {
-    pool: Arc<rayon::ThreadPool>,
-    buffers: Vec<ForceBuffer>,
-}
-
 /// The workers of a world and the grain range each owns (one range, no pool, with one thread).
 pub(crate) struct Threads {
-    pool: Option<Pool>,
+    pool: Option<Arc<rayon::ThreadPool>>,
+    /// The grain stage's scratch for the contact forces' sums.
+    owner_sums: OwnerSums,
     /// Each worker's grains in the contact loop and the list rebuild: balanced by list entries.
     ranges: Vec<Range<usize>>,
     /// Each worker's grains in the passes over the grains (kicks, drift, field forces): an
@@ -131,6 +125,7 @@ impl Threads {
         if t == 1 {
             return Ok(Threads {
                 pool: None,
+                owner_sums: OwnerSums::default(),
                 ranges,
                 grain_ranges,
                 kernel: ContactKernel::fastest(),
@@ -147,10 +142,8 @@ impl Threads {
                 )
             })?;
         Ok(Threads {
-            pool: Some(Pool {
-                pool: Arc::new(pool),
-                buffers: (1..t).map(|_| ForceBuffer::default()).collect(),
-            }),
+            pool: Some(Arc::new(pool)),
+            owner_sums: OwnerSums::default(),
             ranges,
             grain_ranges,
             kernel: ContactKernel::fastest(),
@@ -159,7 +152,7 @@ impl Threads {
 
     /// The pool, for running a whole step loop inside it with [`install`].
     pub fn pool(&self) -> Option<Arc<rayon::ThreadPool>> {
-        self.pool.as_ref().map(|p| p.pool.clone())
+        self.pool.clone()
     }
 
     /// Split the grains among the workers so that each gets about the same number of
@@ -179,6 +172,9 @@ impl Threads {
         }
         bounds.push(n_grains);
         self.ranges = bounds.windows(2).map(|w| w[0]..w[1]).collect();
+        if std::env::var_os("PROBE_SAME").is_some() {
+            self.grain_ranges = self.ranges.clone();
+        }
     }
 
     /// Rebuild `list` over `disks`, each worker building the entries of its own grains; the
@@ -193,7 +189,7 @@ impl Threads {
             let rebuild = Rebuild::new(list, disks, geometry);
             match &self.pool {
                 None => vec![rebuild.part(0..disks.n_grains)],
-                Some(p) => p.pool.install(|| {
+                Some(p) => p.install(|| {
                     self.ranges
                         .par_iter()
                         .map(|r| rebuild.part(r.clone()))
@@ -213,137 +209,137 @@ impl Threads {
     ) -> Vec<R> {
         let chunks = particles.grain_chunks(&self.grain_ranges);
         match &self.pool {
-            Some(p) => p.pool.install(|| split_map(chunks, &work)),
+            Some(p) => p.install(|| split_map(chunks, &work)),
             None => chunks.into_iter().map(work).collect(),
         }
     }
 
-    /// Add the other workers' contact forces into the particles' arrays, then run `work` on each
-    /// worker's grains (each worker sums the buffers over its own grains first); its results in
-    /// worker order.
+    /// Sum the list's per-entry forces into the disks (the wall particles here, each worker's
+    /// grains on its thread), then run `work` on each worker's grains; its results in worker
+    /// order.
     pub fn with_forces_summed<R: Send>(
-        &self,
+        &mut self,
         particles: &mut Particles,
+        list: &NeighborList,
         work: impl Fn(&mut GrainChunk<'_>) -> R + Sync + Send,
     ) -> Vec<R> {
-        let buffers = self.pool.as_ref().map_or(&[][..], |p| &p.buffers[..]);
-        let n_grains = particles.n_grains;
-        let n = particles.len();
-        // The wall particles' share (grains follow, per chunk).
-        let wall_torque: &mut [f64] = if particles.torque.is_empty() {
-            &mut []
+        if particles.torque.is_empty() {
+            self.sum_then::<false, R>(particles, list, work)
         } else {
-            &mut particles.torque[n_grains..]
-        };
-        add_buffers(
-            buffers,
-            n_grains..n,
-            &mut particles.fx[n_grains..],
-            &mut particles.fy[n_grains..],
-            wall_torque,
-        );
-        self.map_chunks(particles, |mut c| {
-            let first = c.first;
-            add_buffers(buffers, first..first + c.len(), c.fx, c.fy, c.torque);
-            work(&mut c)
-        })
+            self.sum_then::<true, R>(particles, list, work)
+        }
     }
 
-    /// The contact force loop over the workers: worker 0 into `out`, workers 1.. into their
-    /// buffers, each with the tangential springs of its own grains' list entries.
+    fn sum_then<const ROTATION: bool, R: Send>(
+        &mut self,
+        particles: &mut Particles,
+        list: &NeighborList,
+        work: impl Fn(&mut GrainChunk<'_>) -> R + Sync + Send,
+    ) -> Vec<R> {
+        let (entries, start) = (&list.entries, &list.start[..]);
+        let n_grains = particles.n_grains;
+        let n = particles.len();
+        let sums = &mut self.owner_sums;
+        for v in [&mut sums.fx, &mut sums.fy] {
+            v.resize(n_grains, 0.0);
+        }
+        sums.torque.resize(if ROTATION { n_grains } else { 0 }, 0.0);
+        // The wall particles own no entries: only their shares as neighbours.
+        let wall_torque: &mut [f64] = if ROTATION {
+            &mut particles.torque[n_grains..]
+        } else {
+            &mut []
+        };
+        let walls = DiskSums {
+            fx: &mut particles.fx[n_grains..],
+            fy: &mut particles.fy[n_grains..],
+            torque: wall_torque,
+            owner_fx: &mut [],
+            owner_fy: &mut [],
+            owner_torque: &mut [],
+        };
+        sum_into_disks::<ROTATION>(entries, start, n_grains..n, walls);
+        let mut rest = [&mut sums.fx[..], &mut sums.fy[..], &mut sums.torque[..]];
+        let mut items = Vec::with_capacity(self.grain_ranges.len());
+        for chunk in particles.grain_chunks(&self.grain_ranges) {
+            let owner_sums = rest.each_mut().map(|v| take(v, 0, chunk.len()));
+            items.push((chunk, owner_sums));
+        }
+        let run =
+            |(mut c, [owner_fx, owner_fy, owner_torque]): (GrainChunk<'_>, [&mut [f64]; 3])| {
+                let disks = c.first..c.first + c.len();
+                let out = DiskSums {
+                    fx: c.fx,
+                    fy: c.fy,
+                    torque: c.torque,
+                    owner_fx,
+                    owner_fy,
+                    owner_torque,
+                };
+                sum_into_disks::<ROTATION>(entries, start, disks, out);
+                work(&mut c)
+            };
+        match &self.pool {
+            Some(p) => p.install(|| split_map(items, &run)),
+            None => items.into_iter().map(run).collect(),
+        }
+    }
+
+    /// The contact stage over the workers: each computes the forces of its own grains' list
+    /// entries into its share of the list's per-entry arrays, with its entries' springs.
     pub fn contact_forces<const FRICTION: bool, const ROTATION: bool>(
         &mut self,
         input: &KernelInput<'_>,
         list: &mut NeighborList,
-        out: &mut KernelOutput<'_>,
         n_grains: usize,
     ) -> ContactStats {
-        let n = input.x.len();
         let kernel = self.kernel;
-        if kernel.on_lanes() {
-            list.prepare_passes(FRICTION);
-        }
-        let (start, neighbors, pair, owner) =
-            (&list.start, &list.neighbors, &list.pair, &list.owner);
-        // One worker's share of the loop: its grains, its entries' springs and scratch.
-        let run = |range: Range<usize>,
-                   history: &mut [f64],
-                   entry: &mut EntryForces<'_>,
-                   out: &mut KernelOutput<'_>| match kernel {
-            ContactKernel::Lanes | ContactKernel::Lanes4 => {
-                accumulate_in_passes::<FRICTION, ROTATION>(
-                    kernel, input, start, neighbors, owner, pair, range, n_grains, history, entry,
-                    out,
-                )
-            }
-            ContactKernel::Scalar => accumulate::<FRICTION, ROTATION>(
-                input, start, neighbors, pair, range, n_grains, history, out,
-            ),
-        };
-        // Each worker owns a contiguous range of grains, so the springs of their entries and
-        // the lanes' scratch split alike (the scratch is empty for the scalar loop).
+        list.prepare_entries(input.x.len(), ROTATION);
+        let (start, neighbors, pair) = (&list.start, &list.neighbors, &list.pair);
+        // Each worker owns a contiguous range of grains, so their entries' springs and forces
+        // split alike.
         let mut shares = Vec::with_capacity(self.ranges.len());
         let mut history: &mut [f64] = &mut list.history;
-        let mut scratch = [
-            &mut list.entry_fx[..],
-            &mut list.entry_fy[..],
-            &mut list.entry_ft[..],
+        let e = &mut list.entries;
+        let mut arrays = [
+            &mut e.fx[..],
+            &mut e.fy[..],
+            &mut e.torque_i[..],
+            &mut e.torque_j[..],
         ];
-        let mut owner_scratch = [
-            &mut list.owner_fx[..],
-            &mut list.owner_fy[..],
-            &mut list.owner_torque[..],
-        ];
+        let owner = &e.owner;
+        // One worker's share of the loop: its grains, its entries' springs and forces.
+        let run = |range: Range<usize>, history: &mut [f64], entry: &mut EntryForces<'_>| {
+            entry_forces_through::<FRICTION, ROTATION>(
+                kernel, input, start, neighbors, owner, pair, range, n_grains, history, entry,
+            )
+        };
         for range in &self.ranges {
             let entries = (start[range.end] - start[range.start]) as usize;
             let springs = if FRICTION { entries } else { 0 };
-            let [fx, fy, ft] = scratch.each_mut().map(|v| take(v, 0, entries));
-            let [owner_fx, owner_fy, owner_torque] =
-                owner_scratch.each_mut().map(|v| take(v, 0, range.len()));
+            let torques = if ROTATION { entries } else { 0 };
+            let [fx, fy] = [0, 1].map(|a| take(&mut arrays[a], 0, entries));
+            let [torque_i, torque_j] = [2, 3].map(|a| take(&mut arrays[a], 0, torques));
             let entry = EntryForces {
                 fx,
                 fy,
-                ft,
-                owner_fx,
-                owner_fy,
-                owner_torque,
+                torque_i,
+                torque_j,
             };
-            shares.push((take(&mut history, 0, springs), entry));
+            shares.push((range.clone(), take(&mut history, 0, springs), entry));
         }
-        let Some(pool) = self.pool.as_mut() else {
-            let (history, mut entry) = shares.remove(0);
-            return run(0..n_grains, history, &mut entry, out);
+        let Some(pool) = self.pool.as_ref() else {
+            let (_, history, mut entry) = shares.remove(0);
+            return run(0..n_grains, history, &mut entry);
         };
-        let (first_history, mut first_entry) = shares.remove(0);
-        let first_range = self.ranges[0].clone();
-        let other_ranges = &self.ranges[1..];
-        let buffers = &mut pool.buffers;
-        let (first, others) = pool.pool.install(|| {
+        let (first_range, first_history, mut first_entry) = shares.remove(0);
+        let (first, others) = pool.install(|| {
             join_spinning(
-                || run(first_range, first_history, &mut first_entry, out),
+                || run(first_range, first_history, &mut first_entry),
                 || {
-                    buffers
-                        .par_iter_mut()
-                        .zip(shares.into_par_iter())
-                        .zip(other_ranges.par_iter())
-                        .map(|((buf, (history, mut entry)), range)| {
-                            // Only disks from the worker's first grain on are written: zero those.
-                            buf.first = range.start;
-                            for v in [&mut buf.fx, &mut buf.fy] {
-                                v.resize(n, 0.0);
-                                v[range.start..].fill(0.0);
-                            }
-                            if ROTATION {
-                                buf.torque.resize(n, 0.0);
-                                buf.torque[range.start..].fill(0.0);
-                            }
-                            let mut out = KernelOutput {
-                                fx: &mut buf.fx,
-                                fy: &mut buf.fy,
-                                torque: &mut buf.torque,
-                            };
-                            run(range.clone(), history, &mut entry, &mut out)
-                        })
+                    shares
+                        .into_par_iter()
+                        .map(|(range, history, mut entry)| run(range, history, &mut entry))
                         .reduce(ContactStats::default, ContactStats::merge)
                 },
             )
@@ -391,36 +387,6 @@ fn split_map<T: Send, R: Send>(mut items: Vec<T>, work: &(impl Fn(T) -> R + Sync
     let (mut front, back) = join_spinning(|| split_map(items, work), || split_map(back, work));
     front.extend(back);
     front
-}
-
-/// Add the workers' buffers over the disks `range` into the given force arrays of those disks
-/// (torque may be empty).
-fn add_buffers(
-    buffers: &[ForceBuffer],
-    range: Range<usize>,
-    fx: &mut [f64],
-    fy: &mut [f64],
-    torque: &mut [f64],
-) {
-    for buf in buffers {
-        // The part of `range` the buffer covers, as offsets into the arrays and into the buffer.
-        let from = range.start.max(buf.first);
-        if from >= range.end {
-            continue;
-        }
-        let (dst, src) = (from - range.start..range.end - range.start, from..range.end);
-        for (f, b) in fx[dst.clone()].iter_mut().zip(&buf.fx[src.clone()]) {
-            *f += b;
-        }
-        for (f, b) in fy[dst.clone()].iter_mut().zip(&buf.fy[src.clone()]) {
-            *f += b;
-        }
-        if let (Some(t), Some(bt)) = (torque.get_mut(dst), buf.torque.get(src)) {
-            for (f, b) in t.iter_mut().zip(bt) {
-                *f += b;
-            }
-        }
-    }
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 use std::time::{Duration, Instant};
 
 use crate::config::EngineConfig;
-use crate::contact::kernel::{ContactKernel, KernelInput, KernelOutput};
+use crate::contact::kernel::{ContactKernel, KernelInput};
 use crate::contact::neighbor::{Disks, ListGeometry};
 use crate::contact::{ContactStats, NeighborList};
 use crate::effects;
@@ -20,8 +20,8 @@ use crate::walls;
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StageTimers {
     /// The passes over the grains: kicks and drift with the Verlet displacement check, field
-    /// forces, the other workers' forces added in (in a step loop the pass ending one step and
-    /// the pass starting the next are one).
+    /// forces, the contact forces summed from the list's entries (in a step loop the pass
+    /// ending one step and the pass starting the next are one).
     pub grains: Duration,
     /// The walls: their advance and the glued particles placed, their load sums, the pistons.
     pub walls: Duration,
@@ -109,8 +109,8 @@ impl World {
         Ok(world)
     }
 
-    /// Use `threads` workers. Results are bit-identical run to run for a given thread count;
-    /// different counts sum forces in a different order (round-off differences only).
+    /// Use `threads` workers. The run is the same bit for bit on any number of them: each disk's
+    /// contact forces are summed in the single-threaded order, whichever worker sums them.
     pub fn set_threads(&mut self, threads: usize) -> Result<()> {
         self.config.threads = threads.max(1);
         let kernel = self.threads.kernel;
@@ -246,7 +246,7 @@ impl World {
         let list = &self.list;
         let moved = self
             .threads
-            .with_forces_summed(&mut self.state.particles, |c| {
+            .with_forces_summed(&mut self.state.particles, list, |c| {
                 let reference = list.reference(c.first..c.first + c.len());
                 integrate::end_and_start(c, &effects, dt, next_dt, period, reference, limit2)
             });
@@ -308,7 +308,7 @@ impl World {
     }
 
     fn contact_forces_with<const FRICTION: bool, const ROTATION: bool>(&mut self) -> ContactStats {
-        let p = &mut self.state.particles;
+        let p = &self.state.particles;
         let input = KernelInput {
             x: &p.x,
             y: &p.y,
@@ -321,24 +321,15 @@ impl World {
             period_x: self.config.period_x(),
             dt: self.config.timestep.dt,
         };
-        let mut out = KernelOutput {
-            fx: &mut p.fx,
-            fy: &mut p.fy,
-            torque: &mut p.torque,
-        };
-        self.threads.contact_forces::<FRICTION, ROTATION>(
-            &input,
-            &mut self.list,
-            &mut out,
-            p.n_grains,
-        )
+        self.threads
+            .contact_forces::<FRICTION, ROTATION>(&input, &mut self.list, p.n_grains)
     }
 
     /// Step 5: field forces on the grains, then (with `kick_dt`) their second half kick.
     fn field_forces(&mut self, kick_dt: Option<f64>) {
         let effects = self.config.effects;
         self.threads
-            .with_forces_summed(&mut self.state.particles, |c| {
+            .with_forces_summed(&mut self.state.particles, &self.list, |c| {
                 effects::apply_field_forces(&effects, c);
                 if let Some(dt) = kick_dt {
                     integrate::kick(c, dt);

@@ -1,5 +1,5 @@
-//! Threads: a run with N worker threads is reproducible bit for bit run to run, and agrees with
-//! the single-threaded run to round-off (forces are summed in another order).
+//! Threads: a run with N worker threads is the single-threaded run bit for bit (each disk's
+//! contact forces are summed in the one-thread order, whichever worker sums them).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -20,47 +20,32 @@ fn run(threads: usize) -> (Vec<(f64, f64)>, Vec<f64>) {
 }
 
 #[test]
-fn threaded_runs_repeat_exactly_and_match_one_thread_to_round_off() {
+fn threaded_runs_are_the_single_threaded_run_bit_for_bit() {
+    let bits = |(positions, loads): (Vec<(f64, f64)>, Vec<f64>)| {
+        let p: Vec<[u64; 2]> = positions
+            .iter()
+            .map(|(x, y)| [x.to_bits(), y.to_bits()])
+            .collect();
+        (p, loads.iter().map(|l| l.to_bits()).collect::<Vec<u64>>())
+    };
     let (one, loads_one) = run(1);
-    let (two_a, loads_two) = run(2);
-    let (two_b, _) = run(2);
-    assert!(two_a
-        .iter()
-        .zip(&two_b)
-        .all(|(a, b)| a.0.to_bits() == b.0.to_bits() && a.1.to_bits() == b.1.to_bits()));
-    // The walls feel every worker's contacts: the loads agree to the round-off grown over the
-    // collapse (measured 2e-6 relative); a worker's contacts missing would be an O(1) difference.
-    for (a, b) in loads_one.iter().zip(&loads_two) {
-        assert!(
-            (a - b).abs() <= 1e-4 * a.abs().max(1.0),
-            "wall load {a} (1 thread) vs {b} (2 threads)"
-        );
-    }
     assert!(
         loads_one.iter().all(|l| l.abs() > 1.0),
         "walls unloaded: {loads_one:?}"
     );
-    // Round-off differences (1e-16 per force sum) grow in a colliding pile, exponentially in a
-    // dense flow; over these 6 time units they stay far below a grain size.
-    let max_diff = |other: &[(f64, f64)]| {
-        one.iter()
-            .zip(other)
-            .map(|(a, b)| (a.0 - b.0).abs().max((a.1 - b.1).abs()))
-            .fold(0.0, f64::max)
-    };
-    let diff = max_diff(&two_a);
-    eprintln!("1 vs 2 threads: positions differ by at most {diff:.3e} d");
-    assert!(diff < 1e-6, "1 vs 2 threads differ by {diff}");
-    // Three workers: two force buffers, each summed over every chunk and the walls.
-    let (three, loads_three) = run(3);
-    let diff = max_diff(&three);
-    eprintln!("1 vs 3 threads: positions differ by at most {diff:.3e} d");
-    assert!(diff < 1e-6, "1 vs 3 threads differ by {diff}");
-    for (a, b) in loads_one.iter().zip(&loads_three) {
-        assert!(
-            (a - b).abs() <= 1e-4 * a.abs().max(1.0),
-            "wall load {a} (1 thread) vs {b} (3 threads)"
+    let one = bits((one, loads_one));
+    // Two and three workers: every worker's grains load the walls, and the workers' contact
+    // ranges (balanced by entries) differ from their grain ranges (an even split), so entries
+    // computed by one worker are summed by another. A force summed in another order, a
+    // worker's contacts missing or counted twice, would change the bits at once.
+    for threads in [2, 3] {
+        let other = bits(run(threads));
+        let moved = one.0.iter().zip(&other.0).filter(|(a, b)| a != b).count();
+        assert_eq!(
+            moved, 0,
+            "{threads} threads: {moved} grains differ from 1 thread's"
         );
+        assert_eq!(one.1, other.1, "{threads} threads: the walls' loads differ");
     }
 }
 

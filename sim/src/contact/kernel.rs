@@ -3,18 +3,23 @@
 //! force is the friction effect's hook, `effects/friction.rs`), and a scene without rotation has
 //! no torque code.
 //!
-//! Two loops run the same arithmetic ([`pair_force`]) and give the same forces bit for bit:
-//! - [`accumulate_in_passes`] (the default on x86-64 with AVX2): every list entry's force at
-//!   once in a branch-free loop that the compiler turns into SIMD lanes (8 f64 lanes with
-//!   gathers on AVX-512, 4 on AVX2, chosen at run time), then the sums into the disks in the
-//!   list's order. An entry out of contact costs as much as a contact there.
-//! - [`accumulate`] (the scalar loop, elsewhere): one entry at a time, skipping an entry out of
-//!   contact after its distance test. Compiled for SSE2 alone, the lanes loop is 7% slower
-//!   than it (`docs/engine.md`).
+//! The loops compute each list entry's force from the disks' state alone into per-entry arrays
+//! ([`EntryForces`]); [`sum_into_disks`] then sums them into each disk in the order the scalar
+//! loop of one thread always used (j's share in the list's order, then the owner's sum), so the
+//! forces are the same bit for bit whichever loop ran them and whichever worker sums a disk.
+//! Three loops run the same arithmetic ([`pair_force`]):
+//! - `entry_forces_on_widest_lanes` and `entry_forces_on_4_lanes` (the default on x86-64 with
+//!   AVX2): a branch-free loop that the compiler turns into SIMD lanes (8 f64 lanes with gathers
+//!   on AVX-512, 4 on AVX2, chosen at run time). An entry out of contact costs as much as a
+//!   contact there.
+//! - [`accumulate`] (the scalar loop, elsewhere): one entry at a time, skipping the force of an
+//!   entry out of contact after its distance test. Compiled for SSE2 alone, the lanes loop is 7%
+//!   slower than it (`docs/engine.md`).
 
 use multiversion::multiversion;
 
 use super::law::ContactLaw;
+use super::neighbor::EntryArrays;
 use crate::effects::friction;
 
 /// Read-only inputs of the force loop: positions, velocities and properties of all disks.
@@ -62,41 +67,14 @@ impl<'a> KernelInput<'a> {
     }
 }
 
-/// Where the force loop accumulates: one set per worker.
-pub struct KernelOutput<'a> {
-    /// Force x.
-    pub fx: &'a mut [f64],
-    /// Force y.
-    pub fy: &'a mut [f64],
-    /// Torque (empty without rotation).
-    pub torque: &'a mut [f64],
-}
-
-impl KernelOutput<'_> {
-    /// The same output with each array sliced to `n` disks (torque only with rotation), so that
-    /// the compiler checks an index once for all three.
-    #[inline(always)]
-    fn trimmed<const ROTATION: bool>(&mut self, n: usize) -> KernelOutput<'_> {
-        KernelOutput {
-            fx: &mut self.fx[..n],
-            fy: &mut self.fy[..n],
-            torque: if ROTATION {
-                &mut self.torque[..n]
-            } else {
-                &mut []
-            },
-        }
-    }
-}
-
 /// Which loop computes the contact forces. All give the same forces bit for bit; they differ
 /// only in speed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ContactKernel {
     /// [`accumulate`]: one entry at a time.
     Scalar,
-    /// [`accumulate_in_passes`]: all entries on the widest SIMD lanes the CPU has (8 f64 with
-    /// AVX-512, 4 with AVX2), then the sums.
+    /// `entry_forces_on_widest_lanes`: all entries on the widest SIMD lanes the CPU has (8 f64
+    /// with AVX-512, 4 with AVX2).
     Lanes,
     /// The same on at most 4 lanes (AVX2), also where AVX-512 is present.
     Lanes4,
@@ -260,42 +238,44 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
     force
 }
 
-/// Add one entry's force into the owner's running sums and into disk j, as both loops do: the
-/// owner's sums go into its disk after its last entry ([`close_owner`]).
-#[inline(always)]
-fn add_to_disks<const ROTATION: bool>(
-    owner_sums: &mut [f64; 3],
-    out: &mut KernelOutput<'_>,
-    j: usize,
-    (fpx, fpy, ft): (f64, f64, f64),
-    ri: f64,
-    rj: f64,
-) {
-    owner_sums[0] += fpx;
-    owner_sums[1] += fpy;
-    out.fx[j] -= fpx;
-    out.fy[j] -= fpy;
-    if ROTATION {
-        // τ = −R n × F_t, and n × (ft t̂) = ft.
-        owner_sums[2] -= ri * ft;
-        out.torque[j] -= rj * ft;
+/// One worker's share of the per-entry arrays (`NeighborList`'s [`EntryArrays`]): each entry's
+/// force on its owner, +0.0 for an entry out of contact, which leaves every sum it is added to
+/// unchanged.
+pub(crate) struct EntryForces<'a> {
+    /// F_x on the owner (−F_x on j).
+    pub fx: &'a mut [f64],
+    /// F_y on the owner.
+    pub fy: &'a mut [f64],
+    /// R_i f_t and R_j f_t (empty without rotation).
+    pub torque_i: &'a mut [f64],
+    pub torque_j: &'a mut [f64],
+}
+
+impl EntryForces<'_> {
+    /// Entry `k`'s forces: F on the owner and the tangential force f_t, with the radii the
+    /// torques take (R_j as R_i + R_j − R_i, from the stored sum, as both loops always took it).
+    #[inline(always)]
+    fn set<const ROTATION: bool>(
+        &mut self,
+        k: usize,
+        (fx, fy, ft): (f64, f64, f64),
+        ri: f64,
+        rsum: f64,
+    ) {
+        self.fx[k] = fx;
+        self.fy[k] = fy;
+        if ROTATION {
+            self.torque_i[k] = ri * ft;
+            self.torque_j[k] = (rsum - ri) * ft;
+        }
     }
 }
 
-/// The owner's sums into its disk.
-#[inline(always)]
-fn close_owner<const ROTATION: bool>(owner_sums: [f64; 3], out: &mut KernelOutput<'_>, i: usize) {
-    out.fx[i] += owner_sums[0];
-    out.fy[i] += owner_sums[1];
-    if ROTATION {
-        out.torque[i] += owner_sums[2];
-    }
-}
-
-/// Accumulate contact forces of grains `grains` (their list entries `start[i]..start[i+1]`, with
-/// `pair[k]` = [R_i + R_j, R_eff, m_eff γ_n′, m_eff γ_t′] of entry k) into `out`, one entry at a
-/// time. `history` holds the tangential springs of exactly those entries (empty without
-/// friction); `n_grains` tells grains from wall particles for the stats.
+/// The entries of grains `grains` (their list entries `start[i]..start[i+1]`, with `pair[k]` =
+/// [R_i + R_j, R_eff, m_eff γ_n′, m_eff γ_t′] of entry k) into `entry`, one entry at a time,
+/// counted from the range's first entry. `history` holds the tangential springs of exactly
+/// those entries (empty without friction); `n_grains` tells grains from wall particles for the
+/// stats.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
@@ -306,7 +286,7 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
     grains: std::ops::Range<usize>,
     n_grains: usize,
     history: &mut [f64],
-    out: &mut KernelOutput<'_>,
+    entry: &mut EntryForces<'_>,
 ) -> ContactStats {
     let KernelInput {
         x,
@@ -320,53 +300,43 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
         dt,
         ..
     } = input.trimmed::<ROTATION>();
-    let out = &mut out.trimmed::<ROTATION>(x.len());
     let period = Period::of(period_x);
-    let history_base = start[grains.start] as usize;
+    let base = start[grains.start] as usize;
     let mut stats = ContactStats::default();
     for i in grains {
         let (xi, yi, vxi, vyi, ri) = (x[i], y[i], vx[i], vy[i], radius[i]);
         let wi = if ROTATION { omega[i] } else { 0.0 };
-        let mut owner_sums = [0.0; 3];
-        // This grain's entries, sliced once so that the loop indexes them without checks.
         let (s, e) = (start[i] as usize, start[i + 1] as usize);
-        let len = e - s;
-        let nb = &neighbors[s..e];
-        let pr = &pair[s..s + len];
-        let hs: &mut [f64] = if FRICTION {
-            &mut history[s - history_base..e - history_base]
-        } else {
-            &mut []
-        };
-        for m in 0..len {
-            let j = nb[m] as usize;
+        for k in s - base..e - base {
+            let j = neighbors[k + base] as usize;
             let dx = period.wrap(xi - x[j]);
             let dy = yi - y[j];
             let r2 = dx * dx + dy * dy;
-            let rsum = pr[m][0];
+            let rsum = pair[k + base][0];
             if r2 >= rsum * rsum {
                 if FRICTION {
                     // The contact (if any) broke: the spring starts from zero at the next one.
-                    hs[m] = 0.0;
+                    history[k] = 0.0;
                 }
+                entry.set::<ROTATION>(k, (0.0, 0.0, 0.0), ri, rsum);
                 continue;
             }
             let wj = if ROTATION { omega[j] } else { 0.0 };
-            let spring = if FRICTION { hs[m] } else { 0.0 };
+            let spring = if FRICTION { history[k] } else { 0.0 };
             let f = pair_force::<FRICTION, ROTATION>(
                 &law,
                 dt,
                 (dx, dy),
                 r2,
                 (vxi - vx[j], vyi - vy[j]),
-                pr[m],
+                pair[k + base],
                 (ri, wi, wj),
                 spring,
             );
             if FRICTION {
-                hs[m] = f.spring;
+                history[k] = f.spring;
             }
-            add_to_disks::<ROTATION>(&mut owner_sums, out, j, (f.fx, f.fy, f.ft), ri, rsum - ri);
+            entry.set::<ROTATION>(k, (f.fx, f.fy, f.ft), ri, rsum);
             let with_wall = usize::from(j >= n_grains);
             stats.grain_wall += with_wall;
             stats.grain_grain += 1 - with_wall;
@@ -374,41 +344,16 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
                 stats.max_overlap = f.overlap;
             }
         }
-        close_owner::<ROTATION>(owner_sums, out, i);
     }
     stats
 }
 
-/// Where the first pass of [`accumulate_in_passes`] writes each list entry's force on its
-/// owner (F_x, F_y) and its tangential force f_t: +0.0 for an entry out of contact, which
-/// leaves every sum it is added to unchanged. The second pass sums each owner's entries into
-/// `owner_*` (one value a grain of the worker's range, all +0.0 between calls).
-pub(crate) struct EntryForces<'a> {
-    /// F_x on the owner.
-    pub fx: &'a mut [f64],
-    /// F_y on the owner.
-    pub fy: &'a mut [f64],
-    /// f_t (empty without friction).
-    pub ft: &'a mut [f64],
-    /// The owner's sums of F_x, F_y and of the torques −R_i f_t (empty without rotation).
-    pub owner_fx: &'a mut [f64],
-    pub owner_fy: &'a mut [f64],
-    pub owner_torque: &'a mut [f64],
-}
-
-/// [`accumulate`]'s result, in two passes: [`entry_forces`] on SIMD lanes, then the sums into
-/// the disks in the list's order. `owner[k]` is entry k's grain; `entry` is scratch of the
-/// entries' length.
-///
-/// The second pass runs over the entries in one flat loop, with no branch on how many entries
-/// a grain has (a loop per grain mispredicts its exit at almost every grain of a loose pack):
-/// disk j's sum is taken in the list's order as in `accumulate`, the owner's in `owner_*`,
-/// added to its disk at the end. Every entry adding into grain i as a neighbour belongs to a
-/// grain before i (the list holds j > i), so `accumulate` also added the owner's sum after
-/// all of them: the same operations in the same order, the same forces bit for bit.
+/// The forces of the list entries of grains `grains` into `entry` (and their springs into
+/// `history`, both counted from the range's first entry) through the loop `kernel`; every loop
+/// writes the same values bit for bit. `owner[k]` is entry k's grain.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
-    lanes: ContactKernel,
+pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
+    kernel: ContactKernel,
     input: &KernelInput<'_>,
     start: &[u32],
     neighbors: &[u32],
@@ -418,53 +363,158 @@ pub(crate) fn accumulate_in_passes<const FRICTION: bool, const ROTATION: bool>(
     n_grains: usize,
     history: &mut [f64],
     entry: &mut EntryForces<'_>,
-    out: &mut KernelOutput<'_>,
 ) -> ContactStats {
     let (k0, k1) = (start[grains.start] as usize, start[grains.end] as usize);
     let (nb, own, pr) = (&neighbors[k0..k1], &owner[k0..k1], &pair[k0..k1]);
-    let stats = if lanes == ContactKernel::Lanes4 {
-        entry_forces_on_4_lanes::<FRICTION, ROTATION>(
-            input, nb, own, pr, n_grains, history, entry.fx, entry.fy, entry.ft,
-        )
-    } else {
-        entry_forces_on_widest_lanes::<FRICTION, ROTATION>(
-            input, nb, own, pr, n_grains, history, entry.fx, entry.fy, entry.ft,
-        )
+    let on_lanes = match kernel {
+        ContactKernel::Scalar => {
+            return accumulate::<FRICTION, ROTATION>(
+                input, start, neighbors, pair, grains, n_grains, history, entry,
+            )
+        }
+        ContactKernel::Lanes4 => entry_forces_on_4_lanes::<FRICTION, ROTATION>,
+        ContactKernel::Lanes => entry_forces_on_widest_lanes::<FRICTION, ROTATION>,
     };
-    let radius = input.radius;
-    let out = &mut out.trimmed::<ROTATION>(radius.len());
-    let g0 = grains.start;
-    let n_own = grains.len();
-    let (sx, sy) = (&mut entry.owner_fx[..n_own], &mut entry.owner_fy[..n_own]);
-    let st: &mut [f64] = if ROTATION {
-        &mut entry.owner_torque[..n_own]
+    let EntryForces {
+        fx,
+        fy,
+        torque_i,
+        torque_j,
+    } = entry;
+    on_lanes(
+        input, nb, own, pr, n_grains, history, fx, fy, torque_i, torque_j,
+    )
+}
+
+/// Where [`sum_into_disks`] adds: the force arrays of a range of disks, and scratch for their
+/// owners' sums (grains only; all +0.0 between calls, and left so).
+pub(crate) struct DiskSums<'a> {
+    /// Force x of the disks.
+    pub fx: &'a mut [f64],
+    /// Force y.
+    pub fy: &'a mut [f64],
+    /// Torque (empty without rotation).
+    pub torque: &'a mut [f64],
+    /// The owners' running sums of F_x, F_y and −R_i f_t (as long as the range's grains; the
+    /// torque empty without rotation).
+    pub owner_fx: &'a mut [f64],
+    pub owner_fy: &'a mut [f64],
+    pub owner_torque: &'a mut [f64],
+}
+
+/// The contact forces of disks `disks` (grains, wall particles or both) from the list's
+/// per-entry arrays, in the order the scalar loop of one thread takes them: first disk d's
+/// share as the neighbour j of earlier grains' entries, in the list's order (the list holds
+/// j > i, so the scalar loop reached those entries before grain d's own), then the sum of d's
+/// own entries added at once. Each disk's sum depends on no other disk's, so any split of the
+/// disks among workers gives the same forces bit for bit. Both parts are flat loops over
+/// entries, each running sum kept in registers and restarted from +0.0 at a new disk without
+/// a branch (a loop per disk mispredicts its exit at almost every disk of a loose pack), and
+/// stored at every entry, so that no load waits on a store.
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub(crate) fn sum_into_disks<const ROTATION: bool>(
+    entries: &EntryArrays,
+    start: &[u32],
+    disks: std::ops::Range<usize>,
+    out: DiskSums<'_>,
+) {
+    let n_out = disks.len();
+    let (efx, efy) = (&entries.fx[..], &entries.fy[..]);
+    let len = efx.len().min(efy.len());
+    if n_out == 0 || len == 0 {
+        return;
+    }
+    let d0 = disks.start;
+    let (fx, fy) = (&mut out.fx[..n_out], &mut out.fy[..n_out]);
+    let torque: &mut [f64] = if ROTATION {
+        &mut out.torque[..n_out]
     } else {
         &mut []
     };
-    let (efx, efy) = (&entry.fx[..nb.len()], &entry.fy[..nb.len()]);
-    let eft: &[f64] = if ROTATION { &entry.ft[..nb.len()] } else { &[] };
-    for k in 0..nb.len() {
-        let i = own[k] as usize;
-        let j = nb[k] as usize;
-        let o = i.wrapping_sub(g0).min(n_own.saturating_sub(1));
-        // An entry out of contact adds +0.0 everywhere.
-        let mut sums = [sx[o], sy[o], if ROTATION { st[o] } else { 0.0 }];
-        let (ri, ft) = (radius[i], if ROTATION { eft[k] } else { 0.0 });
-        add_to_disks::<ROTATION>(&mut sums, out, j, (efx[k], efy[k], ft), ri, pr[k][0] - ri);
-        [sx[o], sy[o]] = [sums[0], sums[1]];
+    let (eti, etj): (&[f64], &[f64]) = if ROTATION {
+        (&entries.torque_i[..len], &entries.torque_j[..len])
+    } else {
+        (&[], &[])
+    };
+    // As the neighbour j: −F, −R_j f_t, from the disk's +0.0 (the forces are zero before the
+    // contact stage).
+    let (s0, s1) = (
+        entries.incoming_start[d0] as usize,
+        entries.incoming_start[disks.end] as usize,
+    );
+    let (mut sum_x, mut sum_y, mut sum_t) = (0.0, 0.0, 0.0);
+    for ((&k, &d), &go_on) in entries.incoming[s0..s1]
+        .iter()
+        .zip(&entries.incoming_disk[s0..s1])
+        .zip(&entries.incoming_continues[s0..s1])
+    {
+        let k = (k as usize).min(len - 1);
+        let o = (d as usize).wrapping_sub(d0).min(n_out - 1);
+        let keep = mask_of(go_on);
+        sum_x = kept(sum_x, keep) - efx[k];
+        sum_y = kept(sum_y, keep) - efy[k];
+        fx[o] = sum_x;
+        fy[o] = sum_y;
         if ROTATION {
-            st[o] = sums[2];
+            sum_t = kept(sum_t, keep) - etj[k];
+            torque[o] = sum_t;
         }
     }
-    for (o, i) in grains.enumerate() {
-        close_owner::<ROTATION>([sx[o], sy[o], if ROTATION { st[o] } else { 0.0 }], out, i);
-        sx[o] = 0.0;
-        sy[o] = 0.0;
+    // As the owner i: the sum of its entries (F, −R_i f_t), then into the disk.
+    let n_grains = start.len().saturating_sub(1);
+    let owners = d0.min(n_grains)..disks.end.min(n_grains);
+    if owners.is_empty() {
+        return;
+    }
+    let n_own = owners.len();
+    let (sx, sy) = (&mut out.owner_fx[..n_own], &mut out.owner_fy[..n_own]);
+    let st: &mut [f64] = if ROTATION {
+        &mut out.owner_torque[..n_own]
+    } else {
+        &mut []
+    };
+    let (k0, k1) = (
+        (start[owners.start] as usize).min(len),
+        (start[owners.end] as usize).min(len),
+    );
+    let (mut sum_x, mut sum_y, mut sum_t) = (0.0, 0.0, 0.0);
+    for ((k, &i), &go_on) in (k0..k1)
+        .zip(&entries.owner[k0..k1])
+        .zip(&entries.owner_continues[k0..k1])
+    {
+        let o = (i as usize).wrapping_sub(d0).min(n_own - 1);
+        let keep = mask_of(go_on);
+        sum_x = kept(sum_x, keep) + efx[k];
+        sum_y = kept(sum_y, keep) + efy[k];
+        sx[o] = sum_x;
+        sy[o] = sum_y;
         if ROTATION {
+            sum_t = kept(sum_t, keep) - eti[k];
+            st[o] = sum_t;
+        }
+    }
+    for o in 0..n_own {
+        fx[o] += sx[o];
+        fy[o] += sy[o];
+        [sx[o], sy[o]] = [0.0; 2];
+        if ROTATION {
+            torque[o] += st[o];
             st[o] = 0.0;
         }
     }
-    stats
+}
+
+/// All ones for a `continues` flag of 1, zero for 0: the running sums go on or start again
+/// from +0.0 without a branch (whose outcome, at 0 to 6 entries a disk, is unpredictable).
+#[inline(always)]
+fn mask_of(continues: u8) -> u64 {
+    0u64.wrapping_sub(u64::from(continues))
+}
+
+/// `sum` where `keep` is all ones, +0.0 (exactly) where it is zero.
+#[inline(always)]
+fn kept(sum: f64, keep: u64) -> f64 {
+    f64::from_bits(sum.to_bits() & keep)
 }
 
 /// A function running [`entry_forces`] compiled for the given instruction sets, the best the
@@ -483,10 +533,12 @@ macro_rules! entry_forces_compiled_for {
             history: &mut [f64],
             entry_fx: &mut [f64],
             entry_fy: &mut [f64],
-            entry_ft: &mut [f64],
+            entry_torque_i: &mut [f64],
+            entry_torque_j: &mut [f64],
         ) -> ContactStats {
             entry_forces::<FRICTION, ROTATION>(
-                input, neighbors, owner, pair, n_grains, history, entry_fx, entry_fy, entry_ft,
+                input, neighbors, owner, pair, n_grains, history, entry_fx, entry_fy,
+                entry_torque_i, entry_torque_j,
             )
         }
     };
@@ -519,7 +571,8 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     history: &mut [f64],
     entry_fx: &mut [f64],
     entry_fy: &mut [f64],
-    entry_ft: &mut [f64],
+    entry_torque_i: &mut [f64],
+    entry_torque_j: &mut [f64],
 ) -> ContactStats {
     let KernelInput {
         x,
@@ -540,10 +593,10 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     }
     let (owner, pair) = (&owner[..len], &pair[..len]);
     let (efx, efy) = (&mut entry_fx[..len], &mut entry_fy[..len]);
-    let eft: &mut [f64] = if FRICTION {
-        &mut entry_ft[..len]
+    let (eti, etj): (&mut [f64], &mut [f64]) = if ROTATION {
+        (&mut entry_torque_i[..len], &mut entry_torque_j[..len])
     } else {
-        &mut []
+        (&mut [], &mut [])
     };
     let hs: &mut [f64] = if FRICTION {
         &mut history[..len]
@@ -584,7 +637,13 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
         if FRICTION {
             // The contact (if any) broke: the spring starts from zero at the next one.
             hs[k] = if contact { f.spring } else { 0.0 };
-            eft[k] = if contact { f.ft } else { 0.0 };
+        }
+        if ROTATION {
+            // The torques' R f_t, with R_j from the stored sum as the scalar loop takes it.
+            let ft = if contact { f.ft } else { 0.0 };
+            let ri = radius[i];
+            eti[k] = ri * ft;
+            etj[k] = (pair[k][0] - ri) * ft;
         }
         let c = usize::from(contact);
         touching += c;

@@ -27,27 +27,95 @@ pub struct NeighborList {
     ref_y: Vec<f64>,
     /// How many times the list was built.
     pub builds: u64,
-    /// The grain i owning each entry, derived from `start` (rebuilt after a restore).
+    /// The per-entry arrays of the contact stage and the sums of the grain stage, derived from
+    /// the list at its first use after a build or a restore ([`EntryArrays`]).
     #[serde(skip)]
+    pub(crate) entries: EntryArrays,
+}
+
+/// What the contact stage writes for each list entry, and the index arrays the grain stage sums
+/// them with into the disks, in the scalar loop's order (`kernel::sum_into_disks`). The contact
+/// stage computes every entry's force from the disks' state alone and writes nothing else, so
+/// its workers share no output; each disk's sum is then taken by whichever worker owns the disk,
+/// in the same order whatever the split.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct EntryArrays {
+    /// Whether the index arrays below describe the list (false after a build or a restore).
+    ready: bool,
+    /// The grain owning each entry.
     pub(crate) owner: Vec<u32>,
-    /// Scratch of the lanes' first pass (`kernel::accumulate_in_passes`), one value an entry:
-    /// F_x on the owner,
-    #[serde(skip)]
-    pub(crate) entry_fx: Vec<f64>,
-    /// F_y on the owner,
-    #[serde(skip)]
-    pub(crate) entry_fy: Vec<f64>,
-    /// and the tangential force f_t (empty without friction).
-    #[serde(skip)]
-    pub(crate) entry_ft: Vec<f64>,
-    /// Scratch of the second pass, one value a grain, +0.0 between steps: the sums of each
-    /// owner's entries (F_x, F_y, and the torque, empty without friction).
-    #[serde(skip)]
-    pub(crate) owner_fx: Vec<f64>,
-    #[serde(skip)]
-    pub(crate) owner_fy: Vec<f64>,
-    #[serde(skip)]
-    pub(crate) owner_torque: Vec<f64>,
+    /// For disk d, the entries naming it as the neighbour j are
+    /// `incoming[incoming_start[d]..incoming_start[d + 1]]`, in the list's order (length: the
+    /// disks + 1), with that d in `incoming_disk`, so the sums run as one flat loop.
+    pub(crate) incoming_start: Vec<u32>,
+    pub(crate) incoming: Vec<u32>,
+    pub(crate) incoming_disk: Vec<u32>,
+    /// 1 where an `incoming` entry's disk is the previous one's, else 0; and the same for the
+    /// entries' owners. Read from memory, they keep the running sums' restarts free of
+    /// branches (a flag the compiler computes itself it turns into a branch, mispredicted at
+    /// most disks).
+    pub(crate) incoming_continues: Vec<u8>,
+    pub(crate) owner_continues: Vec<u8>,
+    /// Each entry's force on its owner: F_x, F_y (+0.0 out of contact; −F on j).
+    pub(crate) fx: Vec<f64>,
+    pub(crate) fy: Vec<f64>,
+    /// Each entry's R_i f_t and R_j f_t (empty without rotation): the owner's torque is
+    /// −R_i f_t, j's −R_j f_t.
+    pub(crate) torque_i: Vec<f64>,
+    pub(crate) torque_j: Vec<f64>,
+}
+
+impl EntryArrays {
+    /// Derive the index arrays from the list's `start` and `neighbors` over `n_disks` disks, and
+    /// size the force arrays (a no-op but after a build or a restore).
+    fn prepare(&mut self, start: &[u32], neighbors: &[u32], n_disks: usize, rotation: bool) {
+        let entries = neighbors.len();
+        if !self.ready || self.incoming_start.len() != n_disks + 1 {
+            self.owner.clear();
+            for (i, w) in start.windows(2).enumerate() {
+                self.owner
+                    .extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
+            }
+            // A counting sort by j: each disk's incoming entries in ascending order.
+            self.incoming_start.clear();
+            self.incoming_start.resize(n_disks + 1, 0);
+            for &j in neighbors {
+                self.incoming_start[j as usize + 1] += 1;
+            }
+            for d in 0..n_disks {
+                self.incoming_start[d + 1] += self.incoming_start[d];
+            }
+            let mut fill = self.incoming_start[..n_disks].to_vec();
+            self.incoming.resize(entries, 0);
+            self.incoming_disk.resize(entries, 0);
+            for (k, &j) in neighbors.iter().enumerate() {
+                let slot = fill[j as usize] as usize;
+                self.incoming[slot] = k as u32;
+                self.incoming_disk[slot] = j;
+                fill[j as usize] += 1;
+            }
+            self.incoming_continues.clear();
+            self.incoming_continues
+                .extend(continues(&self.incoming_disk));
+            self.owner_continues.clear();
+            self.owner_continues.extend(continues(&self.owner));
+            self.ready = true;
+        }
+        self.fx.resize(entries, 0.0);
+        self.fy.resize(entries, 0.0);
+        let torques = if rotation { entries } else { 0 };
+        self.torque_i.resize(torques, 0.0);
+        self.torque_j.resize(torques, 0.0);
+    }
+}
+
+/// For each value after the first, 1 if it equals the one before it, else 0 (0 for the first).
+fn continues(values: &[u32]) -> impl Iterator<Item = u8> + '_ {
+    let previous = std::iter::once(None).chain(values.iter().map(Some));
+    values
+        .iter()
+        .zip(previous)
+        .map(|(v, p)| u8::from(p == Some(v)))
 }
 
 /// The disks a list is built over: grains `0..n_grains`, then wall particles.
@@ -242,32 +310,17 @@ impl NeighborList {
         self.neighbors = neighbors;
         self.pair = pair;
         self.history = history;
-        self.owner.clear();
+        self.entries.ready = false;
         self.ref_x = disks.x.to_vec();
         self.ref_y = disks.y.to_vec();
         self.builds += 1;
     }
 
-    /// Size the owner array and the passes' scratch to the entries and the grains (a no-op but
-    /// after a rebuild or a restore).
-    pub(crate) fn prepare_passes(&mut self, friction: bool) {
-        let entries = self.neighbors.len();
-        if self.owner.len() != entries {
-            self.owner.clear();
-            for (i, w) in self.start.windows(2).enumerate() {
-                self.owner
-                    .extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
-            }
-        }
-        self.entry_fx.resize(entries, 0.0);
-        self.entry_fy.resize(entries, 0.0);
-        self.entry_ft
-            .resize(if friction { entries } else { 0 }, 0.0);
-        let grains = self.start.len().saturating_sub(1);
-        self.owner_fx.resize(grains, 0.0);
-        self.owner_fy.resize(grains, 0.0);
-        self.owner_torque
-            .resize(if friction { grains } else { 0 }, 0.0);
+    /// Make the per-entry arrays ready for a contact stage over `n_disks` disks (a no-op but
+    /// after a build or a restore).
+    pub(crate) fn prepare_entries(&mut self, n_disks: usize, rotation: bool) {
+        self.entries
+            .prepare(&self.start, &self.neighbors, n_disks, rotation);
     }
 
     /// Force a rebuild at the next check (history is still carried).
