@@ -20,6 +20,32 @@ use shearcell_sim::contact::ContactKernel;
 use shearcell_sim::{bench_scene, SimError};
 use shearcell_study::StudyError;
 
+/// `println!` for the commands' results, except that a reader who stopped reading (`| head`)
+/// is not an error: the rest of the output is dropped and the command finishes its work (a
+/// campaign or a recording keeps going and keeps what it writes). `println!` panics there.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        print_line(format_args!($($arg)*))
+    };
+}
+
+/// Write one line of results to standard output (see [`say!`]); other write errors are
+/// reported once on standard error.
+fn print_line(line: std::fmt::Arguments<'_>) {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    static GONE: AtomicBool = AtomicBool::new(false);
+    if GONE.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(line).and_then(|()| out.write_all(b"\n")) {
+        GONE.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("warning: standard output: {e}; the rest of the results are not printed");
+        }
+    }
+}
+
 /// An error and the exit status it maps to.
 struct Failure {
     error: anyhow::Error,
@@ -216,7 +242,7 @@ fn run(command: Command) -> Result<(), Failure> {
 
 fn check(file: &Path) -> anyhow::Result<()> {
     let checked = shearcell_daq::inspect::check_file(file)?;
-    println!("{}: ok — {checked}", file.display());
+    say!("{}: ok — {checked}", file.display());
     Ok(())
 }
 
@@ -243,7 +269,7 @@ fn sim(
             for file in &run.written.files {
                 eprintln!("wrote {file}");
             }
-            println!("{}", run.summary);
+            say!("{}", run.summary);
             Ok(())
         }
         Err(failure) => {
@@ -338,7 +364,7 @@ fn run_protocol(
     for warning in &report.warnings {
         eprintln!("warning: {warning}");
     }
-    println!("{}", report.line);
+    say!("{}", report.line);
     Ok(())
 }
 
@@ -413,9 +439,9 @@ fn study_accuracy(out: &Path, quick: bool, jobs: usize) -> anyhow::Result<()> {
     )
     .map_err(|e| anyhow::Error::from(e).context("study accuracy"))?;
     let table = std::fs::read_to_string(out.join("accuracy.md")).unwrap_or_default();
-    println!("{table}");
+    say!("{table}");
     for f in &study.files {
-        println!("wrote {}", f.display());
+        say!("wrote {}", f.display());
     }
     Ok(())
 }
@@ -512,7 +538,7 @@ fn run_campaign(
             eprintln!("warning: {w}");
         }
         if let Some(l) = &s.limits {
-            println!(
+            say!(
                 "limits from {}: training --time={}, measurement --time={}, --mem={}M ({}× the measured cost)",
                 l.source.display(),
                 campaign::cost::slurm_time(l.training_minutes),
@@ -521,7 +547,7 @@ fn run_campaign(
                 campaign::cost::SLURM_MARGIN
             );
         }
-        println!(
+        say!(
             "wrote {}: {} training tasks, then {} measurement tasks; submit with: bash {}",
             s.submit.parent().unwrap_or(out).display(),
             s.train_tasks,
@@ -602,7 +628,7 @@ fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
     let analysis_dir = out.join("analysis");
     let analysis = analyze(&runs, &analysis_dir, false, None)?;
     print!("\n{}", shearcell_analysis::report::laws_summary(&analysis));
-    println!(
+    say!(
         "  figures: {}, {}",
         analysis_dir.join("x_n.png").display(),
         analysis_dir.join("scaling.png").display()
@@ -634,7 +660,7 @@ fn analyze(
         })?;
     let plots = shearcell_analysis::plot::write_plots(&analysis, &runs, out);
     if json {
-        println!("{}", serde_json::to_string_pretty(&analysis)?);
+        say!("{}", serde_json::to_string_pretty(&analysis)?);
     } else {
         print!("{}", shearcell_analysis::report::table(&analysis));
     }
@@ -678,16 +704,16 @@ fn recover(broken: &Path, fixed: &Path, force: bool) -> anyhow::Result<()> {
         None => "an unknown total".to_string(),
     };
     let recovered = saved.log.messages.len();
-    println!(
+    say!(
         "{}: {recovered} of {of} messages recovered into {}",
         broken.display(),
         fixed.display()
     );
     for s in &saved.skipped {
-        println!("  bytes {}..{} skipped: {}", s.start, s.end, s.why);
+        say!("  bytes {}..{} skipped: {}", s.start, s.end, s.why);
     }
     match &saved.log.truncated {
-        Some(why) if saved.skipped.is_empty() => println!("  ({why})"),
+        Some(why) if saved.skipped.is_empty() => say!("  ({why})"),
         _ => {}
     }
     if recovered == 0 {
@@ -755,7 +781,7 @@ fn bench_campaign(
     })?;
     let cost = CostFile::new(&c, units)?;
     let (u, p) = (&cost.units, &cost.projection);
-    println!(
+    say!(
         "measured on {} ({} particles, one thread, {} clock, {:.0} s of wall time):",
         cost.machine,
         u.particles,
@@ -768,7 +794,7 @@ fn bench_campaign(
             |t| format!("{t:.1} time units"),
         )
     };
-    println!(
+    say!(
         "  training: the preparation {} at {:.3} CPU s per time unit; {} steps measured, {} at {:.3} CPU s per time unit",
         settled(u.preparation_time_units),
         u.preparation_cpu_s_per_time_unit,
@@ -776,18 +802,18 @@ fn bench_campaign(
         settled(u.training_time_units_per_step).replace("units", "units per step"),
         u.training_cpu_s_per_time_unit
     );
-    println!(
+    say!(
         "  measurement: {:.3} CPU s per time unit; the compression to P_w {}; {:.2} time units of shear run",
         u.measurement_cpu_s_per_time_unit,
         settled(u.compress_to_working_time_units),
         u.shear_time_units_measured
     );
-    println!(
+    say!(
         "  peak resident memory: {:.0} MiB",
         u.peak_rss_bytes as f64 / f64::from(1 << 20)
     );
-    println!("projected (assumption: {}):", cost.assumption);
-    println!(
+    say!("projected (assumption: {}):", cost.assumption);
+    say!(
         "  a training ({} cycles, {} steps after the preparation): {:.0} CPU s = {:.3} CPU-hours ({:.3} if every step timed out)",
         p.cycles_per_training,
         p.steps_per_training,
@@ -795,22 +821,22 @@ fn bench_campaign(
         p.training_cpu_s / 3600.0,
         p.training_cpu_s_at_timeouts / 3600.0
     );
-    println!(
+    say!(
         "  a measurement ({:.0} time units of shear): {:.0} CPU s = {:.3} CPU-hours",
         p.shear_time_units,
         p.measurement_cpu_s,
         p.measurement_cpu_s / 3600.0
     );
-    println!(
+    say!(
         "  the campaign: {} trainings + {} measurements = {:.1} CPU-hours ({:.1} if every training step timed out)",
         p.trainings, p.measurements, p.total_cpu_hours, p.total_cpu_hours_at_timeouts
     );
     if let Some(out) = out {
         cost.save(out)?;
-        println!("cost file: {}", out.display());
+        say!("cost file: {}", out.display());
     }
     // Full precision: a machine reads this line, and a tiny campaign rounds to 0 at 3 places.
-    println!("cpu_hours={}", p.total_cpu_hours);
+    say!("cpu_hours={}", p.total_cpu_hours);
     Ok(())
 }
 
@@ -841,7 +867,7 @@ fn bench_step(
         KernelChoice::Lanes4 => world.set_contact_kernel(ContactKernel::Lanes4),
     }
     let o = world.observe();
-    println!(
+    say!(
         "scene: {} particles ({} grains), contacts {}, Z = {:.3}, KE/grain = {:.3e}, dt = {}, skin = {}, threads = {}, kernel = {:?}",
         world.state().particles.len(),
         world.state().particles.n_grains,
@@ -855,10 +881,10 @@ fn bench_step(
     );
     let timing = bench_scene::time_steps(&mut world, steps, segments)?;
     for (k, ns) in timing.segments_ns_per_particle_step.iter().enumerate() {
-        println!("segment {k}: {ns:.2} ns per particle-step");
+        say!("segment {k}: {ns:.2} ns per particle-step");
     }
     let t = world.timers();
-    println!(
+    say!(
         "stages (s): grains {:.3}, walls {:.3}, neighbours {:.3} ({} builds), contacts {:.3}",
         t.grains.as_secs_f64(),
         t.walls.as_secs_f64(),
@@ -866,7 +892,7 @@ fn bench_step(
         world.neighbor_builds(),
         t.contacts.as_secs_f64(),
     );
-    println!("ns_per_particle_step={:.3}", timing.ns_per_particle_step);
+    say!("ns_per_particle_step={:.3}", timing.ns_per_particle_step);
     Ok(())
 }
 

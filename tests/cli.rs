@@ -187,6 +187,38 @@ fn bench_step_ends_with_its_figure() {
 }
 
 #[test]
+fn a_reader_that_stopped_reading_is_not_an_error() {
+    // `shearcell bench step | head -1`: the reader is gone before the bench prints. The pipe's
+    // read end is closed before the command starts, so every write fails (no race). The
+    // command must finish its work (the cache it writes is there), exit 0 and not panic.
+    let dir = scratch("closed-pipe");
+    let cache = dir.join("settled.snap");
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = bin()
+        .args([
+            "bench",
+            "step",
+            "--grains-per-species",
+            "20",
+            "--steps",
+            "10",
+            "--segments",
+            "1",
+            "--cache",
+            cache.to_str().unwrap(),
+        ])
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let stderr = text(&out.stderr);
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(cache.exists(), "the bench did its work");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
 fn bench_campaign_ends_with_its_figure_and_writes_the_cost_file() {
     let dir = scratch("bench-campaign");
     let campaign =
