@@ -8,7 +8,7 @@
 mod common;
 
 use shearcell_sim::timestep;
-use shearcell_sim::{Snapshot, WallRole, World};
+use shearcell_sim::{Scene, Snapshot, WallRole, World};
 
 /// P_max of these tests, m g/d, and the low pressure the pack is settled at.
 const P_MAX: f64 = 100.0;
@@ -92,6 +92,18 @@ fn dt_is_longer_at_low_pressure_and_never_above_the_stable_bound() {
 }
 
 #[test]
+fn the_smallest_dt_is_the_fixed_dt_or_the_dt_at_the_largest_accepted_overlap() {
+    let fixed = Scene::from_toml(&pile(""), "<test>").unwrap();
+    assert_eq!(fixed.smallest_dt().to_bits(), fixed.config.dt().to_bits());
+    let load = Scene::from_toml(&pile("dt_from_load = { margin = 2.0 }"), "<test>").unwrap();
+    // At an overlap of half the smallest radius the force is far above F_max (set by P_max):
+    // with t_c ∝ F^(-1/6) the floor is below the scene's dt, but by a bounded factor (a bound
+    // of steps at the floor refuses only what could not run).
+    let ratio = load.config.dt() / load.smallest_dt();
+    assert!(ratio > 1.5 && ratio < 20.0, "dt / smallest dt = {ratio}");
+}
+
+#[test]
 fn a_jump_from_low_pressure_to_p_max_stays_stable_and_within_the_work_done() {
     let mut w = settled("dt_from_load = { margin = 2.0 }");
     let dt_low = w.retime(P_LOW).dt;
@@ -120,9 +132,18 @@ fn a_jump_from_low_pressure_to_p_max_stays_stable_and_within_the_work_done() {
     let tangential = 1.0 + c.law.mu * c.law.mu * c.law.kn / (0.8 * c.law.kt);
     let stored = o.contacts as f64 * 0.4 * k_max * o.max_overlap.powf(2.5) * tangential;
     w.set_piston_pressure(P_MAX).unwrap();
+    // The floor a bound on a run's steps counts with (`Scene::smallest_dt`).
+    let smallest = Scene::from_toml(&pile("dt_from_load = { margin = 2.0 }"), "<test>")
+        .unwrap()
+        .smallest_dt();
     let mut peak_overlap: f64 = 0.0;
     for _ in 0..4000 {
         w.step().unwrap();
+        assert!(
+            w.dt() >= smallest,
+            "dt {} below the floor {smallest}",
+            w.dt()
+        );
         // With damping (contact and velocity) the mechanical energy gained is at most the work
         // of the pressure on the piston plus what the contacts held: 1% covers the integration
         // error of velocity Verlet at ≥ 50 steps a collision (second order, ~(π/50)² per one).

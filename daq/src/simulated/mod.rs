@@ -57,7 +57,7 @@ pub fn check_protocol_pressure(
 /// Refuse a protocol the DEM rig of `scene` was not made for: one that presses harder than the
 /// scene's dt is chosen for ([`check_protocol_pressure`]), or one it could not finish in a
 /// bounded number of steps (its longest run in rig time, [`crate::run::protocol::Bounds`], over the
-/// scene's dt in seconds).
+/// smallest dt the scene's runs can take, in seconds: [`shearcell_sim::Scene::smallest_dt`]).
 pub fn check_protocol_fits(
     scene: &shearcell_sim::Scene,
     protocol: &crate::run::protocol::Protocol,
@@ -65,7 +65,8 @@ pub fn check_protocol_fits(
 ) -> Result<()> {
     use shearcell_sim::scene::limits;
     check_protocol_pressure(&scene.spec, protocol, protocol_file)?;
-    let dt_s = scene.spec.units.t_s(scene.config.timestep.dt);
+    // With dt from the load, dt may tighten during the run: count at the smallest it can take.
+    let dt_s = scene.spec.units.t_s(scene.smallest_dt());
     let steps = protocol.bounds.rig_time_s / dt_s;
     if limits::at_most(steps, limits::MAX_STEPS) {
         return Ok(());

@@ -52,6 +52,35 @@ impl Scene {
     pub fn from_spec(spec: SceneSpec) -> Result<Scene> {
         build::build(spec, "<scene>")
     }
+
+    /// The smallest timestep a run of this scene can take: its dt, or with
+    /// `[integration.dt_from_load]` (where dt tightens under a load above the one it was chosen
+    /// for) the dt at margin × the force of the largest overlap a run accepts (half the smallest
+    /// radius: beyond it the run stops with `ExcessiveOverlap`), if that is smaller. What a
+    /// bound on a run's steps must count with.
+    pub fn smallest_dt(&self) -> f64 {
+        let config = &self.config;
+        let Some(load) = config.dt_from_load else {
+            return config.dt();
+        };
+        let r_min = self
+            .state
+            .particles
+            .radius
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let law = &config.law;
+        let force = crate::timestep::force_at_overlap(law, &config.pair_kinds, 0.5 * r_min);
+        let at_limit = crate::timestep::at_load(
+            law,
+            &config.pair_kinds,
+            load.margin * force,
+            config.effects.rotation,
+            load.dt_fraction,
+        );
+        at_limit.dt.min(config.dt())
+    }
 }
 
 /// Parse TOML into a spec; errors carry the field path and the line.
