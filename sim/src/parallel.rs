@@ -107,7 +107,9 @@ pub(crate) struct Threads {
     /// even split, since their work is the same for every grain. Each grain's arithmetic is
     /// the same whatever the split, so the split changes no result. Balanced by list entries
     /// instead, the worker with the pack's sparse top got more grains, and the 2-thread step
-    /// was 13% slower (paired median of 15 interleaved runs on the peer pack).
+    /// was 13% slower (paired median of 15 interleaved runs on the peer pack). With the contact
+    /// sums in this stage, a split weighted by each grain's entries (as owner and neighbour)
+    /// made no difference in 6 interleaved pairs (2026-12-21, AMD EPYC).
     grain_ranges: Vec<Range<usize>>,
     /// Which contact loop the workers run (the same forces either way).
     pub(crate) kernel: ContactKernel,
@@ -172,9 +174,6 @@ impl Threads {
         }
         bounds.push(n_grains);
         self.ranges = bounds.windows(2).map(|w| w[0]..w[1]).collect();
-        if std::env::var_os("PROBE_SAME").is_some() {
-            self.grain_ranges = self.ranges.clone();
-        }
     }
 
     /// Rebuild `list` over `disks`, each worker building the entries of its own grains; the
