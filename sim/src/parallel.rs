@@ -207,10 +207,7 @@ impl Threads {
         work: impl Fn(GrainChunk<'_>) -> R + Sync + Send,
     ) -> Vec<R> {
         let chunks = particles.grain_chunks(&self.grain_ranges);
-        match &self.pool {
-            Some(p) => p.install(|| split_map(chunks, &work)),
-            None => chunks.into_iter().map(work).collect(),
-        }
+        over_workers(self.pool.as_deref(), chunks, &work)
     }
 
     /// Sum the list's per-entry forces into the disks (the wall particles here, each worker's
@@ -278,10 +275,7 @@ impl Threads {
                 sum_into_disks::<ROTATION>(entries, start, disks, out);
                 work(&mut c)
             };
-        match &self.pool {
-            Some(p) => p.install(|| split_map(items, &run)),
-            None => items.into_iter().map(run).collect(),
-        }
+        over_workers(self.pool.as_deref(), items, &run)
     }
 
     /// The contact stage over the workers: each computes the forces of its own grains' list
@@ -344,6 +338,19 @@ impl Threads {
             )
         });
         first.merge(others)
+    }
+}
+
+/// `work` on each worker's item, on its thread (here, without a pool); the results in worker
+/// order.
+fn over_workers<T: Send, R: Send>(
+    pool: Option<&rayon::ThreadPool>,
+    items: Vec<T>,
+    work: &(impl Fn(T) -> R + Sync),
+) -> Vec<R> {
+    match pool {
+        Some(p) => p.install(|| split_map(items, work)),
+        None => items.into_iter().map(work).collect(),
     }
 }
 
