@@ -274,6 +274,10 @@ pub(crate) enum BenchCommand {
         /// picks SIMD lanes where the CPU has AVX2, `scalar` one entry at a time.
         #[arg(long, value_enum, default_value_t = KernelChoice::Fastest)]
         kernel: KernelChoice,
+        /// With --threads N > 1: also run the pack on one thread, segment by segment
+        /// alternated with N, and print each stage's speed-up on N threads.
+        #[arg(long)]
+        speedup: bool,
     },
 }
 

@@ -227,6 +227,7 @@ fn run(command: Command) -> Result<(), Failure> {
                     grains_per_species,
                     cache,
                     kernel,
+                    speedup,
                 },
         } => bench_step(
             threads,
@@ -235,6 +236,7 @@ fn run(command: Command) -> Result<(), Failure> {
             grains_per_species,
             cache.as_deref(),
             kernel,
+            speedup,
         ),
     };
     result.map_err(Failure::from)
@@ -847,7 +849,14 @@ fn bench_step(
     grains_per_species: usize,
     cache: Option<&Path>,
     kernel: KernelChoice,
+    speedup: bool,
 ) -> anyhow::Result<()> {
+    if speedup && threads < 2 {
+        return Err(UsageError(format!(
+            "--speedup compares one thread with --threads N > 1; got --threads {threads}"
+        ))
+        .into());
+    }
     let cache = cache.map_or_else(
         || bench_scene::default_cache(grains_per_species),
         Path::to_path_buf,
@@ -892,6 +901,22 @@ fn bench_step(
         world.neighbor_builds(),
         t.contacts.as_secs_f64(),
     );
+    if speedup {
+        let stages = bench_scene::thread_speedup(&world, threads, steps, segments)?;
+        say!(
+            "speed-up on {threads} threads over 1 ({segments} alternated pairs of {steps} steps; \
+             median [quartiles] of the pairs; seconds on 1 and on {threads}):"
+        );
+        for s in stages {
+            let [q1, median, q3] = s.speedup;
+            say!(
+                "  {:<10} {median:.2}x [{q1:.2}, {q3:.2}]  ({:.3} s, {:.3} s)",
+                s.stage,
+                s.one_thread_s,
+                s.threads_s
+            );
+        }
+    }
     say!("ns_per_particle_step={:.3}", timing.ns_per_particle_step);
     Ok(())
 }

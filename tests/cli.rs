@@ -187,6 +187,59 @@ fn bench_step_ends_with_its_figure() {
 }
 
 #[test]
+fn bench_step_speedup_gives_every_stage_on_one_and_two_threads() {
+    let dir = scratch("bench-speedup");
+    let cache = dir.join("settled.snap");
+    let args = |threads: &'static str| {
+        vec![
+            "bench".to_string(),
+            "step".to_string(),
+            "--threads".to_string(),
+            threads.to_string(),
+            "--grains-per-species".to_string(),
+            "40".to_string(),
+            "--steps".to_string(),
+            "20".to_string(),
+            "--segments".to_string(),
+            "3".to_string(),
+            "--speedup".to_string(),
+            "--cache".to_string(),
+            cache.to_str().unwrap().to_string(),
+        ]
+    };
+    let two: Vec<String> = args("2");
+    let out = shearcell(&two.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    for stage in ["step", "grains", "walls", "neighbours", "contacts"] {
+        let line = stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{stage} ")))
+            .unwrap_or_else(|| panic!("no {stage} line in {stdout}"));
+        // `NAME  1.23x [q1, q3]  (s on 1, s on 2)`: a positive ratio and both times measured.
+        let ratio: f64 = line
+            .split_whitespace()
+            .nth(1)
+            .unwrap()
+            .trim_end_matches('x')
+            .parse()
+            .unwrap();
+        assert!(ratio.is_finite() && ratio > 0.0, "{line}");
+    }
+    assert!(last_figure(&stdout, "ns_per_particle_step=") > 0.0);
+    // One thread has nothing to compare with: a usage error.
+    let one: Vec<String> = args("1");
+    let out = shearcell(&one.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("--speedup"),
+        "{}",
+        text(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
 fn a_reader_that_stopped_reading_is_not_an_error() {
     // `shearcell bench step | head -1`: the reader is gone before the bench prints. The pipe's
     // read end is closed before the command starts, so every write fails (no race). The

@@ -295,3 +295,79 @@ pub fn effect_costs(world: &World, steps: u64, segments: usize) -> Result<Vec<Ef
     }
     Ok(out)
 }
+
+/// One stage's time on one thread and on several, from alternated segments
+/// ([`thread_speedup`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageSpeedup {
+    /// `step` (the whole step, by the wall clock) or a stage of [`crate::world::StageTimers`]:
+    /// `grains`, `walls`, `neighbours`, `contacts`.
+    pub stage: &'static str,
+    /// Seconds in the stage over all segments on one thread,
+    pub one_thread_s: f64,
+    /// and on the threads asked.
+    pub threads_s: f64,
+    /// One thread's time over the threads' time, from each pair of adjacent segments: the
+    /// quartiles and the median over the pairs.
+    pub speedup: [f64; 3],
+}
+
+/// Each stage's speed-up on `threads` workers over one: `segments` runs of `steps` steps of
+/// `world`'s pack on one thread and on `threads`, alternated, so that a drift of the machine's
+/// speed falls on both alike. Both worlds start from the same state, and a run is the same bit
+/// for bit on any number of threads, so every segment pair does exactly the same work.
+pub fn thread_speedup(
+    world: &World,
+    threads: usize,
+    steps: u64,
+    segments: usize,
+) -> Result<Vec<StageSpeedup>> {
+    const STAGES: [&str; 5] = ["step", "grains", "walls", "neighbours", "contacts"];
+    let seconds = |w: &World, wall: f64| {
+        let t = w.timers();
+        [
+            wall,
+            t.grains.as_secs_f64(),
+            t.walls.as_secs_f64(),
+            t.neighbors.as_secs_f64(),
+            t.contacts.as_secs_f64(),
+        ]
+    };
+    let mut worlds = [
+        World::restore(world.snapshot())?,
+        World::restore(world.snapshot())?,
+    ];
+    worlds[0].set_threads(1)?;
+    worlds[1].set_threads(threads)?;
+    // Per world, per segment, per stage: seconds.
+    let mut per: [Vec<[f64; 5]>; 2] = [Vec::new(), Vec::new()];
+    for _ in 0..segments.max(1) {
+        for (w, times) in worlds.iter_mut().zip(per.iter_mut()) {
+            let before = seconds(w, 0.0);
+            let started = std::time::Instant::now();
+            w.run_steps(steps)?;
+            let after = seconds(w, started.elapsed().as_secs_f64());
+            times.push(std::array::from_fn(|k| {
+                after[k] - if k == 0 { 0.0 } else { before[k] }
+            }));
+        }
+    }
+    Ok(STAGES
+        .iter()
+        .enumerate()
+        .map(|(k, &stage)| {
+            let [one, many] = [&per[0], &per[1]].map(|t| t.iter().map(|s| s[k]).sum::<f64>());
+            let ratios: Vec<f64> = per[0]
+                .iter()
+                .zip(&per[1])
+                .map(|(a, b)| if b[k] > 0.0 { a[k] / b[k] } else { f64::NAN })
+                .collect();
+            StageSpeedup {
+                stage,
+                one_thread_s: one,
+                threads_s: many,
+                speedup: quartiles(ratios),
+            }
+        })
+        .collect())
+}
