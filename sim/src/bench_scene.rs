@@ -308,7 +308,8 @@ pub struct StageSpeedup {
     /// and on the threads asked.
     pub threads_s: f64,
     /// One thread's time over the threads' time, from each pair of adjacent segments: the
-    /// quartiles and the median over the pairs.
+    /// quartiles and the median over the pairs (NaN where no segment on N threads took
+    /// measurable time).
     pub speedup: [f64; 3],
 }
 
@@ -357,16 +358,22 @@ pub fn thread_speedup(
         .enumerate()
         .map(|(k, &stage)| {
             let [one, many] = [&per[0], &per[1]].map(|t| t.iter().map(|s| s[k]).sum::<f64>());
+            // A segment whose stage took no measurable time on N threads gives no ratio.
             let ratios: Vec<f64> = per[0]
                 .iter()
                 .zip(&per[1])
-                .map(|(a, b)| if b[k] > 0.0 { a[k] / b[k] } else { f64::NAN })
+                .filter(|(_, b)| b[k] > 0.0)
+                .map(|(a, b)| a[k] / b[k])
                 .collect();
             StageSpeedup {
                 stage,
                 one_thread_s: one,
                 threads_s: many,
-                speedup: quartiles(ratios),
+                speedup: if ratios.is_empty() {
+                    [f64::NAN; 3]
+                } else {
+                    quartiles(ratios)
+                },
             }
         })
         .collect())
