@@ -56,6 +56,11 @@ impl Particles {
     pub fn grains(&self) -> Range<usize> {
         0..self.n_grains
     }
+    /// The largest overlap a run accepts: half the smallest radius of any disk (beyond it the
+    /// engine stops with `ExcessiveOverlap`; it also bounds the force, and so dt, under load).
+    pub(crate) fn largest_accepted_overlap(&self) -> f64 {
+        0.5 * self.radius.iter().copied().fold(f64::INFINITY, f64::min)
+    }
 }
 
 /// How a wall moves.

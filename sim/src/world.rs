@@ -59,8 +59,8 @@ pub struct World {
     pub(crate) stats: ContactStats,
     threads: Threads,
     timers: StageTimers,
-    /// Smallest radius of any disk: overlaps beyond half of it are refused.
-    r_min: f64,
+    /// Overlaps beyond this (half the smallest radius) are refused.
+    overlap_limit: f64,
     /// Largest overlap since dt was last re-derived (`dt_from_load` scenes; see `load_dt.rs`).
     pub(crate) load_peak_overlap: f64,
 }
@@ -83,12 +83,7 @@ impl World {
         list: NeighborList,
         evaluate: bool,
     ) -> Result<World> {
-        let r_min = state
-            .particles
-            .radius
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
+        let overlap_limit = state.particles.largest_accepted_overlap();
         // One thread until `set_threads` starts the configured pool.
         let threads = Threads::new(1, state.particles.n_grains)?;
         let mut world = World {
@@ -98,7 +93,7 @@ impl World {
             stats: ContactStats::default(),
             threads,
             timers: StageTimers::default(),
-            r_min,
+            overlap_limit,
             load_peak_overlap: 0.0,
         };
         world.set_threads(world.config.threads)?;
@@ -297,11 +292,11 @@ impl World {
             (true, false) => self.contact_forces_with::<true, false>(),
             (false, _) => self.contact_forces_with::<false, false>(),
         };
-        if self.stats.max_overlap > 0.5 * self.r_min {
+        if self.stats.max_overlap > self.overlap_limit {
             return Err(SimError::ExcessiveOverlap {
                 t: self.state.time,
                 overlap: self.stats.max_overlap,
-                limit: 0.5 * self.r_min,
+                limit: self.overlap_limit,
             });
         }
         Ok(())

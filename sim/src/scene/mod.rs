@@ -63,15 +63,9 @@ impl Scene {
         let Some(load) = config.dt_from_load else {
             return config.dt();
         };
-        let r_min = self
-            .state
-            .particles
-            .radius
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
         let law = &config.law;
-        let force = crate::timestep::force_at_overlap(law, &config.pair_kinds, 0.5 * r_min);
+        let overlap = self.state.particles.largest_accepted_overlap();
+        let force = crate::timestep::force_at_overlap(law, &config.pair_kinds, overlap);
         let at_limit = crate::timestep::at_load(
             law,
             &config.pair_kinds,
