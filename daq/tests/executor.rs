@@ -4,15 +4,18 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 
 use shearcell_daq::log::{read_log, LogOptions, LogWriter};
-use shearcell_daq::run::executor::execute;
+use shearcell_daq::run::executor::{execute, execute_safely, COMPLETED};
 use shearcell_daq::run::protocol::parse;
 use shearcell_daq::run::rig::DISPLACEMENT_BATCH;
 use shearcell_daq::schema::{
-    DisplacementBatch, ProtocolPhase, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE,
+    DisplacementBatch, ProtocolPhase, RigState, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE, RIG_STATE,
 };
 use shearcell_daq::simulated::kinematic::KinematicRig;
+use shearcell_daq::DaqError;
 
 #[test]
 fn a_protocol_on_the_kinematic_rig_logs_exactly_its_phases_and_cycles() {
@@ -127,4 +130,78 @@ fn a_protocol_on_the_kinematic_rig_logs_exactly_its_phases_and_cycles() {
         during > 5e-6 && before == 0.0,
         "during {during}, before {before}"
     );
+}
+
+/// An e-stop can come with any message the recorder writes (the live view's tap refuses it):
+/// whichever it is, the run stops, every phase that started has its end in the log, the end
+/// gives the stop as its reason (or "completed" when the stop came with that very end event,
+/// the phase being done), no phase starts after it, and the rig's last state names the stop.
+#[test]
+fn a_stop_at_any_message_ends_the_phase_it_interrupts() {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/serial-protocol.toml"),
+    )
+    .unwrap();
+    let protocol = parse(&text, "serial-protocol.toml").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    // Stop at message `stop_at` (counted from 1), or never with usize::MAX; how many were written.
+    let run_stopping_at = |stop_at: usize| {
+        let path = dir.path().join(format!("stop-{stop_at}.mcap"));
+        let mut log = LogWriter::create(&path, LogOptions::default()).unwrap();
+        let written = Arc::new(AtomicUsize::new(0));
+        let counter = written.clone();
+        log.set_tap(Box::new(move |_topic: &str, _data: &[u8]| {
+            if counter.fetch_add(1, Ordering::Relaxed) + 1 >= stop_at {
+                Err("e-stop from the dashboard".to_string())
+            } else {
+                Ok(())
+            }
+        }));
+        let mut rig = KinematicRig::new(protocol.spec.sampling);
+        let result = execute_safely(&protocol, &mut rig, &mut log);
+        log.finish().unwrap();
+        (
+            result,
+            read_log(&path).unwrap(),
+            written.load(Ordering::Relaxed),
+        )
+    };
+    let (whole, _, messages) = run_stopping_at(usize::MAX);
+    whole.unwrap();
+    assert!(messages > 20, "{messages} messages");
+    let mut ended_completed = 0;
+    for stop_at in 1..=messages {
+        let (result, log, _) = run_stopping_at(stop_at);
+        assert!(
+            matches!(&result, Err(DaqError::Stopped { reason }) if reason == "e-stop from the dashboard"),
+            "stop at message {stop_at}: {result:?}"
+        );
+        let events: Vec<ProtocolPhase> = log
+            .topic(PROTOCOL_PHASE)
+            .map(|m| serde_json::from_slice(&m.data).unwrap())
+            .collect();
+        let starts = events.iter().filter(|e| e.event == "start").count();
+        let ends: Vec<&ProtocolPhase> = events.iter().filter(|e| e.event == "end").collect();
+        assert_eq!(starts, ends.len(), "stop at message {stop_at}: {events:?}");
+        if let Some(last) = ends.last() {
+            assert!(
+                ["stopped: e-stop from the dashboard", COMPLETED].contains(&last.reason.as_str()),
+                "stop at message {stop_at}: {last:?}"
+            );
+            ended_completed += usize::from(last.reason == COMPLETED);
+            assert_eq!(
+                events.last().unwrap().event,
+                "end",
+                "stop at message {stop_at}"
+            );
+        }
+        let state: RigState = log
+            .topic(RIG_STATE)
+            .map(|m| serde_json::from_slice(&m.data).unwrap())
+            .last()
+            .unwrap();
+        assert_eq!(state.interlock, "stopped: e-stop from the dashboard");
+    }
+    // The stop came with an end event of a phase at least once (every phase's end was tried).
+    assert!(ended_completed >= 1);
 }

@@ -673,7 +673,9 @@ fn an_announced_sample_that_disagrees_with_rig_toml_is_warned_of() {
     }
 }
 
-/// An e-stop from the live view (the recorder's tap refusing) stops the run and the cell.
+/// An e-stop from the live view (the recorder's tap refusing) stops the run and the cell. It
+/// comes with a displacement frame, so in the middle of a phase whatever the host's load (a stop
+/// that comes with a phase's end event finds that phase completed; tests/executor.rs covers it).
 #[test]
 fn the_e_stop_stops_every_motion() {
     let dir = tempfile::tempdir().unwrap();
@@ -684,9 +686,9 @@ fn the_e_stop_stops_every_motion() {
     let mut rig = SerialRig::connect(config.clone(), &protocol, "p").unwrap();
     let (path, mut log) = cell_log(dir.path(), &config);
     let mut seen = 0;
-    log.set_tap(Box::new(move |_topic: &str, _data: &[u8]| {
-        seen += 1;
-        if seen > 50 {
+    log.set_tap(Box::new(move |topic: &str, _data: &[u8]| {
+        seen += usize::from(topic == DISPLACEMENT);
+        if seen > 20 {
             Err("e-stop from the dashboard".to_string())
         } else {
             Ok(())

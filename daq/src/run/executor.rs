@@ -133,14 +133,19 @@ pub(crate) fn execute_phases(
     run: &mut Execution,
 ) -> Result<()> {
     for phase in phases {
-        event(log, rig, phase, PhaseEvent::Start, 0.0, false, "")?;
-        if let Err(e) = execute_phase(protocol, phase, rig, log, run) {
-            // The phase ends with the run, saying why; best effort, as the error matters more.
+        // A stop can come with any message, the start event and the phase's last samples
+        // included: whatever was recorded of the phase, it ends in the log, saying why.
+        let ran = event(log, rig, phase, PhaseEvent::Start, 0.0, false, "")
+            .and_then(|()| execute_phase(protocol, phase, rig, log, run))
+            .and_then(|()| rig.flush(&mut |s| record(log, s)));
+        if let Err(e) = ran {
+            // Best effort, as the error matters more.
             let _ = rig.flush(&mut |s| record(log, s));
             let _ = event(log, rig, phase, PhaseEvent::End, 0.0, false, &e.to_string());
             return Err(e);
         }
-        rig.flush(&mut |s| record(log, s))?;
+        // A stop that comes with this event finds the phase completed: the log says so, and
+        // the rig's state after it gives the stop.
         event(log, rig, phase, PhaseEvent::End, 0.0, false, COMPLETED)?;
         run.phases += 1;
     }
