@@ -54,7 +54,7 @@ impl GrainChunk<'_> {
 
 /// Split off `len` values after skipping `skip` from the front of `rest` (fewer if it is
 /// shorter), leaving it the remainder.
-pub(crate) fn take<'a>(rest: &mut &'a mut [f64], skip: usize, len: usize) -> &'a mut [f64] {
+pub(crate) fn take<'a, T>(rest: &mut &'a mut [T], skip: usize, len: usize) -> &'a mut [T] {
     let all = std::mem::take(rest);
     let (_, tail) = all.split_at_mut(skip.min(all.len()));
     let (mine, tail) = tail.split_at_mut(len.min(tail.len()));

@@ -87,20 +87,20 @@ fn keep_awake(done: &AtomicBool) {
     }
 }
 
-/// Scratch of the grain stage's sums: each grain's running sum of its own entries (F_x, F_y,
-/// the torque; +0.0 between steps), split among the workers as the grains are.
+/// Scratch of the grain stage's sums (+0.0 between steps; see [`DiskSums`]): each disk's
+/// running sum as a neighbour and each grain's as an owner, split among the workers as the
+/// disks are.
 #[derive(Default)]
-struct OwnerSums {
-    fx: Vec<f64>,
-    fy: Vec<f64>,
-    torque: Vec<f64>,
+struct RunningSums {
+    as_neighbor: Vec<[f64; 4]>,
+    as_owner: Vec<[f64; 4]>,
 }
 
 /// The workers of a world and the grain range each owns (one range, no pool, with one thread).
 pub(crate) struct Threads {
     pool: Option<Arc<rayon::ThreadPool>>,
     /// The grain stage's scratch for the contact forces' sums.
-    owner_sums: OwnerSums,
+    sums: RunningSums,
     /// Each worker's grains in the contact loop and the list rebuild: balanced by list entries.
     ranges: Vec<Range<usize>>,
     /// Each worker's grains in the passes over the grains (kicks, drift, field forces): an
@@ -127,7 +127,7 @@ impl Threads {
         if t == 1 {
             return Ok(Threads {
                 pool: None,
-                owner_sums: OwnerSums::default(),
+                sums: RunningSums::default(),
                 ranges,
                 grain_ranges,
                 kernel: ContactKernel::fastest(),
@@ -145,7 +145,7 @@ impl Threads {
             })?;
         Ok(Threads {
             pool: Some(Arc::new(pool)),
-            owner_sums: OwnerSums::default(),
+            sums: RunningSums::default(),
             ranges,
             grain_ranges,
             kernel: ContactKernel::fastest(),
@@ -235,11 +235,10 @@ impl Threads {
         let (entries, start) = (&list.entries, &list.start[..]);
         let n_grains = particles.n_grains;
         let n = particles.len();
-        let sums = &mut self.owner_sums;
-        for v in [&mut sums.fx, &mut sums.fy] {
-            v.resize(n_grains, 0.0);
-        }
-        sums.torque.resize(if ROTATION { n_grains } else { 0 }, 0.0);
+        let sums = &mut self.sums;
+        sums.as_neighbor.resize(n, [0.0; 4]);
+        sums.as_owner.resize(n_grains, [0.0; 4]);
+        let (grains_as_neighbor, walls_as_neighbor) = sums.as_neighbor.split_at_mut(n_grains);
         // The wall particles own no entries: only their shares as neighbours.
         let wall_torque: &mut [f64] = if ROTATION {
             &mut particles.torque[n_grains..]
@@ -250,31 +249,28 @@ impl Threads {
             fx: &mut particles.fx[n_grains..],
             fy: &mut particles.fy[n_grains..],
             torque: wall_torque,
-            owner_fx: &mut [],
-            owner_fy: &mut [],
-            owner_torque: &mut [],
+            as_neighbor: walls_as_neighbor,
+            as_owner: &mut [],
         };
         sum_into_disks::<ROTATION>(entries, start, n_grains..n, walls);
-        let mut rest = [&mut sums.fx[..], &mut sums.fy[..], &mut sums.torque[..]];
+        let mut rest = [grains_as_neighbor, &mut sums.as_owner[..]];
         let mut items = Vec::with_capacity(self.grain_ranges.len());
         for chunk in particles.grain_chunks(&self.grain_ranges) {
-            let owner_sums = rest.each_mut().map(|v| take(v, 0, chunk.len()));
-            items.push((chunk, owner_sums));
+            let scratch = rest.each_mut().map(|v| take(v, 0, chunk.len()));
+            items.push((chunk, scratch));
         }
-        let run =
-            |(mut c, [owner_fx, owner_fy, owner_torque]): (GrainChunk<'_>, [&mut [f64]; 3])| {
-                let disks = c.first..c.first + c.len();
-                let out = DiskSums {
-                    fx: c.fx,
-                    fy: c.fy,
-                    torque: c.torque,
-                    owner_fx,
-                    owner_fy,
-                    owner_torque,
-                };
-                sum_into_disks::<ROTATION>(entries, start, disks, out);
-                work(&mut c)
+        let run = |(mut c, [as_neighbor, as_owner]): (GrainChunk<'_>, [&mut [[f64; 4]]; 2])| {
+            let disks = c.first..c.first + c.len();
+            let out = DiskSums {
+                fx: c.fx,
+                fy: c.fy,
+                torque: c.torque,
+                as_neighbor,
+                as_owner,
             };
+            sum_into_disks::<ROTATION>(entries, start, disks, out);
+            work(&mut c)
+        };
         over_workers(self.pool.as_deref(), items, &run)
     }
 
@@ -287,20 +283,14 @@ impl Threads {
         n_grains: usize,
     ) -> ContactStats {
         let kernel = self.kernel;
-        list.prepare_entries(input.x.len(), ROTATION);
+        list.prepare_entries(input.x.len());
         let (start, neighbors, pair) = (&list.start, &list.neighbors, &list.pair);
         // Each worker owns a contiguous range of grains, so their entries' springs and forces
         // split alike.
         let mut shares = Vec::with_capacity(self.ranges.len());
         let mut history: &mut [f64] = &mut list.history;
-        let e = &mut list.entries;
-        let mut arrays = [
-            &mut e.fx[..],
-            &mut e.fy[..],
-            &mut e.torque_i[..],
-            &mut e.torque_j[..],
-        ];
-        let owner = &e.owner;
+        let mut forces: &mut [[f64; 4]] = &mut list.entries.forces;
+        let owner = &list.entries.owner;
         // One worker's share of the loop: its grains, its entries' springs and forces.
         let run = |range: Range<usize>, history: &mut [f64], entry: &mut EntryForces<'_>| {
             entry_forces_through::<FRICTION, ROTATION>(
@@ -310,14 +300,8 @@ impl Threads {
         for range in &self.ranges {
             let entries = (start[range.end] - start[range.start]) as usize;
             let springs = if FRICTION { entries } else { 0 };
-            let torques = if ROTATION { entries } else { 0 };
-            let [fx, fy] = [0, 1].map(|a| take(&mut arrays[a], 0, entries));
-            let [torque_i, torque_j] = [2, 3].map(|a| take(&mut arrays[a], 0, torques));
             let entry = EntryForces {
-                fx,
-                fy,
-                torque_i,
-                torque_j,
+                forces: take(&mut forces, 0, entries),
             };
             shares.push((range.clone(), take(&mut history, 0, springs), entry));
         }

@@ -19,7 +19,7 @@
 use multiversion::multiversion;
 
 use super::law::ContactLaw;
-use super::neighbor::EntryArrays;
+use super::neighbor::{EntryArrays, SumStep};
 use crate::effects::friction;
 
 /// Read-only inputs of the force loop: positions, velocities and properties of all disks.
@@ -239,16 +239,10 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
 }
 
 /// One worker's share of the per-entry arrays (`NeighborList`'s [`EntryArrays`]): each entry's
-/// force on its owner, +0.0 for an entry out of contact, which leaves every sum it is added to
-/// unchanged.
+/// [F_x, F_y, −R_i f_t, R_j f_t], all +0.0 for an entry out of contact, which leaves every sum
+/// it is added to unchanged.
 pub(crate) struct EntryForces<'a> {
-    /// F_x on the owner (−F_x on j).
-    pub fx: &'a mut [f64],
-    /// F_y on the owner.
-    pub fy: &'a mut [f64],
-    /// R_i f_t and R_j f_t (empty without rotation).
-    pub torque_i: &'a mut [f64],
-    pub torque_j: &'a mut [f64],
+    pub forces: &'a mut [[f64; 4]],
 }
 
 impl EntryForces<'_> {
@@ -262,12 +256,18 @@ impl EntryForces<'_> {
         ri: f64,
         rsum: f64,
     ) {
-        self.fx[k] = fx;
-        self.fy[k] = fy;
-        if ROTATION {
-            self.torque_i[k] = ri * ft;
-            self.torque_j[k] = (rsum - ri) * ft;
-        }
+        self.forces[k] = entry_row::<ROTATION>(fx, fy, ft, ri, rsum);
+    }
+}
+
+/// An entry's row of [`EntryArrays::forces`]: [F_x, F_y, −R_i f_t, R_j f_t] (the torques +0.0
+/// without rotation), the same in every loop.
+#[inline(always)]
+fn entry_row<const ROTATION: bool>(fx: f64, fy: f64, ft: f64, ri: f64, rsum: f64) -> [f64; 4] {
+    if ROTATION {
+        [fx, fy, -(ri * ft), (rsum - ri) * ft]
+    } else {
+        [fx, fy, 0.0, 0.0]
     }
 }
 
@@ -375,19 +375,11 @@ pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
         ContactKernel::Lanes4 => entry_forces_on_4_lanes::<FRICTION, ROTATION>,
         ContactKernel::Lanes => entry_forces_on_widest_lanes::<FRICTION, ROTATION>,
     };
-    let EntryForces {
-        fx,
-        fy,
-        torque_i,
-        torque_j,
-    } = entry;
-    on_lanes(
-        input, nb, own, pr, n_grains, history, fx, fy, torque_i, torque_j,
-    )
+    on_lanes(input, nb, own, pr, n_grains, history, entry.forces)
 }
 
 /// Where [`sum_into_disks`] adds: the force arrays of a range of disks, and scratch for their
-/// owners' sums (grains only; all +0.0 between calls, and left so).
+/// running sums (all +0.0 between calls, and left so).
 pub(crate) struct DiskSums<'a> {
     /// Force x of the disks.
     pub fx: &'a mut [f64],
@@ -395,22 +387,24 @@ pub(crate) struct DiskSums<'a> {
     pub fy: &'a mut [f64],
     /// Torque (empty without rotation).
     pub torque: &'a mut [f64],
-    /// The owners' running sums of F_x, F_y and −R_i f_t (as long as the range's grains; the
-    /// torque empty without rotation).
-    pub owner_fx: &'a mut [f64],
-    pub owner_fy: &'a mut [f64],
-    pub owner_torque: &'a mut [f64],
+    /// Each disk's running sum as the neighbour j, −[F_x, F_y, ·, R_j f_t] (as long as the
+    /// disks).
+    pub as_neighbor: &'a mut [[f64; 4]],
+    /// Each grain's running sum as the owner, [F_x, F_y, −R_i f_t, ·] (as long as the range's
+    /// grains; empty for wall particles, which own no entries).
+    pub as_owner: &'a mut [[f64; 4]],
 }
 
 /// The contact forces of disks `disks` (grains, wall particles or both) from the list's
-/// per-entry arrays, in the order the scalar loop of one thread takes them: first disk d's
+/// per-entry rows, in the order the scalar loop of one thread takes them: first disk d's
 /// share as the neighbour j of earlier grains' entries, in the list's order (the list holds
 /// j > i, so the scalar loop reached those entries before grain d's own), then the sum of d's
 /// own entries added at once. Each disk's sum depends on no other disk's, so any split of the
 /// disks among workers gives the same forces bit for bit. Both parts are flat loops over
-/// entries, each running sum kept in registers and restarted from +0.0 at a new disk without
-/// a branch (a loop per disk mispredicts its exit at almost every disk of a loose pack), and
-/// stored at every entry, so that no load waits on a store.
+/// entries, each running sum a 4-lane row kept in registers, restarted from +0.0 at a new disk
+/// without a branch (a loop per disk mispredicts its exit at almost every disk of a loose
+/// pack), and stored into the scratch at every entry, so that no load waits on a store; a
+/// last loop over the disks adds the two.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub(crate) fn sum_into_disks<const ROTATION: bool>(
     entries: &EntryArrays,
@@ -419,96 +413,117 @@ pub(crate) fn sum_into_disks<const ROTATION: bool>(
     out: DiskSums<'_>,
 ) {
     let n_out = disks.len();
-    let (efx, efy) = (&entries.fx[..], &entries.fy[..]);
-    let len = efx.len().min(efy.len());
+    let rows = &entries.forces[..];
+    let len = rows.len();
     if n_out == 0 || len == 0 {
         return;
     }
     let d0 = disks.start;
+    let as_neighbor = &mut out.as_neighbor[..n_out];
+    // As the neighbour j: −F, −R_j f_t (lane 2, −(−R_i f_t), is not used).
+    let (s0, s1) = (
+        entries.incoming_start[d0] as usize,
+        entries.incoming_start[disks.end] as usize,
+    );
+    running_sums::<false>(rows, &entries.as_neighbor[s0..s1], d0, as_neighbor);
+    // As the owner i: F, −R_i f_t (lane 3, R_j f_t, is not used).
+    let n_grains = start.len().saturating_sub(1);
+    let owners = d0.min(n_grains)..disks.end.min(n_grains);
+    let n_own = owners.len().min(out.as_owner.len());
+    let as_owner = &mut out.as_owner[..n_own];
+    if n_own > 0 {
+        let (k0, k1) = (
+            (start[owners.start] as usize).min(len),
+            (start[owners.start + n_own] as usize).min(len),
+        );
+        running_sums::<true>(rows, &entries.as_owner[k0..k1], d0, as_owner);
+    }
+    // Into the disks: the share as j, plus the owner's sum where the disk owns entries (the
+    // forces are +0.0 before, as the scratch is, so a disk without either gets +0.0).
     let (fx, fy) = (&mut out.fx[..n_out], &mut out.fy[..n_out]);
     let torque: &mut [f64] = if ROTATION {
         &mut out.torque[..n_out]
     } else {
         &mut []
     };
-    let (eti, etj): (&[f64], &[f64]) = if ROTATION {
-        (&entries.torque_i[..len], &entries.torque_j[..len])
-    } else {
-        (&[], &[])
-    };
-    // As the neighbour j: −F, −R_j f_t, from the disk's +0.0 (the forces are zero before the
-    // contact stage).
-    let (s0, s1) = (
-        entries.incoming_start[d0] as usize,
-        entries.incoming_start[disks.end] as usize,
-    );
-    let (mut sum_x, mut sum_y, mut sum_t) = (0.0, 0.0, 0.0);
-    for ((&k, &d), &go_on) in entries.incoming[s0..s1]
-        .iter()
-        .zip(&entries.incoming_disk[s0..s1])
-        .zip(&entries.incoming_continues[s0..s1])
+    for (o, (j, i)) in as_neighbor[..n_own]
+        .iter_mut()
+        .zip(as_owner.iter_mut())
+        .enumerate()
     {
-        let k = (k as usize).min(len - 1);
-        let o = (d as usize).wrapping_sub(d0).min(n_out - 1);
-        let keep = mask_of(go_on);
-        sum_x = kept(sum_x, keep) - efx[k];
-        sum_y = kept(sum_y, keep) - efy[k];
-        fx[o] = sum_x;
-        fy[o] = sum_y;
+        fx[o] = j[0] + i[0];
+        fy[o] = j[1] + i[1];
         if ROTATION {
-            sum_t = kept(sum_t, keep) - etj[k];
-            torque[o] = sum_t;
+            torque[o] = j[3] + i[2];
         }
+        [*j, *i] = [[0.0; 4]; 2];
     }
-    // As the owner i: the sum of its entries (F, −R_i f_t), then into the disk.
-    let n_grains = start.len().saturating_sub(1);
-    let owners = d0.min(n_grains)..disks.end.min(n_grains);
-    if owners.is_empty() {
-        return;
-    }
-    let n_own = owners.len();
-    let (sx, sy) = (&mut out.owner_fx[..n_own], &mut out.owner_fy[..n_own]);
-    let st: &mut [f64] = if ROTATION {
-        &mut out.owner_torque[..n_own]
-    } else {
-        &mut []
-    };
-    let (k0, k1) = (
-        (start[owners.start] as usize).min(len),
-        (start[owners.end] as usize).min(len),
-    );
-    let (mut sum_x, mut sum_y, mut sum_t) = (0.0, 0.0, 0.0);
-    for ((k, &i), &go_on) in (k0..k1)
-        .zip(&entries.owner[k0..k1])
-        .zip(&entries.owner_continues[k0..k1])
-    {
-        let o = (i as usize).wrapping_sub(d0).min(n_own - 1);
-        let keep = mask_of(go_on);
-        sum_x = kept(sum_x, keep) + efx[k];
-        sum_y = kept(sum_y, keep) + efy[k];
-        sx[o] = sum_x;
-        sy[o] = sum_y;
+    for (o, j) in as_neighbor.iter_mut().enumerate().skip(n_own) {
+        fx[o] = j[0];
+        fy[o] = j[1];
         if ROTATION {
-            sum_t = kept(sum_t, keep) - eti[k];
-            st[o] = sum_t;
+            torque[o] = j[3];
         }
-    }
-    for o in 0..n_own {
-        fx[o] += sx[o];
-        fy[o] += sy[o];
-        [sx[o], sy[o]] = [0.0; 2];
-        if ROTATION {
-            torque[o] += st[o];
-            st[o] = 0.0;
-        }
+        *j = [0.0; 4];
     }
 }
 
-/// All ones for a `continues` flag of 1, zero for 0: the running sums go on or start again
-/// from +0.0 without a branch (whose outcome, at 0 to 6 entries a disk, is unpredictable).
+/// How many disks' running sums [`running_sums`] keeps going at once.
+const SUM_STREAMS: usize = 4;
+
+/// The running sums of `steps` (see [`SumStep`]) into `out[disk − first_disk]`: each disk's
+/// rows so far, added (`ADD`) or subtracted in step order. Each step of a running sum waits on
+/// the one before (an and and an add: 4 cycles), so one sum at a time leaves the core idle; the
+/// steps are cut at disk boundaries into [`SUM_STREAMS`] runs summed side by side. Each disk's
+/// sum is the same, bit for bit, as one run would give.
 #[inline(always)]
-fn mask_of(continues: u8) -> u64 {
-    0u64.wrapping_sub(u64::from(continues))
+fn running_sums<const ADD: bool>(
+    rows: &[[f64; 4]],
+    steps: &[SumStep],
+    first_disk: usize,
+    out: &mut [[f64; 4]],
+) {
+    let (n, n_rows, n_out) = (steps.len(), rows.len(), out.len());
+    if n == 0 || n_rows == 0 || n_out == 0 {
+        return;
+    }
+    // Each run starts at the first disk boundary at or after its share's start.
+    let mut starts = [n; SUM_STREAMS + 1];
+    starts[0] = 0;
+    for (q, s) in starts.iter_mut().enumerate().take(SUM_STREAMS).skip(1) {
+        *s = (q * n / SUM_STREAMS..n)
+            .find(|&e| steps[e].keep == 0)
+            .unwrap_or(n);
+    }
+    let mut add = |sum: &mut [f64; 4], step: &SumStep| {
+        let row = rows[(step.row as usize).min(n_rows - 1)];
+        for (s, r) in sum.iter_mut().zip(row) {
+            *s = if ADD {
+                kept(*s, step.keep) + r
+            } else {
+                kept(*s, step.keep) - r
+            };
+        }
+        out[(step.disk as usize).wrapping_sub(first_disk).min(n_out - 1)] = *sum;
+    };
+    let side_by_side = (0..SUM_STREAMS)
+        .map(|q| starts[q + 1] - starts[q])
+        .min()
+        .unwrap_or(0);
+    let [r0, r1, r2, r3] = [0, 1, 2, 3].map(|q| &steps[starts[q]..starts[q + 1]]);
+    let mut sums = [[0.0; 4]; SUM_STREAMS];
+    for (((a, b), c), d) in r0.iter().zip(r1).zip(r2).zip(r3) {
+        add(&mut sums[0], a);
+        add(&mut sums[1], b);
+        add(&mut sums[2], c);
+        add(&mut sums[3], d);
+    }
+    // The rest of each run.
+    for (sum, run) in sums.iter_mut().zip([r0, r1, r2, r3]) {
+        for step in &run[side_by_side..] {
+            add(sum, step);
+        }
+    }
 }
 
 /// `sum` where `keep` is all ones, +0.0 (exactly) where it is zero.
@@ -531,14 +546,10 @@ macro_rules! entry_forces_compiled_for {
             pair: &[[f64; 4]],
             n_grains: usize,
             history: &mut [f64],
-            entry_fx: &mut [f64],
-            entry_fy: &mut [f64],
-            entry_torque_i: &mut [f64],
-            entry_torque_j: &mut [f64],
+            rows: &mut [[f64; 4]],
         ) -> ContactStats {
             entry_forces::<FRICTION, ROTATION>(
-                input, neighbors, owner, pair, n_grains, history, entry_fx, entry_fy,
-                entry_torque_i, entry_torque_j,
+                input, neighbors, owner, pair, n_grains, history, rows,
             )
         }
     };
@@ -569,10 +580,7 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     pair: &[[f64; 4]],
     n_grains: usize,
     history: &mut [f64],
-    entry_fx: &mut [f64],
-    entry_fy: &mut [f64],
-    entry_torque_i: &mut [f64],
-    entry_torque_j: &mut [f64],
+    rows: &mut [[f64; 4]],
 ) -> ContactStats {
     let KernelInput {
         x,
@@ -592,12 +600,7 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
         return ContactStats::default();
     }
     let (owner, pair) = (&owner[..len], &pair[..len]);
-    let (efx, efy) = (&mut entry_fx[..len], &mut entry_fy[..len]);
-    let (eti, etj): (&mut [f64], &mut [f64]) = if ROTATION {
-        (&mut entry_torque_i[..len], &mut entry_torque_j[..len])
-    } else {
-        (&mut [], &mut [])
-    };
+    let rows = &mut rows[..len];
     let hs: &mut [f64] = if FRICTION {
         &mut history[..len]
     } else {
@@ -632,19 +635,18 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
             (radius[i], wi, wj),
             spring,
         );
-        efx[k] = if contact { f.fx } else { 0.0 };
-        efy[k] = if contact { f.fy } else { 0.0 };
         if FRICTION {
             // The contact (if any) broke: the spring starts from zero at the next one.
             hs[k] = if contact { f.spring } else { 0.0 };
         }
-        if ROTATION {
-            // The torques' R f_t, with R_j from the stored sum as the scalar loop takes it.
-            let ft = if contact { f.ft } else { 0.0 };
-            let ri = radius[i];
-            eti[k] = ri * ft;
-            etj[k] = (pair[k][0] - ri) * ft;
-        }
+        // The torques' R f_t, with R_j from the stored sum as the scalar loop takes it.
+        rows[k] = entry_row::<ROTATION>(
+            if contact { f.fx } else { 0.0 },
+            if contact { f.fy } else { 0.0 },
+            if contact { f.ft } else { 0.0 },
+            radius[i],
+            pair[k][0],
+        );
         let c = usize::from(contact);
         touching += c;
         touching_walls += c & usize::from(j >= n_grains);
@@ -655,5 +657,93 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
         grain_grain: touching - touching_walls,
         grain_wall: touching_walls,
         max_overlap: f64::from_bits(max_overlap_bits),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The running sums, cut into side-by-side runs and the disks split among workers anyhow,
+    /// give each disk exactly the sum of one plain loop over its entries in the list's order:
+    /// −(rows naming it as j), then + its own rows, each from +0.0. A random list of 300 grains
+    /// (0 to 7 entries each, so that runs have tails of every length) and 40 wall particles.
+    #[test]
+    fn running_sums_equal_a_plain_loop_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (n_grains, n) = (300, 340);
+        let mut start = vec![0u32];
+        let mut neighbors = Vec::new();
+        for i in 0..n_grains {
+            let mut js: Vec<u32> = (0..rng.gen_range(0..8))
+                .map(|_| rng.gen_range(i + 1..n) as u32)
+                .collect();
+            js.sort_unstable();
+            js.dedup();
+            neighbors.extend(js);
+            start.push(neighbors.len() as u32);
+        }
+        let mut entries = EntryArrays::default();
+        entries.prepare(&start, &neighbors, n);
+        for row in &mut entries.forces {
+            *row = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        }
+        let mut expect = vec![[0.0f64; 3]; n];
+        for (d, e) in expect.iter_mut().enumerate() {
+            let (mut j_sum, mut own) = ([0.0f64; 4], [0.0f64; 4]);
+            for (k, _) in neighbors
+                .iter()
+                .enumerate()
+                .filter(|(_, &j)| j as usize == d)
+            {
+                for (s, r) in j_sum.iter_mut().zip(entries.forces[k]) {
+                    *s -= r;
+                }
+            }
+            if d < n_grains {
+                for row in &entries.forces[start[d] as usize..start[d + 1] as usize] {
+                    for (s, r) in own.iter_mut().zip(row) {
+                        *s += r;
+                    }
+                }
+                *e = [j_sum[0] + own[0], j_sum[1] + own[1], j_sum[3] + own[2]];
+            } else {
+                *e = [j_sum[0], j_sum[1], j_sum[3]];
+            }
+        }
+        for cuts in [
+            vec![0, n_grains, n],
+            vec![0, 1, 97, 98, 250, n_grains, 320, n],
+        ] {
+            let (mut fx, mut fy, mut torque) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let (mut as_neighbor, mut as_owner) = (vec![[0.0; 4]; n], vec![[0.0; 4]; n_grains]);
+            for w in cuts.windows(2) {
+                let owners = w[0].min(n_grains)..w[1].min(n_grains);
+                let out = DiskSums {
+                    fx: &mut fx[w[0]..w[1]],
+                    fy: &mut fy[w[0]..w[1]],
+                    torque: &mut torque[w[0]..w[1]],
+                    as_neighbor: &mut as_neighbor[w[0]..w[1]],
+                    as_owner: &mut as_owner[owners],
+                };
+                sum_into_disks::<true>(&entries, &start, w[0]..w[1], out);
+            }
+            for d in 0..n {
+                let got = [fx[d], fy[d], torque[d]];
+                assert_eq!(
+                    got.map(f64::to_bits),
+                    expect[d].map(f64::to_bits),
+                    "disk {d}"
+                );
+            }
+            // The scratch is left at +0.0 for the next step.
+            assert!(as_neighbor
+                .iter()
+                .chain(&as_owner)
+                .flatten()
+                .all(|v| v.to_bits() == 0));
+        }
     }
 }

@@ -44,31 +44,24 @@ pub(crate) struct EntryArrays {
     ready: bool,
     /// The grain owning each entry.
     pub(crate) owner: Vec<u32>,
-    /// For disk d, the entries naming it as the neighbour j are
-    /// `incoming[incoming_start[d]..incoming_start[d + 1]]`, in the list's order (length: the
-    /// disks + 1), with that d in `incoming_disk`, so the sums run as one flat loop.
+    /// The grain stage's sum over the entries as neighbours: for disk d, the entries naming it
+    /// as the neighbour j are `as_neighbor[incoming_start[d]..incoming_start[d + 1]]`, in the
+    /// list's order (length: the disks + 1), so the sums run as one flat loop.
     pub(crate) incoming_start: Vec<u32>,
-    pub(crate) incoming: Vec<u32>,
-    pub(crate) incoming_disk: Vec<u32>,
-    /// 1 where an `incoming` entry's disk is the previous one's, else 0; and the same for the
-    /// entries' owners. Read from memory, they keep the running sums' restarts free of
-    /// branches (a flag the compiler computes itself it turns into a branch, mispredicted at
-    /// most disks).
-    pub(crate) incoming_continues: Vec<u8>,
-    pub(crate) owner_continues: Vec<u8>,
-    /// Each entry's force on its owner: F_x, F_y (+0.0 out of contact; −F on j).
-    pub(crate) fx: Vec<f64>,
-    pub(crate) fy: Vec<f64>,
-    /// Each entry's R_i f_t and R_j f_t (empty without rotation): the owner's torque is
-    /// −R_i f_t, j's −R_j f_t.
-    pub(crate) torque_i: Vec<f64>,
-    pub(crate) torque_j: Vec<f64>,
+    pub(crate) as_neighbor: Vec<SumStep>,
+    /// The same over the entries as owners, in the list's order.
+    pub(crate) as_owner: Vec<SumStep>,
+    /// Each entry's [F_x, F_y, −R_i f_t, R_j f_t]: its force and torque on the owner, and
+    /// R_j f_t, whose negative is j's torque (the force on j is −F). All +0.0 out of contact;
+    /// the torques +0.0 without rotation. One 32-byte row per entry, so that each of the
+    /// grain stage's sums takes an entry in one load.
+    pub(crate) forces: Vec<[f64; 4]>,
 }
 
 impl EntryArrays {
     /// Derive the index arrays from the list's `start` and `neighbors` over `n_disks` disks, and
     /// size the force arrays (a no-op but after a build or a restore).
-    fn prepare(&mut self, start: &[u32], neighbors: &[u32], n_disks: usize, rotation: bool) {
+    pub(crate) fn prepare(&mut self, start: &[u32], neighbors: &[u32], n_disks: usize) {
         let entries = neighbors.len();
         if !self.ready || self.incoming_start.len() != n_disks + 1 {
             self.owner.clear();
@@ -86,36 +79,50 @@ impl EntryArrays {
                 self.incoming_start[d + 1] += self.incoming_start[d];
             }
             let mut fill = self.incoming_start[..n_disks].to_vec();
-            self.incoming.resize(entries, 0);
-            self.incoming_disk.resize(entries, 0);
+            self.as_neighbor.resize(entries, SumStep::default());
             for (k, &j) in neighbors.iter().enumerate() {
                 let slot = fill[j as usize] as usize;
-                self.incoming[slot] = k as u32;
-                self.incoming_disk[slot] = j;
+                self.as_neighbor[slot] = SumStep {
+                    row: k as u32,
+                    disk: j,
+                    keep: 0,
+                };
                 fill[j as usize] += 1;
             }
-            self.incoming_continues.clear();
-            self.incoming_continues
-                .extend(continues(&self.incoming_disk));
-            self.owner_continues.clear();
-            self.owner_continues.extend(continues(&self.owner));
+            self.as_owner.clear();
+            self.as_owner
+                .extend(self.owner.iter().enumerate().map(|(k, &i)| SumStep {
+                    row: k as u32,
+                    disk: i,
+                    keep: 0,
+                }));
+            for steps in [&mut self.as_neighbor, &mut self.as_owner] {
+                let mut previous = None;
+                for step in steps.iter_mut() {
+                    step.keep = if previous == Some(step.disk) {
+                        u64::MAX
+                    } else {
+                        0
+                    };
+                    previous = Some(step.disk);
+                }
+            }
             self.ready = true;
         }
-        self.fx.resize(entries, 0.0);
-        self.fy.resize(entries, 0.0);
-        let torques = if rotation { entries } else { 0 };
-        self.torque_i.resize(torques, 0.0);
-        self.torque_j.resize(torques, 0.0);
+        self.forces.resize(entries, [0.0; 4]);
     }
 }
 
-/// For each value after the first, 1 if it equals the one before it, else 0 (0 for the first).
-fn continues(values: &[u32]) -> impl Iterator<Item = u8> + '_ {
-    let previous = std::iter::once(None).chain(values.iter().map(Some));
-    values
-        .iter()
-        .zip(previous)
-        .map(|(v, p)| u8::from(p == Some(v)))
+/// One step of the grain stage's running sums (`kernel::sum_into_disks`): entry `row`'s forces
+/// into disk `disk`'s sum, which goes on from the previous step's where `keep` is all ones and
+/// starts again from +0.0 where it is zero. Read from memory, the mask keeps the restarts free
+/// of branches (a flag the compiler computes itself it turns into a branch, mispredicted at
+/// most disks); the three in one 16-byte step are one stream for the loop to read.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct SumStep {
+    pub(crate) row: u32,
+    pub(crate) disk: u32,
+    pub(crate) keep: u64,
 }
 
 /// The disks a list is built over: grains `0..n_grains`, then wall particles.
@@ -318,9 +325,8 @@ impl NeighborList {
 
     /// Make the per-entry arrays ready for a contact stage over `n_disks` disks (a no-op but
     /// after a build or a restore).
-    pub(crate) fn prepare_entries(&mut self, n_disks: usize, rotation: bool) {
-        self.entries
-            .prepare(&self.start, &self.neighbors, n_disks, rotation);
+    pub(crate) fn prepare_entries(&mut self, n_disks: usize) {
+        self.entries.prepare(&self.start, &self.neighbors, n_disks);
     }
 
     /// Force a rebuild at the next check (history is still carried).
