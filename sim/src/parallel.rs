@@ -283,13 +283,14 @@ impl Threads {
         n_grains: usize,
     ) -> ContactStats {
         let kernel = self.kernel;
-        list.prepare_entries(input.x.len());
+        list.prepare_entries(input.x.len(), ROTATION);
         let (start, neighbors, pair) = (&list.start, &list.neighbors, &list.pair);
         // Each worker owns a contiguous range of grains, so their entries' springs and forces
         // split alike.
         let mut shares = Vec::with_capacity(self.ranges.len());
         let mut history: &mut [f64] = &mut list.history;
-        let mut forces: &mut [[f64; 4]] = &mut list.entries.forces;
+        let mut rows: &mut [[f64; 4]] = &mut list.entries.rows;
+        let mut force_rows: &mut [[f64; 2]] = &mut list.entries.force_rows;
         let owner = &list.entries.owner;
         // One worker's share of the loop: its grains, its entries' springs and forces.
         let run = |range: Range<usize>, history: &mut [f64], entry: &mut EntryForces<'_>| {
@@ -300,8 +301,10 @@ impl Threads {
         for range in &self.ranges {
             let entries = (start[range.end] - start[range.start]) as usize;
             let springs = if FRICTION { entries } else { 0 };
+            let (with, without) = if ROTATION { (entries, 0) } else { (0, entries) };
             let entry = EntryForces {
-                forces: take(&mut forces, 0, entries),
+                rows: take(&mut rows, 0, with),
+                force_rows: take(&mut force_rows, 0, without),
             };
             shares.push((range.clone(), take(&mut history, 0, springs), entry));
         }

@@ -239,10 +239,11 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
 }
 
 /// One worker's share of the per-entry arrays (`NeighborList`'s [`EntryArrays`]): each entry's
-/// [F_x, F_y, −R_i f_t, R_j f_t], all +0.0 for an entry out of contact, which leaves every sum
-/// it is added to unchanged.
+/// [F_x, F_y, −R_i f_t, R_j f_t] with rotation, [F_x, F_y] without (the other empty), all +0.0
+/// for an entry out of contact, which leaves every sum it is added to unchanged.
 pub(crate) struct EntryForces<'a> {
-    pub forces: &'a mut [[f64; 4]],
+    pub rows: &'a mut [[f64; 4]],
+    pub force_rows: &'a mut [[f64; 2]],
 }
 
 impl EntryForces<'_> {
@@ -256,19 +257,19 @@ impl EntryForces<'_> {
         ri: f64,
         rsum: f64,
     ) {
-        self.forces[k] = entry_row::<ROTATION>(fx, fy, ft, ri, rsum);
+        if ROTATION {
+            self.rows[k] = entry_row(fx, fy, ft, ri, rsum);
+        } else {
+            self.force_rows[k] = [fx, fy];
+        }
     }
 }
 
-/// An entry's row of [`EntryArrays::forces`]: [F_x, F_y, −R_i f_t, R_j f_t] (the torques +0.0
-/// without rotation), the same in every loop.
+/// An entry's row of [`EntryArrays::rows`]: [F_x, F_y, −R_i f_t, R_j f_t], the same in every
+/// loop.
 #[inline(always)]
-fn entry_row<const ROTATION: bool>(fx: f64, fy: f64, ft: f64, ri: f64, rsum: f64) -> [f64; 4] {
-    if ROTATION {
-        [fx, fy, -(ri * ft), (rsum - ri) * ft]
-    } else {
-        [fx, fy, 0.0, 0.0]
-    }
+fn entry_row(fx: f64, fy: f64, ft: f64, ri: f64, rsum: f64) -> [f64; 4] {
+    [fx, fy, -(ri * ft), (rsum - ri) * ft]
 }
 
 /// The entries of grains `grains` (their list entries `start[i]..start[i+1]`, with `pair[k]` =
@@ -375,7 +376,16 @@ pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
         ContactKernel::Lanes4 => entry_forces_on_4_lanes::<FRICTION, ROTATION>,
         ContactKernel::Lanes => entry_forces_on_widest_lanes::<FRICTION, ROTATION>,
     };
-    on_lanes(input, nb, own, pr, n_grains, history, entry.forces)
+    on_lanes(
+        input,
+        nb,
+        own,
+        pr,
+        n_grains,
+        history,
+        entry.rows,
+        entry.force_rows,
+    )
 }
 
 /// Where [`sum_into_disks`] adds: the force arrays of a range of disks, and scratch for their
@@ -413,30 +423,38 @@ pub(crate) fn sum_into_disks<const ROTATION: bool>(
     out: DiskSums<'_>,
 ) {
     let n_out = disks.len();
-    let rows = &entries.forces[..];
-    let len = rows.len();
+    let len = entries.as_owner.len();
     if n_out == 0 || len == 0 {
         return;
     }
     let d0 = disks.start;
     let as_neighbor = &mut out.as_neighbor[..n_out];
-    // As the neighbour j: −F, −R_j f_t (lane 2, −(−R_i f_t), is not used).
+    // The steps as the neighbour j: −F, −R_j f_t (lane 2, −(−R_i f_t), is not used).
     let (s0, s1) = (
         entries.incoming_start[d0] as usize,
         entries.incoming_start[disks.end] as usize,
     );
-    running_sums::<false>(rows, &entries.as_neighbor[s0..s1], d0, as_neighbor);
+    let as_j = &entries.as_neighbor[s0..s1];
     // As the owner i: F, −R_i f_t (lane 3, R_j f_t, is not used).
     let n_grains = start.len().saturating_sub(1);
     let owners = d0.min(n_grains)..disks.end.min(n_grains);
     let n_own = owners.len().min(out.as_owner.len());
     let as_owner = &mut out.as_owner[..n_own];
-    if n_own > 0 {
+    let as_i = if n_own > 0 {
         let (k0, k1) = (
             (start[owners.start] as usize).min(len),
             (start[owners.start + n_own] as usize).min(len),
         );
-        running_sums::<true>(rows, &entries.as_owner[k0..k1], d0, as_owner);
+        &entries.as_owner[k0..k1]
+    } else {
+        &[]
+    };
+    if ROTATION {
+        running_sums::<false, 4>(&entries.rows, as_j, d0, as_neighbor);
+        running_sums::<true, 4>(&entries.rows, as_i, d0, as_owner);
+    } else {
+        running_sums::<false, 2>(&entries.force_rows, as_j, d0, as_neighbor);
+        running_sums::<true, 2>(&entries.force_rows, as_i, d0, as_owner);
     }
     // Into the disks: the share as j, plus the owner's sum where the disk owns entries (the
     // forces are +0.0 before, as the scratch is, so a disk without either gets +0.0).
@@ -471,14 +489,14 @@ pub(crate) fn sum_into_disks<const ROTATION: bool>(
 /// How many disks' running sums [`running_sums`] keeps going at once.
 const SUM_STREAMS: usize = 4;
 
-/// The running sums of `steps` (see [`SumStep`]) into `out[disk − first_disk]`: each disk's
-/// rows so far, added (`ADD`) or subtracted in step order. Each step of a running sum waits on
+/// The running sums of `steps` (see [`SumStep`]) into the first `W` lanes of
+/// `out[disk − first_disk]`: each disk's rows so far, added (`ADD`) or subtracted in step order. Each step of a running sum waits on
 /// the one before (an and and an add: 4 cycles), so one sum at a time leaves the core idle; the
 /// steps are cut at disk boundaries into [`SUM_STREAMS`] runs summed side by side. Each disk's
 /// sum is the same, bit for bit, as one run would give.
 #[inline(always)]
-fn running_sums<const ADD: bool>(
-    rows: &[[f64; 4]],
+fn running_sums<const ADD: bool, const W: usize>(
+    rows: &[[f64; W]],
     steps: &[SumStep],
     first_disk: usize,
     out: &mut [[f64; 4]],
@@ -495,7 +513,7 @@ fn running_sums<const ADD: bool>(
             .find(|&e| steps[e].keep == 0)
             .unwrap_or(n);
     }
-    let mut add = |sum: &mut [f64; 4], step: &SumStep| {
+    let mut add = |sum: &mut [f64; W], step: &SumStep| {
         let row = rows[(step.row as usize).min(n_rows - 1)];
         for (s, r) in sum.iter_mut().zip(row) {
             *s = if ADD {
@@ -504,14 +522,14 @@ fn running_sums<const ADD: bool>(
                 kept(*s, step.keep) - r
             };
         }
-        out[(step.disk as usize).wrapping_sub(first_disk).min(n_out - 1)] = *sum;
+        out[(step.disk as usize).wrapping_sub(first_disk).min(n_out - 1)][..W].copy_from_slice(sum);
     };
     let side_by_side = (0..SUM_STREAMS)
         .map(|q| starts[q + 1] - starts[q])
         .min()
         .unwrap_or(0);
     let [r0, r1, r2, r3] = [0, 1, 2, 3].map(|q| &steps[starts[q]..starts[q + 1]]);
-    let mut sums = [[0.0; 4]; SUM_STREAMS];
+    let mut sums = [[0.0; W]; SUM_STREAMS];
     for (((a, b), c), d) in r0.iter().zip(r1).zip(r2).zip(r3) {
         add(&mut sums[0], a);
         add(&mut sums[1], b);
@@ -547,9 +565,10 @@ macro_rules! entry_forces_compiled_for {
             n_grains: usize,
             history: &mut [f64],
             rows: &mut [[f64; 4]],
+            force_rows: &mut [[f64; 2]],
         ) -> ContactStats {
             entry_forces::<FRICTION, ROTATION>(
-                input, neighbors, owner, pair, n_grains, history, rows,
+                input, neighbors, owner, pair, n_grains, history, rows, force_rows,
             )
         }
     };
@@ -581,6 +600,7 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     n_grains: usize,
     history: &mut [f64],
     rows: &mut [[f64; 4]],
+    force_rows: &mut [[f64; 2]],
 ) -> ContactStats {
     let KernelInput {
         x,
@@ -600,7 +620,11 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
         return ContactStats::default();
     }
     let (owner, pair) = (&owner[..len], &pair[..len]);
-    let rows = &mut rows[..len];
+    let (rows, force_rows): (&mut [[f64; 4]], &mut [[f64; 2]]) = if ROTATION {
+        (&mut rows[..len], &mut [])
+    } else {
+        (&mut [], &mut force_rows[..len])
+    };
     let hs: &mut [f64] = if FRICTION {
         &mut history[..len]
     } else {
@@ -640,13 +664,16 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
             hs[k] = if contact { f.spring } else { 0.0 };
         }
         // The torques' R f_t, with R_j from the stored sum as the scalar loop takes it.
-        rows[k] = entry_row::<ROTATION>(
+        let (fx, fy) = (
             if contact { f.fx } else { 0.0 },
             if contact { f.fy } else { 0.0 },
-            if contact { f.ft } else { 0.0 },
-            radius[i],
-            pair[k][0],
         );
+        if ROTATION {
+            let ft = if contact { f.ft } else { 0.0 };
+            rows[k] = entry_row(fx, fy, ft, radius[i], pair[k][0]);
+        } else {
+            force_rows[k] = [fx, fy];
+        }
         let c = usize::from(contact);
         touching += c;
         touching_walls += c & usize::from(j >= n_grains);
@@ -670,8 +697,9 @@ mod tests {
     /// give each disk exactly the sum of one plain loop over its entries in the list's order:
     /// −(rows naming it as j), then + its own rows, each from +0.0. A random list of 300 grains
     /// (0 to 7 entries each, so that runs have tails of every length) and 40 wall particles.
-    #[test]
-    fn running_sums_equal_a_plain_loop_bit_for_bit() {
+    /// A random list of 300 grains (0 to 7 entries each, so that runs have tails of every
+    /// length) and 40 wall particles, with random rows: `start`, `neighbors`, the arrays.
+    fn random_list(rotation: bool) -> (Vec<u32>, Vec<u32>, EntryArrays) {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let (n_grains, n) = (300, 340);
         let mut start = vec![0u32];
@@ -686,10 +714,38 @@ mod tests {
             start.push(neighbors.len() as u32);
         }
         let mut entries = EntryArrays::default();
-        entries.prepare(&start, &neighbors, n);
-        for row in &mut entries.forces {
+        entries.prepare(&start, &neighbors, n, rotation);
+        for row in &mut entries.rows {
             *row = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
         }
+        for row in &mut entries.force_rows {
+            *row = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        }
+        (start, neighbors, entries)
+    }
+
+    /// The running sums, cut into side-by-side runs and the disks split among workers anyhow,
+    /// give each disk exactly the sum of one plain loop over its entries in the list's order:
+    /// −(rows naming it as j), then + its own rows, each from +0.0; with rotation (rows of 4)
+    /// and without (rows of 2, the torques left alone).
+    #[test]
+    fn running_sums_equal_a_plain_loop_bit_for_bit() {
+        for rotation in [true, false] {
+            check_sums(rotation);
+        }
+    }
+
+    fn check_sums(rotation: bool) {
+        let (n_grains, n) = (300, 340);
+        let (start, neighbors, entries) = random_list(rotation);
+        let row = |k: usize| -> [f64; 4] {
+            if rotation {
+                entries.rows[k]
+            } else {
+                let [x, y] = entries.force_rows[k];
+                [x, y, 0.0, 0.0]
+            }
+        };
         let mut expect = vec![[0.0f64; 3]; n];
         for (d, e) in expect.iter_mut().enumerate() {
             let (mut j_sum, mut own) = ([0.0f64; 4], [0.0f64; 4]);
@@ -698,13 +754,13 @@ mod tests {
                 .enumerate()
                 .filter(|(_, &j)| j as usize == d)
             {
-                for (s, r) in j_sum.iter_mut().zip(entries.forces[k]) {
+                for (s, r) in j_sum.iter_mut().zip(row(k)) {
                     *s -= r;
                 }
             }
             if d < n_grains {
-                for row in &entries.forces[start[d] as usize..start[d + 1] as usize] {
-                    for (s, r) in own.iter_mut().zip(row) {
+                for k in start[d] as usize..start[d + 1] as usize {
+                    for (s, r) in own.iter_mut().zip(row(k)) {
                         *s += r;
                     }
                 }
@@ -712,30 +768,42 @@ mod tests {
             } else {
                 *e = [j_sum[0], j_sum[1], j_sum[3]];
             }
+            if !rotation {
+                e[2] = 0.0;
+            }
         }
         for cuts in [
             vec![0, n_grains, n],
             vec![0, 1, 97, 98, 250, n_grains, 320, n],
         ] {
-            let (mut fx, mut fy, mut torque) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let (mut fx, mut fy) = (vec![0.0; n], vec![0.0; n]);
+            let mut torque = vec![0.0; if rotation { n } else { 0 }];
             let (mut as_neighbor, mut as_owner) = (vec![[0.0; 4]; n], vec![[0.0; 4]; n_grains]);
             for w in cuts.windows(2) {
                 let owners = w[0].min(n_grains)..w[1].min(n_grains);
                 let out = DiskSums {
                     fx: &mut fx[w[0]..w[1]],
                     fy: &mut fy[w[0]..w[1]],
-                    torque: &mut torque[w[0]..w[1]],
+                    torque: if rotation {
+                        &mut torque[w[0]..w[1]]
+                    } else {
+                        &mut []
+                    },
                     as_neighbor: &mut as_neighbor[w[0]..w[1]],
                     as_owner: &mut as_owner[owners],
                 };
-                sum_into_disks::<true>(&entries, &start, w[0]..w[1], out);
+                if rotation {
+                    sum_into_disks::<true>(&entries, &start, w[0]..w[1], out);
+                } else {
+                    sum_into_disks::<false>(&entries, &start, w[0]..w[1], out);
+                }
             }
             for d in 0..n {
-                let got = [fx[d], fy[d], torque[d]];
+                let got = [fx[d], fy[d], torque.get(d).copied().unwrap_or(0.0)];
                 assert_eq!(
                     got.map(f64::to_bits),
                     expect[d].map(f64::to_bits),
-                    "disk {d}"
+                    "disk {d}, rotation {rotation}"
                 );
             }
             // The scratch is left at +0.0 for the next step.

@@ -51,17 +51,26 @@ pub(crate) struct EntryArrays {
     pub(crate) as_neighbor: Vec<SumStep>,
     /// The same over the entries as owners, in the list's order.
     pub(crate) as_owner: Vec<SumStep>,
-    /// Each entry's [F_x, F_y, −R_i f_t, R_j f_t]: its force and torque on the owner, and
-    /// R_j f_t, whose negative is j's torque (the force on j is −F). All +0.0 out of contact;
-    /// the torques +0.0 without rotation. One 32-byte row per entry, so that each of the
-    /// grain stage's sums takes an entry in one load.
-    pub(crate) forces: Vec<[f64; 4]>,
+    /// With rotation, each entry's [F_x, F_y, −R_i f_t, R_j f_t]: its force and torque on the
+    /// owner, and R_j f_t, whose negative is j's torque (the force on j is −F); all +0.0 out of
+    /// contact. One 32-byte row per entry, so that each of the grain stage's sums takes an entry
+    /// in one load. Empty without rotation.
+    pub(crate) rows: Vec<[f64; 4]>,
+    /// Without rotation, each entry's [F_x, F_y]: half the bytes to write and read (a scene
+    /// without friction pays nothing for torques). Empty with rotation.
+    pub(crate) force_rows: Vec<[f64; 2]>,
 }
 
 impl EntryArrays {
     /// Derive the index arrays from the list's `start` and `neighbors` over `n_disks` disks, and
     /// size the force arrays (a no-op but after a build or a restore).
-    pub(crate) fn prepare(&mut self, start: &[u32], neighbors: &[u32], n_disks: usize) {
+    pub(crate) fn prepare(
+        &mut self,
+        start: &[u32],
+        neighbors: &[u32],
+        n_disks: usize,
+        rotation: bool,
+    ) {
         let entries = neighbors.len();
         if !self.ready || self.incoming_start.len() != n_disks + 1 {
             self.owner.clear();
@@ -109,7 +118,9 @@ impl EntryArrays {
             }
             self.ready = true;
         }
-        self.forces.resize(entries, [0.0; 4]);
+        let (with, without) = if rotation { (entries, 0) } else { (0, entries) };
+        self.rows.resize(with, [0.0; 4]);
+        self.force_rows.resize(without, [0.0; 2]);
     }
 }
 
@@ -325,8 +336,9 @@ impl NeighborList {
 
     /// Make the per-entry arrays ready for a contact stage over `n_disks` disks (a no-op but
     /// after a build or a restore).
-    pub(crate) fn prepare_entries(&mut self, n_disks: usize) {
-        self.entries.prepare(&self.start, &self.neighbors, n_disks);
+    pub(crate) fn prepare_entries(&mut self, n_disks: usize, rotation: bool) {
+        self.entries
+            .prepare(&self.start, &self.neighbors, n_disks, rotation);
     }
 
     /// Force a rebuild at the next check (history is still carried).
