@@ -486,7 +486,9 @@ pub(crate) fn sum_into_disks<const ROTATION: bool>(
     }
 }
 
-/// How many disks' running sums [`running_sums`] keeps going at once.
+/// How many disks' running sums [`running_sums`] keeps going at once. Its side-by-side loop is
+/// written out for four (four zipped slices: a version indexing an array of runs kept them on
+/// the stack, and its grain stage took 1.7× as long), so this is the count it reads, not a knob.
 const SUM_STREAMS: usize = 4;
 
 /// The running sums of `steps` (see [`SumStep`]) into the first `W` lanes of
