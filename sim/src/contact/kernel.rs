@@ -492,10 +492,11 @@ pub(crate) fn sum_into_disks<const ROTATION: bool>(
 const SUM_STREAMS: usize = 4;
 
 /// The running sums of `steps` (see [`SumStep`]) into the first `W` lanes of
-/// `out[disk − first_disk]`: each disk's rows so far, added (`ADD`) or subtracted in step order. Each step of a running sum waits on
-/// the one before (an and and an add: 4 cycles), so one sum at a time leaves the core idle; the
-/// steps are cut at disk boundaries into [`SUM_STREAMS`] runs summed side by side. Each disk's
-/// sum is the same, bit for bit, as one run would give.
+/// `out[disk − first_disk]`: each disk's rows so far, added (`ADD`) or subtracted in step
+/// order. Each step of a running sum waits on the one before (an and and an add: 4 cycles), so
+/// one sum at a time leaves the core idle; the steps are cut at disk boundaries into
+/// [`SUM_STREAMS`] runs summed side by side. Each disk's sum is the same, bit for bit, as one
+/// run would give.
 #[inline(always)]
 fn running_sums<const ADD: bool, const W: usize>(
     rows: &[[f64; W]],
@@ -665,12 +666,14 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
             // The contact (if any) broke: the spring starts from zero at the next one.
             hs[k] = if contact { f.spring } else { 0.0 };
         }
-        // The torques' R f_t, with R_j from the stored sum as the scalar loop takes it.
+        // The row `EntryForces::set` writes, written out here: through a shared helper taking
+        // the two slices the loop ran 1.4–1.5× slower (5 interleaved pairs, 2026-12-22).
         let (fx, fy) = (
             if contact { f.fx } else { 0.0 },
             if contact { f.fy } else { 0.0 },
         );
         if ROTATION {
+            // The torques' R f_t, with R_j from the stored sum as the scalar loop takes it.
             let ft = if contact { f.ft } else { 0.0 };
             rows[k] = entry_row(fx, fy, ft, radius[i], pair[k][0]);
         } else {
