@@ -5,15 +5,17 @@
 
 mod common;
 
-/// A pile under a piston (so that every worker's grains load a wall) after 6 time units:
-/// positions and the walls' loads.
+/// A pile under a piston (so that every worker's grains load a wall) after 10 time units, when
+/// it has landed (the free fall from the cell's top takes √(2 · 30 / g) ≈ 7.7): positions and
+/// the walls' loads. Earlier, the pile is still falling, and whether the piston touches it at
+/// the last step depends on the round-off of the contact law.
 fn run(threads: usize) -> (Vec<(f64, f64)>, Vec<f64>) {
     let extra = format!(
         "[[effect]]\nkind = \"piston\"\nmass = 10.0\npressure = 1.0\n[integration]\nthreads = {threads}"
     );
     let toml = common::pile_toml(60, 12.0, 30.0, 0.5, &extra);
     let mut w = common::world(&toml);
-    w.run_for(6.0).unwrap();
+    w.run_for(10.0).unwrap();
     assert!(w.observe().contacts > 30, "the pile must have collided");
     let loads = w.state().bodies.iter().map(|b| b.contact_fy).collect();
     (common::positions(&w), loads)
@@ -68,9 +70,10 @@ fn a_step_loop_is_its_single_steps_bit_for_bit() {
         let toml = common::pile_toml(60, 12.0, 30.0, 0.5, &extra);
         let (mut fused, mut single) = (common::world(&toml), common::world(&toml));
         let mut total = 0;
-        // Six time units, in loops of about one (the last step's dt decides the next loop's).
+        // Ten time units, in loops of about one (the last step's dt decides the next loop's):
+        // the pile has landed by the eighth (see `run`).
         let mut dts = std::collections::BTreeSet::new();
-        for _ in 0..6 {
+        for _ in 0..10 {
             // A new window of the load, as a protocol step opens one: dt re-derived from the
             // last loop's peak, then tightened within the loop whenever a contact exceeds it.
             fused.retime(0.0);

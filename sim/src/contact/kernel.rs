@@ -211,14 +211,17 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
     let r = r2.sqrt();
     // Coincident centres (r = 0) would give a NaN normal; they cannot occur: an overlap
     // beyond half the smallest radius stops the run first (`ExcessiveOverlap`).
-    let inv_r = 1.0 / r;
+    // 1/r as r/r² rather than 1/√(r²): the division then runs beside the square root rather
+    // than after it, which shortens the loop's longest chain of waits by a division.
+    let inv_r = r * (1.0 / r2);
     let (nx, ny) = (dx * inv_r, dy * inv_r);
     let overlap = rsum - r;
     // R_j from the stored sum: spares a gather per entry (round-off of R_i only).
     let rj = rsum - ri;
     let sq = (overlap * reff).sqrt();
     let vn = dvx * nx + dvy * ny;
-    let fn_mag = law.normal_force(overlap, sq, damp_n, vn);
+    let fn_per_sq = law.normal_force_per_sqrt(overlap, damp_n, vn);
+    let fn_mag = sq * fn_per_sq;
     let mut force = PairForce {
         fx: fn_mag * nx,
         fy: fn_mag * ny,
@@ -230,7 +233,15 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
         // Tangential velocity of the contact point along t̂ = (−n_y, n_x).
         let wsum = if ROTATION { ri * wi + rj * wj } else { 0.0 };
         let vt = dvy * nx - dvx * ny - wsum;
-        let ft = friction::tangential_force(law, &mut force.spring, vt, dt, sq, damp_t, fn_mag);
+        let ft = friction::tangential_force(
+            law,
+            &mut force.spring,
+            vt,
+            dt,
+            sq,
+            damp_t,
+            (fn_mag, fn_per_sq),
+        );
         force.fx -= ft * ny;
         force.fy += ft * nx;
         force.ft = ft;
@@ -636,8 +647,9 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     let period = Period::of(period_x);
     let (mut touching, mut touching_walls) = (0usize, 0usize);
     // The largest overlap as the largest bit pattern: for non-negative f64 the two orders
-    // agree, and an integer maximum vectorises where a float one (NaN rules) does not.
-    let mut max_overlap_bits = 0u64;
+    // agree, and an integer maximum vectorises where a float one (NaN rules) does not. Signed,
+    // since AVX2 compares only signed integers (an unsigned maximum costs two sign flips more).
+    let mut max_overlap_bits = 0i64;
     for k in 0..len {
         // Clamped so that the compiler sees every index in bounds (a list index always is).
         let i = (owner[k] as usize).min(n - 1);
@@ -683,12 +695,12 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
         touching += c;
         touching_walls += c & usize::from(j >= n_grains);
         let overlap = if contact { f.overlap } else { 0.0 };
-        max_overlap_bits = max_overlap_bits.max(overlap.to_bits());
+        max_overlap_bits = max_overlap_bits.max(overlap.to_bits() as i64);
     }
     ContactStats {
         grain_grain: touching - touching_walls,
         grain_wall: touching_walls,
-        max_overlap: f64::from_bits(max_overlap_bits),
+        max_overlap: f64::from_bits(max_overlap_bits as u64),
     }
 }
 
@@ -698,10 +710,6 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// The running sums, cut into side-by-side runs and the disks split among workers anyhow,
-    /// give each disk exactly the sum of one plain loop over its entries in the list's order:
-    /// −(rows naming it as j), then + its own rows, each from +0.0. A random list of 300 grains
-    /// (0 to 7 entries each, so that runs have tails of every length) and 40 wall particles.
     /// A random list of 300 grains (0 to 7 entries each, so that runs have tails of every
     /// length) and 40 wall particles, with random rows: `start`, `neighbors`, the arrays.
     fn random_list(rotation: bool) -> (Vec<u32>, Vec<u32>, EntryArrays) {

@@ -41,17 +41,14 @@ pub struct ContactLaw {
 }
 
 impl ContactLaw {
-    /// Normal force magnitude (never negative) for overlap `overlap`, √(Δ R_eff) = `sqrt_overlap_reff`,
-    /// damping prefactor m_eff γ_n′ = `damp_n` and normal velocity `vn` (positive when separating).
+    /// The normal force magnitude over √(Δ R_eff), never negative: k_n′ Δ − m_eff γ_n′ v_n for
+    /// overlap `overlap`, damping prefactor m_eff γ_n′ = `damp_n` and normal velocity `vn`
+    /// (positive when separating). F_n is √(Δ R_eff) times it (the same bits as clamping the
+    /// product, since √(Δ R_eff) ≥ 0); the Coulomb slip takes it as it is, so that its spring
+    /// reset needs no division by √(Δ R_eff).
     #[inline(always)]
-    pub(crate) fn normal_force(
-        &self,
-        overlap: f64,
-        sqrt_overlap_reff: f64,
-        damp_n: f64,
-        vn: f64,
-    ) -> f64 {
-        let f = sqrt_overlap_reff * (self.kn * overlap - damp_n * vn);
+    pub(crate) fn normal_force_per_sqrt(&self, overlap: f64, damp_n: f64, vn: f64) -> f64 {
+        let f = self.kn * overlap - damp_n * vn;
         // Written as a comparison (not f64::max, which also handles NaN) to keep it one instruction.
         if f > 0.0 {
             f
