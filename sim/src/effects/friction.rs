@@ -29,8 +29,8 @@ impl Effect for Friction {
 
 /// Stage hook (the contact loop, with friction only): the tangential force along t̂ of a contact
 /// whose spring is `spring`, tangential contact-point velocity `vt`, √(Δ R_eff) = `sq`, damping
-/// prefactor m_eff γ_t′ = `damp_t` and normal force F_n with F_n / √(Δ R_eff) (`normal`); the
-/// spring integrates v_t dt.
+/// prefactor m_eff γ_t′ = `damp_t`, normal force F_n = `fn_mag` and F_n / √(Δ R_eff) =
+/// `fn_per_sq`; the spring integrates v_t dt.
 ///
 /// Mindlin: F_t = −√(Δ R_eff)(k_t′ ξ + m_eff γ_t′ v_t). Coulomb slip: where |F_t| > μ F_n the
 /// force is μ F_n and the spring is reset to give exactly that, ξ = −(±μ F_n / √(Δ R_eff) +
