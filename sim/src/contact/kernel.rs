@@ -233,15 +233,7 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
         // Tangential velocity of the contact point along t̂ = (−n_y, n_x).
         let wsum = if ROTATION { ri * wi + rj * wj } else { 0.0 };
         let vt = dvy * nx - dvx * ny - wsum;
-        let ft = friction::tangential_force(
-            law,
-            &mut force.spring,
-            vt,
-            dt,
-            sq,
-            damp_t,
-            (fn_mag, fn_per_sq),
-        );
+        let ft = friction::tangential_force(law, &mut force.spring, vt, dt, sq, damp_t, fn_per_sq);
         force.fx -= ft * ny;
         force.fy += ft * nx;
         force.ft = ft;

@@ -29,8 +29,8 @@ impl Effect for Friction {
 
 /// Stage hook (the contact loop, with friction only): the tangential force along t̂ of a contact
 /// whose spring is `spring`, tangential contact-point velocity `vt`, √(Δ R_eff) = `sq`, damping
-/// prefactor m_eff γ_t′ = `damp_t`, normal force F_n = `fn_mag` and F_n / √(Δ R_eff) =
-/// `fn_per_sq`; the spring integrates v_t dt.
+/// prefactor m_eff γ_t′ = `damp_t` and normal force F_n = √(Δ R_eff) `fn_per_sq` (the normal
+/// law's bracket, `ContactLaw::normal_force_per_sqrt`); the spring integrates v_t dt.
 ///
 /// Mindlin: F_t = −√(Δ R_eff)(k_t′ ξ + m_eff γ_t′ v_t). Coulomb slip: where |F_t| > μ F_n the
 /// force is μ F_n and the spring is reset to give exactly that, ξ = −(±μ F_n / √(Δ R_eff) +
@@ -45,13 +45,14 @@ pub fn tangential_force(
     dt: f64,
     sq: f64,
     damp_t: f64,
-    (fn_mag, fn_per_sq): (f64, f64),
+    fn_per_sq: f64,
 ) -> f64 {
     let mut xi_t = *spring + vt * dt;
     let kt = law.kt * sq;
     let gt = damp_t * sq;
     let mut ft = -(kt * xi_t + gt * vt);
-    let limit = law.mu * fn_mag;
+    // μ F_n, with F_n the product the normal force takes (the same bits).
+    let limit = law.mu * (sq * fn_per_sq);
     if ft.abs() > limit {
         ft = limit.copysign(ft);
         // 1 / k_t′, or 0 for a law without a tangential spring (the spring is then 0): a
@@ -95,7 +96,7 @@ mod tests {
             let (vt, dt) = (rng.gen_range(-1.0..1.0), 1e-4);
             let mut spring = rng.gen_range(-1.0..1.0) * overlap;
             let trial = spring + vt * dt;
-            let ft = tangential_force(&law, &mut spring, vt, dt, sq, damp_t, (fn_mag, fn_per_sq));
+            let ft = tangential_force(&law, &mut spring, vt, dt, sq, damp_t, fn_per_sq);
             let (kt, gt) = (law.kt * sq, damp_t * sq);
             assert!(ft.abs() <= law.mu * fn_mag, "|F_t| {ft} above μ F_n");
             if (-(kt * trial + gt * vt)).abs() <= law.mu * fn_mag {
