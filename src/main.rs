@@ -877,10 +877,11 @@ fn bench_step(
     }
     let o = world.observe();
     say!(
-        "scene: {} particles ({} grains), contacts {}, Z = {:.3}, KE/grain = {:.3e}, dt = {}, skin = {}, threads = {}, kernel = {:?}",
+        "scene: {} particles ({} grains), contacts {} of {} list entries, Z = {:.3}, KE/grain = {:.3e}, dt = {}, skin = {}, threads = {}, kernel = {:?}",
         world.state().particles.len(),
         world.state().particles.n_grains,
         o.contacts,
+        world.neighbor_entries(),
         o.coordination,
         o.kinetic_energy / world.state().particles.n_grains as f64,
         world.dt(),

@@ -25,6 +25,15 @@ fn every_shipped_scene_validates() {
                 text(&out.stderr)
             );
             assert!(text(&out.stdout).contains("ok"), "{}", text(&out.stdout));
+            // The paper's scene follows the load (its fixed dt is set by the preparation's fall),
+            // and the summary says so; the others keep the fixed dt.
+            let follows_load = path.ends_with("paper-preparation.toml");
+            assert_eq!(
+                text(&out.stdout).contains("re-derived from 2 × the load at each protocol step"),
+                follows_load,
+                "{}",
+                text(&out.stdout)
+            );
             n += 1;
         }
     }

@@ -75,6 +75,8 @@ pub enum Checked {
         timestep: shearcell_sim::timestep::TimestepInfo,
         /// The steps `shearcell sim` runs.
         sim_steps: f64,
+        /// `[integration.dt_from_load]`'s margin, where dt follows the load at protocol steps.
+        dt_from_load_margin: Option<f64>,
     },
 }
 
@@ -152,6 +154,7 @@ fn scene_summary(scene: &Scene) -> Checked {
         wall_particles: p.len() - p.n_grains,
         timestep,
         sim_steps: scene.spec.run.duration / timestep.dt,
+        dt_from_load_margin: scene.config.dt_from_load.map(|l| l.margin),
     }
 }
 
@@ -207,12 +210,21 @@ impl fmt::Display for Checked {
                 wall_particles,
                 timestep: t,
                 sim_steps,
-            } => write!(
-                f,
-                "{grains} grains, {wall_particles} wall particles; dt = {:.4e} (collision time {:.4e}, stable bound {:.4e}, F_max = {:.4e} m g); \
-                 `sim` runs {sim_steps:.3e} steps",
-                t.dt, t.collision_time, t.stable_dt, t.max_force
-            ),
+                dt_from_load_margin,
+            } => {
+                write!(
+                    f,
+                    "{grains} grains, {wall_particles} wall particles; dt = {:.4e} (collision time {:.4e}, stable bound {:.4e}, F_max = {:.4e} m g)",
+                    t.dt, t.collision_time, t.stable_dt, t.max_force
+                )?;
+                if let Some(margin) = dt_from_load_margin {
+                    write!(
+                        f,
+                        ", re-derived from {margin} × the load at each protocol step (dt_from_load)"
+                    )?;
+                }
+                write!(f, "; `sim` runs {sim_steps:.3e} steps")
+            }
         }
     }
 }
