@@ -30,6 +30,10 @@ const DIAGNOSTICS_HZ: f64 = 10.0;
 /// about 0.1 s of wall time for 4 000 disks, so a live dashboard still sees the run move.
 const HANDOFF_STEPS: u64 = 2048;
 
+/// The most steps [`DemRig::steps_to`] counts ahead for one batch (a run with no sample due for
+/// longer takes several batches): the count costs an add and a compare a step.
+const MAX_BATCH_STEPS: u64 = 1 << 16;
+
 /// The stage's force feedback, in the engine's units (all zero for a piston).
 #[derive(Debug, Clone, Copy, Default)]
 struct StageControl {
@@ -339,7 +343,7 @@ impl DemRig {
                 continue;
             }
             let next_due = (0..4).map(|k| self.sample_times(k)).fold(end_s, f64::min);
-            let steps = self.steps_before(next_due, now);
+            let steps = self.steps_to(next_due, max_steps.saturating_sub(ran));
             self.world
                 .run_steps(steps)
                 .map_err(DaqError::engine(&self.scene.source))?;
@@ -347,19 +351,27 @@ impl DemRig {
         }
     }
 
-    /// How many steps can run from `now_s` in one batch with none reaching `due_s`: one short
-    /// of the estimate, so that the accumulated clock's round-off cannot carry a batch past a
-    /// sample (the steps are the same whether run one by one or in a batch; a batch runs
-    /// inside the worker pool once, where single steps would hand each stage to the workers
-    /// and wait for them). At least one.
-    fn steps_before(&self, due_s: f64, now_s: f64) -> u64 {
-        let dt_s = self.scene.spec.units.t_s(self.world.dt());
-        let steps = ((due_s - now_s) / dt_s).floor() - 1.0;
-        if steps.is_finite() && steps >= 1.0 {
-            steps.min(1e9) as u64
-        } else {
-            1
+    /// How many steps to run in one batch so that it ends at the first step whose clock reaches
+    /// `due_s`, where single steps would stop for the sample: counted on the engine's own clock
+    /// (each step adds its dt to the time in engine units), so the count carries the same
+    /// round-off and a batch never passes a sample. (A dt that tightens within the batch, with
+    /// `dt_from_load`, ends it early, never late.) Counted up to `at_most` (at least one);
+    /// the steps are the same whether run one by one or in a batch.
+    ///
+    /// A batch runs inside the worker pool once and fuses each step's last pass with the next
+    /// one's first. Batches one step short of the estimate, then single steps up to the
+    /// sample, had cut the paper's shear (about 11 steps between 10 kHz samples) into 3 calls a
+    /// sample, each with a pass and a hand-off to the workers more.
+    fn steps_to(&self, due_s: f64, at_most: u64) -> u64 {
+        let units = self.scene.spec.units;
+        let dt = self.world.dt();
+        let mut t = self.world.time();
+        let mut steps = 0u64;
+        while steps < at_most.min(MAX_BATCH_STEPS) && units.t_s(t) < due_s {
+            t += dt;
+            steps += 1;
         }
+        steps.max(1)
     }
 
     fn sample_times(&self, k: usize) -> f64 {
@@ -585,5 +597,42 @@ impl Rig for DemRig {
                 window_s,
             ),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_batch_ends_at_the_first_step_that_reaches_the_sample() {
+        // Step by step, the rig stops for a sample at the first step whose clock reaches its
+        // time; a batch of `steps_to` steps must end exactly there: not one step before (a
+        // wasted call), not one after (a sample taken late). Due times at and between steps,
+        // far and near, including one that falls on a step's clock exactly.
+        let scene = Scene::from_toml(
+            include_str!("../../../tests/data/dem-rig-small.toml"),
+            "dem-rig-small.toml",
+        )
+        .unwrap();
+        let mut rig = DemRig::free(scene, Sampling::default()).unwrap();
+        let dt_s = rig.scene.spec.units.t_s(rig.world.dt());
+        for (k, ahead) in [0.3, 1.0, 1.5, 11.4, 17.0, 40.99].into_iter().enumerate() {
+            let mut due = rig.time_s() + ahead * dt_s;
+            if k == 1 {
+                // Exactly the clock of the step after next, as the engine will sum it.
+                let t = rig.world.time() + rig.world.dt();
+                due = rig.scene.spec.units.t_s(t + rig.world.dt());
+            }
+            let batch = rig.steps_to(due, u64::MAX);
+            let mut single = 0;
+            while rig.time_s() < due {
+                rig.world.step().unwrap();
+                single += 1;
+            }
+            assert_eq!(batch, single, "due {ahead} steps ahead");
+            assert_eq!(rig.steps_to(due, 3), 1, "a sample due now still steps once");
+        }
+        assert_eq!(rig.steps_to(f64::INFINITY, 5), 5, "at most the cap");
     }
 }
