@@ -27,7 +27,7 @@ pub const BENCH_SKIN: f64 = 0.3;
 
 /// The peer scene with `grains_per_species` of each size (2000 for the real benchmark), with
 /// velocity damping `damping` (used only while settling).
-fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec {
+pub(crate) fn peer_scene(grains_per_species: usize, damping: Option<f64>) -> SceneSpec {
     let mut effects = vec![
         EffectSpec::Gravity(Gravity {
             accel: 1.0,

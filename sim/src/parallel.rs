@@ -6,10 +6,15 @@
 //! (contiguous ranges, balanced by entries at each rebuild) and writes nothing else. In the
 //! grain stage each worker sums those into its own disks, each disk in the same order whatever
 //! the split (`kernel::sum_into_disks`): runs are the same bit for bit on any number of threads.
+//!
+//! Since no result depends on the split, the split follows the workers' measured speed
+//! ([`Shares`]): a core that a shared host slows down gets a smaller share, so that the stage
+//! does not wait on it.
 
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::time::Instant;
 
 use rayon::prelude::*;
 
@@ -87,6 +92,122 @@ fn keep_awake(done: &AtomicBool) {
     }
 }
 
+/// Stage calls between two re-sizings of the workers' shares.
+const SHARES_WINDOW: u32 = 32;
+/// How far a re-sizing moves each share toward the one its window measured (the rest stays):
+/// a window's times carry the host's noise, so a share follows a sustained change over a few
+/// windows rather than jumping at one.
+const SHARES_STEP: f64 = 0.25;
+/// No worker's share falls below this fraction of an even one, whatever a window measured (a
+/// worker descheduled for a whole window would otherwise be left without work, and so without
+/// a measurement to recover by).
+const SHARES_FLOOR: f64 = 0.25;
+
+/// The fraction of a stage's work each worker gets, sized from the speed each share ran at.
+///
+/// On a shared host one core can run slower than the other for seconds (another tenant's
+/// load), and a stage split evenly then waits on that core at every step: in a probe on the
+/// 2-thread peer pack one worker's half of the contact stage took 898 ms over a run, the
+/// other's 744 ms, and in another run they took the same. Each share is timed on its own
+/// thread; every [`SHARES_WINDOW`] calls the fractions move toward each worker's speed (work
+/// units per second in the window), so that the shares end together. Work is entries in the
+/// contact stage and grains in the grain stage. The split changes no result (see the module
+/// doc), so a run stays the same bit for bit.
+#[derive(Debug, Clone)]
+pub(crate) struct Shares {
+    /// Each worker's fraction, summing to 1.
+    fractions: Vec<f64>,
+    /// In the current window: each share's work units and seconds.
+    work: Vec<f64>,
+    seconds: Vec<f64>,
+    calls: u32,
+    /// Fractions fixed by a test: `record` leaves them.
+    pinned: bool,
+}
+
+impl Shares {
+    fn even(workers: usize) -> Shares {
+        let t = workers.max(1);
+        Shares {
+            fractions: vec![1.0 / t as f64; t],
+            work: vec![0.0; t],
+            seconds: vec![0.0; t],
+            calls: 0,
+            pinned: false,
+        }
+    }
+
+    /// Record one stage call: each share's work units and seconds. Returns whether the
+    /// fractions changed (at the end of a window).
+    fn record(&mut self, work: &[usize], seconds: &[f64]) -> bool {
+        if self.pinned {
+            return false;
+        }
+        for (k, (w, s)) in work.iter().zip(seconds).enumerate().take(self.work.len()) {
+            self.work[k] += *w as f64;
+            self.seconds[k] += s;
+        }
+        self.calls += 1;
+        if self.calls < SHARES_WINDOW {
+            return false;
+        }
+        let speeds: Vec<f64> = self
+            .work
+            .iter()
+            .zip(&self.seconds)
+            .map(|(w, s)| if *s > 0.0 { w / s } else { 0.0 })
+            .collect();
+        self.work.fill(0.0);
+        self.seconds.fill(0.0);
+        self.calls = 0;
+        let measured = |v: &f64| v.is_finite() && *v > 0.0;
+        let total: f64 = speeds.iter().sum();
+        if !speeds.iter().all(measured) || !measured(&total) {
+            // A share with no work or no time measured says nothing about its worker.
+            return false;
+        }
+        let t = self.fractions.len() as f64;
+        let floor = SHARES_FLOOR / t;
+        for (f, v) in self.fractions.iter_mut().zip(&speeds) {
+            *f = (1.0 - SHARES_STEP) * *f + SHARES_STEP * v / total;
+        }
+        // Raise the shares below the floor to it, taking the difference from the others in
+        // proportion to what they hold above it (the floors sum to less than 1).
+        let deficit: f64 = self.fractions.iter().map(|f| (floor - f).max(0.0)).sum();
+        let above: f64 = self.fractions.iter().map(|f| (f - floor).max(0.0)).sum();
+        for f in &mut self.fractions {
+            *f = if *f <= floor {
+                floor
+            } else {
+                *f - deficit * (*f - floor) / above
+            };
+        }
+        true
+    }
+
+    /// The bounds splitting `0..total` units in these fractions: `t + 1` non-decreasing
+    /// values from 0 to `total`.
+    fn bounds(&self, total: usize) -> Vec<usize> {
+        let mut bounds = Vec::with_capacity(self.fractions.len() + 1);
+        bounds.push(0);
+        let mut cumulative = 0.0;
+        for f in &self.fractions[..self.fractions.len() - 1] {
+            cumulative += f;
+            let at = ((cumulative * total as f64).round() as usize).min(total);
+            bounds.push(at.max(*bounds.last().unwrap_or(&0)));
+        }
+        bounds.push(total);
+        bounds
+    }
+
+    /// Replace the fractions (tests: a run must not depend on them).
+    #[cfg(test)]
+    fn pin(&mut self, fractions: &[f64]) {
+        self.fractions = fractions.to_vec();
+        self.pinned = true;
+    }
+}
+
 /// Scratch of the grain stage's sums (+0.0 between steps; see [`DiskSums`]): each disk's
 /// running sum as a neighbour and each grain's as an owner, split among the workers as the
 /// disks are.
@@ -101,16 +222,24 @@ pub(crate) struct Threads {
     pool: Option<Arc<rayon::ThreadPool>>,
     /// The grain stage's scratch for the contact forces' sums.
     sums: RunningSums,
-    /// Each worker's grains in the contact loop and the list rebuild: balanced by list entries.
+    /// Each worker's grains in the contact loop and the list rebuild: its share of the list's
+    /// entries (`contact_shares`).
     ranges: Vec<Range<usize>>,
-    /// Each worker's grains in the passes over the grains (kicks, drift, field forces): an
-    /// even split, since their work is the same for every grain. Each grain's arithmetic is
+    /// Each worker's grains in the passes over the grains (kicks, drift, field forces): its
+    /// share of the grains (`grain_shares`), even until measured, since their work is about
+    /// the same for every grain. Each grain's arithmetic is
     /// the same whatever the split, so the split changes no result. Balanced by list entries
     /// instead, the worker with the pack's sparse top got more grains, and the 2-thread step
     /// was 13% slower (paired median of 15 interleaved runs on the peer pack). With the contact
     /// sums in this stage, a split weighted by each grain's entries (as owner and neighbour)
     /// made no difference in 6 interleaved pairs (2026-12-21, AMD EPYC).
     grain_ranges: Vec<Range<usize>>,
+    /// The workers' shares of the contact stage (entries) and of the grain stage (grains).
+    contact_shares: Shares,
+    grain_shares: Shares,
+    /// The list's entry offsets the contact ranges were last cut from (`start` of
+    /// [`NeighborList`]): the contact shares re-cut them without the list at hand.
+    entry_start: Vec<u32>,
     /// Which contact loop the workers run (the same forces either way).
     pub(crate) kernel: ContactKernel,
 }
@@ -130,6 +259,9 @@ impl Threads {
                 sums: RunningSums::default(),
                 ranges,
                 grain_ranges,
+                contact_shares: Shares::even(1),
+                grain_shares: Shares::even(1),
+                entry_start: Vec::new(),
                 kernel: ContactKernel::fastest(),
             });
         }
@@ -148,6 +280,9 @@ impl Threads {
             sums: RunningSums::default(),
             ranges,
             grain_ranges,
+            contact_shares: Shares::even(t),
+            grain_shares: Shares::even(t),
+            entry_start: Vec::new(),
             kernel: ContactKernel::fastest(),
         })
     }
@@ -157,23 +292,52 @@ impl Threads {
         self.pool.clone()
     }
 
-    /// Split the grains among the workers so that each gets about the same number of
-    /// neighbour-list entries (the force loop's work). Called at each rebuild: the split, and so
-    /// the order in which forces are summed, depends only on the list.
+    /// Split the grains among the workers so that each gets its share of the neighbour-list
+    /// entries (the force loop's work; even shares until the workers' speeds are measured).
+    /// Called at each rebuild.
     pub fn balance(&mut self, list: &NeighborList, n_grains: usize) {
-        let t = self.ranges.len();
-        if t == 1 || list.start.len() != n_grains + 1 {
+        if self.ranges.len() == 1 || list.start.len() != n_grains + 1 {
             return;
         }
-        let total = list.start[n_grains] as usize;
+        self.entry_start.clone_from(&list.start);
+        self.cut_contact_ranges();
+    }
+
+    /// The contact ranges from the contact shares and the list's entry offsets.
+    fn cut_contact_ranges(&mut self) {
+        let start = &self.entry_start;
+        let Some(&total) = start.last() else {
+            return;
+        };
+        let n_grains = start.len() - 1;
+        let targets = self.contact_shares.bounds(total as usize);
         let mut bounds = vec![0usize];
-        for k in 1..t {
-            let target = (total * k / t) as u32;
-            let at = list.start.partition_point(|&s| s < target).min(n_grains);
+        for &target in &targets[1..targets.len() - 1] {
+            let at = start
+                .partition_point(|&s| (s as usize) < target)
+                .min(n_grains);
             bounds.push(at.max(*bounds.last().unwrap_or(&0)));
         }
         bounds.push(n_grains);
         self.ranges = bounds.windows(2).map(|w| w[0]..w[1]).collect();
+    }
+
+    /// The grain ranges from the grain shares.
+    fn cut_grain_ranges(&mut self) {
+        let n_grains = self.grain_ranges.last().map_or(0, |r| r.end);
+        let bounds = self.grain_shares.bounds(n_grains);
+        self.grain_ranges = bounds.windows(2).map(|w| w[0]..w[1]).collect();
+    }
+
+    /// Pin both stages' fractions (tests: a run must not depend on them).
+    #[cfg(test)]
+    pub(crate) fn pin_shares(&mut self, fractions: &[f64]) {
+        self.contact_shares.pin(fractions);
+        self.grain_shares.pin(fractions);
+        self.cut_grain_ranges();
+        if !self.entry_start.is_empty() {
+            self.cut_contact_ranges();
+        }
     }
 
     /// Rebuild `list` over `disks`, each worker building the entries of its own grains; the
@@ -260,6 +424,7 @@ impl Threads {
             items.push((chunk, scratch));
         }
         let run = |(mut c, [as_neighbor, as_owner]): (GrainChunk<'_>, [&mut [[f64; 4]]; 2])| {
+            let started = Instant::now();
             let disks = c.first..c.first + c.len();
             let out = DiskSums {
                 fx: c.fx,
@@ -269,9 +434,18 @@ impl Threads {
                 as_owner,
             };
             sum_into_disks::<ROTATION>(entries, start, disks, out);
-            work(&mut c)
+            let result = work(&mut c);
+            (result, c.len(), started.elapsed().as_secs_f64())
         };
-        over_workers(self.pool.as_deref(), items, &run)
+        let timed = over_workers(self.pool.as_deref(), items, &run);
+        if self.pool.is_none() {
+            return timed.into_iter().map(|(r, _, _)| r).collect();
+        }
+        let (work, seconds): (Vec<usize>, Vec<f64>) = timed.iter().map(|t| (t.1, t.2)).unzip();
+        if self.grain_shares.record(&work, &seconds) {
+            self.cut_grain_ranges();
+        }
+        timed.into_iter().map(|(r, _, _)| r).collect()
     }
 
     /// The contact stage over the workers: each computes the forces of its own grains' list
@@ -298,6 +472,13 @@ impl Threads {
                 kernel, input, start, neighbors, owner, pair, range, n_grains, history, entry,
             )
         };
+        // A share timed on its thread: its stats, entries and seconds.
+        let timed = |range: Range<usize>, history: &mut [f64], entry: &mut EntryForces<'_>| {
+            let started = Instant::now();
+            let entries = (start[range.end] - start[range.start]) as usize;
+            let stats = run(range, history, entry);
+            (stats, entries, started.elapsed().as_secs_f64())
+        };
         for range in &self.ranges {
             let entries = (start[range.end] - start[range.start]) as usize;
             let springs = if FRICTION { entries } else { 0 };
@@ -315,16 +496,26 @@ impl Threads {
         let (first_range, first_history, mut first_entry) = shares.remove(0);
         let (first, others) = pool.install(|| {
             join_spinning(
-                || run(first_range, first_history, &mut first_entry),
+                || timed(first_range, first_history, &mut first_entry),
                 || {
                     shares
                         .into_par_iter()
-                        .map(|(range, history, mut entry)| run(range, history, &mut entry))
-                        .reduce(ContactStats::default, ContactStats::merge)
+                        .map(|(range, history, mut entry)| timed(range, history, &mut entry))
+                        .collect::<Vec<_>>()
                 },
             )
         });
-        first.merge(others)
+        let mut stats = first.0;
+        let (mut work, mut seconds) = (vec![first.1], vec![first.2]);
+        for (s, w, t) in others {
+            stats = stats.merge(s);
+            work.push(w);
+            seconds.push(t);
+        }
+        if self.contact_shares.record(&work, &seconds) {
+            self.cut_contact_ranges();
+        }
+        stats
     }
 }
 
@@ -386,6 +577,73 @@ fn split_map<T: Send, R: Send>(mut items: Vec<T>, work: &(impl Fn(T) -> R + Sync
 mod tests {
     use super::*;
     use crate::contact::neighbor::Disks;
+    use crate::{Scene, World};
+
+    /// The peer scene at 2 × 60 disks (friction, rotation, gravity, damping, periodic x, a
+    /// floor and a lid) on 2 threads, its shares pinned to `fractions` (none: measured as in a
+    /// run); every disk's position, velocity and spin once the pack has landed, bit for bit.
+    fn pile_on_2_threads(fractions: Option<&[f64]>) -> Vec<u64> {
+        let mut spec = crate::bench_scene::peer_scene(60, Some(0.5));
+        spec.integration.threads = 2;
+        let mut world = World::new(&Scene::from_spec(spec).unwrap()).unwrap();
+        if let Some(f) = fractions {
+            world.pin_shares(f);
+        }
+        world.run_for(8.0).unwrap();
+        assert!(world.observe().contacts > 30, "the pile must have landed");
+        let p = &world.state().particles;
+        [&p.x, &p.y, &p.vx, &p.vy, &p.omega]
+            .iter()
+            .flat_map(|v| v.iter().map(|x| x.to_bits()))
+            .collect()
+    }
+
+    #[test]
+    fn a_run_does_not_depend_on_the_workers_shares() {
+        // The shares follow the workers' measured speed, so they differ from run to run; the
+        // run must not. Against the measured shares: a leader with a tenth of the work, with
+        // nine tenths, and (a floor of neither) all of it.
+        let measured = pile_on_2_threads(None);
+        for fractions in [[0.1, 0.9], [0.9, 0.1], [1.0, 0.0]] {
+            let pinned = pile_on_2_threads(Some(&fractions));
+            let differ = measured.iter().zip(&pinned).filter(|(a, b)| a != b).count();
+            assert_eq!(differ, 0, "shares {fractions:?}: {differ} values differ");
+        }
+    }
+
+    #[test]
+    fn shares_follow_the_workers_speed_within_their_floor() {
+        let mut shares = Shares::even(2);
+        // Worker 1 runs at half the speed of worker 0: after enough windows the shares
+        // approach 2/3 and 1/3, where both finish together.
+        for _ in 0..40 * SHARES_WINDOW {
+            let work = shares.bounds(3000);
+            let units = [work[1] - work[0], work[2] - work[1]];
+            let seconds = [units[0] as f64 * 1e-9, units[1] as f64 * 2e-9];
+            shares.record(&units, &seconds);
+        }
+        assert!(
+            (shares.fractions[0] - 2.0 / 3.0).abs() < 1e-3,
+            "{:?}",
+            shares.fractions
+        );
+        // A worker that measured no speed at all (descheduled for the window) keeps its floor.
+        for _ in 0..40 * SHARES_WINDOW {
+            shares.record(&[1000, 1000], &[1e-6, 1.0]);
+        }
+        let floor = SHARES_FLOOR / 2.0;
+        assert!(
+            shares.fractions[1] >= floor - 1e-12 && shares.fractions[1] < floor + 0.01,
+            "{:?}",
+            shares.fractions
+        );
+        // A window without a measurement of some share changes nothing.
+        let before = shares.fractions.clone();
+        for _ in 0..SHARES_WINDOW {
+            shares.record(&[0, 1000], &[0.0, 1e-6]);
+        }
+        assert_eq!(shares.fractions, before);
+    }
 
     #[test]
     fn a_rebuild_split_among_workers_is_the_serial_rebuild() {

@@ -416,6 +416,12 @@ impl World {
         Ok(())
     }
 
+    /// Pin the workers' shares of both stages (tests: a run must not depend on them).
+    #[cfg(test)]
+    pub(crate) fn pin_shares(&mut self, fractions: &[f64]) {
+        self.threads.pin_shares(fractions);
+    }
+
     /// The configuration.
     pub fn config(&self) -> &EngineConfig {
         &self.config
