@@ -889,6 +889,9 @@ fn bench_step(
         threads,
         world.contact_kernel(),
     );
+    // The list's build count comes with the cached pack (its settling's builds): count only
+    // the timed steps'.
+    let builds_before = world.neighbor_builds();
     let timing = bench_scene::time_steps(&mut world, steps, segments)?;
     for (k, ns) in timing.segments_ns_per_particle_step.iter().enumerate() {
         say!("segment {k}: {ns:.2} ns per particle-step");
@@ -899,7 +902,7 @@ fn bench_step(
         t.grains.as_secs_f64(),
         t.walls.as_secs_f64(),
         t.neighbors.as_secs_f64(),
-        world.neighbor_builds(),
+        world.neighbor_builds() - builds_before,
         t.contacts.as_secs_f64(),
     );
     if speedup {
