@@ -3,7 +3,7 @@
 //! file only spreads it over threads.
 //!
 //! In the contact stage each worker computes the forces of its own grains' list entries
-//! (contiguous ranges, balanced by entries at each rebuild) and writes nothing else. In the
+//! (contiguous ranges, each the worker's share of the entries) and writes nothing else. In the
 //! grain stage each worker sums those into its own disks, each disk in the same order whatever
 //! the split (`kernel::sum_into_disks`): runs are the same bit for bit on any number of threads.
 //!
@@ -237,9 +237,6 @@ pub(crate) struct Threads {
     /// The workers' shares of the contact stage (entries) and of the grain stage (grains).
     contact_shares: Shares,
     grain_shares: Shares,
-    /// The list's entry offsets the contact ranges were last cut from (`start` of
-    /// [`NeighborList`]): the contact shares re-cut them without the list at hand.
-    entry_start: Vec<u32>,
     /// Which contact loop the workers run (the same forces either way).
     pub(crate) kernel: ContactKernel,
 }
@@ -261,7 +258,6 @@ impl Threads {
                 grain_ranges,
                 contact_shares: Shares::even(1),
                 grain_shares: Shares::even(1),
-                entry_start: Vec::new(),
                 kernel: ContactKernel::fastest(),
             });
         }
@@ -282,7 +278,6 @@ impl Threads {
             grain_ranges,
             contact_shares: Shares::even(t),
             grain_shares: Shares::even(t),
-            entry_start: Vec::new(),
             kernel: ContactKernel::fastest(),
         })
     }
@@ -299,13 +294,11 @@ impl Threads {
         if self.ranges.len() == 1 || list.start.len() != n_grains + 1 {
             return;
         }
-        self.entry_start.clone_from(&list.start);
-        self.cut_contact_ranges();
+        self.cut_contact_ranges(&list.start);
     }
 
-    /// The contact ranges from the contact shares and the list's entry offsets.
-    fn cut_contact_ranges(&mut self) {
-        let start = &self.entry_start;
+    /// The contact ranges from the contact shares and the list's entry offsets `start`.
+    fn cut_contact_ranges(&mut self, start: &[u32]) {
         let Some(&total) = start.last() else {
             return;
         };
@@ -329,15 +322,13 @@ impl Threads {
         self.grain_ranges = bounds.windows(2).map(|w| w[0]..w[1]).collect();
     }
 
-    /// Pin both stages' fractions (tests: a run must not depend on them).
+    /// Pin both stages' fractions (tests: a run must not depend on them). The grain ranges
+    /// follow at once, the contact ranges at the next list build.
     #[cfg(test)]
     pub(crate) fn pin_shares(&mut self, fractions: &[f64]) {
         self.contact_shares.pin(fractions);
         self.grain_shares.pin(fractions);
         self.cut_grain_ranges();
-        if !self.entry_start.is_empty() {
-            self.cut_contact_ranges();
-        }
     }
 
     /// Rebuild `list` over `disks`, each worker building the entries of its own grains; the
@@ -513,7 +504,7 @@ impl Threads {
             seconds.push(t);
         }
         if self.contact_shares.record(&work, &seconds) {
-            self.cut_contact_ranges();
+            self.cut_contact_ranges(&list.start);
         }
         stats
     }
