@@ -137,14 +137,15 @@ impl Shares {
         }
     }
 
-    /// Record one stage call: each share's work units and seconds. Returns whether the
+    /// Record one stage call: each share's work units and seconds, in worker order (an
+    /// iterator, so that the step loop allocates nothing for it). Returns whether the
     /// fractions changed (at the end of a window).
-    fn record(&mut self, work: &[usize], seconds: &[f64]) -> bool {
+    fn record(&mut self, shares: impl IntoIterator<Item = (usize, f64)>) -> bool {
         if self.pinned {
             return false;
         }
-        for (k, (w, s)) in work.iter().zip(seconds).enumerate().take(self.work.len()) {
-            self.work[k] += *w as f64;
+        for (k, (w, s)) in shares.into_iter().enumerate().take(self.work.len()) {
+            self.work[k] += w as f64;
             self.seconds[k] += s;
         }
         self.calls += 1;
@@ -432,8 +433,7 @@ impl Threads {
         if self.pool.is_none() {
             return timed.into_iter().map(|(r, _, _)| r).collect();
         }
-        let (work, seconds): (Vec<usize>, Vec<f64>) = timed.iter().map(|t| (t.1, t.2)).unzip();
-        if self.grain_shares.record(&work, &seconds) {
+        if self.grain_shares.record(timed.iter().map(|t| (t.1, t.2))) {
             self.cut_grain_ranges();
         }
         timed.into_iter().map(|(r, _, _)| r).collect()
@@ -496,14 +496,9 @@ impl Threads {
                 },
             )
         });
-        let mut stats = first.0;
-        let (mut work, mut seconds) = (vec![first.1], vec![first.2]);
-        for (s, w, t) in others {
-            stats = stats.merge(s);
-            work.push(w);
-            seconds.push(t);
-        }
-        if self.contact_shares.record(&work, &seconds) {
+        let stats = others.iter().fold(first.0, |stats, o| stats.merge(o.0));
+        let timings = std::iter::once(&first).chain(&others).map(|o| (o.1, o.2));
+        if self.contact_shares.record(timings) {
             self.cut_contact_ranges(&list.start);
         }
         stats
@@ -611,7 +606,7 @@ mod tests {
             let work = shares.bounds(3000);
             let units = [work[1] - work[0], work[2] - work[1]];
             let seconds = [units[0] as f64 * 1e-9, units[1] as f64 * 2e-9];
-            shares.record(&units, &seconds);
+            shares.record(units.into_iter().zip(seconds));
         }
         assert!(
             (shares.fractions[0] - 2.0 / 3.0).abs() < 1e-3,
@@ -620,7 +615,7 @@ mod tests {
         );
         // A worker that measured no speed at all (descheduled for the window) keeps its floor.
         for _ in 0..40 * SHARES_WINDOW {
-            shares.record(&[1000, 1000], &[1e-6, 1.0]);
+            shares.record([(1000, 1e-6), (1000, 1.0)]);
         }
         let floor = SHARES_FLOOR / 2.0;
         assert!(
@@ -631,7 +626,7 @@ mod tests {
         // A window without a measurement of some share changes nothing.
         let before = shares.fractions.clone();
         for _ in 0..SHARES_WINDOW {
-            shares.record(&[0, 1000], &[0.0, 1e-6]);
+            shares.record([(0, 0.0), (1000, 1e-6)]);
         }
         assert_eq!(shares.fractions, before);
     }
