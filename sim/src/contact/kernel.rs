@@ -84,13 +84,14 @@ impl ContactKernel {
     /// The fastest loop on this CPU, as measured on the peer pack (one thread, interleaved
     /// pairs): the lanes where AVX2 is present, else the scalar loop (on an Intel Xeon with
     /// AVX-512: 0.66× the scalar loop's step time on 8 lanes, 0.78× on 4; built for SSE2 alone
-    /// the lanes were 1.07× slower). 8 lanes only on Intel: on an AMD EPYC with AVX-512 the
-    /// contact stage took 0.85× as long on 4 lanes as on 8 (its 512-bit gathers are slow), which
-    /// no feature flag tells, so the vendor decides.
+    /// the lanes were 1.07× slower). 8 lanes only where the CPU's 512-bit gathers are known to
+    /// be fast ([`wide_lanes_pay`]): on a Zen 4 EPYC the contact stage took 0.85× as long on 4
+    /// lanes as on 8, on a Zen 5 EPYC 8 lanes took 0.94× the step time of 4. No feature flag
+    /// tells those apart, so the vendor and family decide.
     pub fn fastest() -> ContactKernel {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
-            return if std::arch::is_x86_feature_detected!("avx512f") && cpu_vendor_is_intel() {
+            return if std::arch::is_x86_feature_detected!("avx512f") && wide_lanes_pay_here() {
                 ContactKernel::Lanes
             } else {
                 ContactKernel::Lanes4
@@ -105,18 +106,38 @@ impl ContactKernel {
     }
 }
 
-/// Whether the CPU is an Intel one, from the kernel's `/proc/cpuinfo` (read once; false where
-/// it cannot be read). The standard library offers `cpuid` safely only from Rust 1.9x on, later
-/// than the workspace's `rust-version`, and the workspace has no `unsafe`.
-fn cpu_vendor_is_intel() -> bool {
-    static INTEL: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *INTEL.get_or_init(|| {
-        std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|info| {
-            info.lines()
-                .find(|l| l.starts_with("vendor_id"))
-                .is_some_and(|l| l.contains("GenuineIntel"))
-        })
+/// [`wide_lanes_pay`] on this machine's `/proc/cpuinfo` (read once; false where it cannot be
+/// read). The standard library offers `cpuid` safely only from Rust 1.9x on, later than the
+/// workspace's `rust-version`, and the workspace has no `unsafe`.
+fn wide_lanes_pay_here() -> bool {
+    static WIDE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *WIDE.get_or_init(|| {
+        std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|info| wide_lanes_pay(&info))
     })
+}
+
+/// Whether, by the first CPU of `cpuinfo` (the text of `/proc/cpuinfo`), 8 f64 lanes with
+/// 512-bit gathers beat AVX2's 4 on an AVX-512 CPU: on Intel's (a Sapphire Rapids-class
+/// Xeon: 0.66× against 0.78× the scalar loop's step time) and on AMD's from Zen 5 on (family
+/// 26; an EPYC of family 26 model 2: 0.94× the step time of 4 lanes, 2026-12-23), not on Zen 4
+/// (family 25, which runs 512-bit gathers at half width: 4 lanes took 0.85× the contact stage
+/// of 8). Any other or unreadable vendor gets 4 lanes, which were never slower than the scalar
+/// loop.
+fn wide_lanes_pay(cpuinfo: &str) -> bool {
+    let field = |name: &str| {
+        cpuinfo
+            .lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim())
+    };
+    match field("vendor_id") {
+        Some("GenuineIntel") => true,
+        Some("AuthenticAMD") => field("cpu family")
+            .and_then(|f| f.parse::<u32>().ok())
+            .is_some_and(|family| family >= 26),
+        _ => false,
+    }
 }
 
 /// What the force loop saw, for observables and checks.
@@ -701,6 +722,21 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// The lane width follows the vendor and family of `/proc/cpuinfo`'s first CPU.
+    #[test]
+    fn wide_lanes_only_where_512_bit_gathers_are_fast() {
+        let cpu = |vendor: &str, family: &str| {
+            format!("processor\t: 0\nvendor_id\t: {vendor}\ncpu family\t: {family}\nmodel\t\t: 2\n")
+        };
+        assert!(wide_lanes_pay(&cpu("GenuineIntel", "6")));
+        assert!(wide_lanes_pay(&cpu("AuthenticAMD", "26")));
+        assert!(!wide_lanes_pay(&cpu("AuthenticAMD", "25")));
+        assert!(!wide_lanes_pay(&cpu("AuthenticAMD", "x")));
+        assert!(!wide_lanes_pay(&cpu("HygonGenuine", "24")));
+        assert!(!wide_lanes_pay("vendor_id : AuthenticAMD\n"));
+        assert!(!wide_lanes_pay(""));
+    }
 
     /// A random list of 300 grains (0 to 7 entries each, so that runs have tails of every
     /// length) and 40 wall particles, with random rows: `start`, `neighbors`, the arrays.
