@@ -109,8 +109,11 @@ const SHARES_FLOOR: f64 = 0.25;
 /// load), and a stage split evenly then waits on that core at every step: in a probe on the
 /// 2-thread peer pack one worker's half of the contact stage took 898 ms over a run, the
 /// other's 744 ms, and in another run they took the same. Each share is timed on its own
-/// thread; every [`SHARES_WINDOW`] calls the fractions move toward each worker's speed (work
-/// units per second in the window), so that the shares end together. Work is entries in the
+/// thread, from the stage's start to the share's end, so that a worker's time includes the
+/// hand-off that brought it its share (the thread that starts the stage runs its own share at
+/// once; the other waits a few microseconds for the job); every [`SHARES_WINDOW`] calls the
+/// fractions move toward each worker's speed (work units per second in the window), so that
+/// the shares end together. Work is entries in the
 /// contact stage and grains in the grain stage. The split changes no result (see the module
 /// doc), so a run stays the same bit for bit.
 #[derive(Debug, Clone)]
@@ -415,8 +418,8 @@ impl Threads {
             let scratch = rest.each_mut().map(|v| take(v, 0, chunk.len()));
             items.push((chunk, scratch));
         }
+        let stage_started = Instant::now();
         let run = |(mut c, [as_neighbor, as_owner]): (GrainChunk<'_>, [&mut [[f64; 4]]; 2])| {
-            let started = Instant::now();
             let disks = c.first..c.first + c.len();
             let out = DiskSums {
                 fx: c.fx,
@@ -427,7 +430,7 @@ impl Threads {
             };
             sum_into_disks::<ROTATION>(entries, start, disks, out);
             let result = work(&mut c);
-            (result, c.len(), started.elapsed().as_secs_f64())
+            (result, c.len(), stage_started.elapsed().as_secs_f64())
         };
         let timed = over_workers(self.pool.as_deref(), items, &run);
         if self.pool.is_none() {
@@ -463,12 +466,12 @@ impl Threads {
                 kernel, input, start, neighbors, owner, pair, range, n_grains, history, entry,
             )
         };
-        // A share timed on its thread: its stats, entries and seconds.
+        // A share timed on its thread: its stats, entries and seconds from the stage's start.
+        let stage_started = Instant::now();
         let timed = |range: Range<usize>, history: &mut [f64], entry: &mut EntryForces<'_>| {
-            let started = Instant::now();
             let entries = (start[range.end] - start[range.start]) as usize;
             let stats = run(range, history, entry);
-            (stats, entries, started.elapsed().as_secs_f64())
+            (stats, entries, stage_started.elapsed().as_secs_f64())
         };
         for range in &self.ranges {
             let entries = (start[range.end] - start[range.start]) as usize;
