@@ -111,7 +111,7 @@ const SHARES_FLOOR: f64 = 0.25;
 /// other's 744 ms, and in another run they took the same. Each share is timed on its own
 /// thread, from the stage's start to the share's end, so that a worker's time includes the
 /// hand-off that brought it its share (the thread that starts the stage runs its own share at
-/// once; the other waits a few microseconds for the job); every [`SHARES_WINDOW`] calls the
+/// once; the other waits for the job, about 0.6 µs on the peer pack); every [`SHARES_WINDOW`] calls the
 /// fractions move toward each worker's speed (work units per second in the window), so that
 /// the shares end together. Work is entries in the
 /// contact stage and grains in the grain stage. The split changes no result (see the module

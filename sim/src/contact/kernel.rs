@@ -86,7 +86,7 @@ impl ContactKernel {
     /// AVX-512: 0.66× the scalar loop's step time on 8 lanes, 0.78× on 4; built for SSE2 alone
     /// the lanes were 1.07× slower). 8 lanes only where the CPU's 512-bit gathers are known to
     /// be fast ([`wide_lanes_pay`]): on a Zen 4 EPYC the contact stage took 0.85× as long on 4
-    /// lanes as on 8, on a Zen 5 EPYC 8 lanes took 0.94× the step time of 4. No feature flag
+    /// lanes as on 8, on a Zen 5 EPYC 8 lanes took 0.95× the step time of 4. No feature flag
     /// tells those apart, so the vendor and family decide.
     pub fn fastest() -> ContactKernel {
         #[cfg(target_arch = "x86_64")]
@@ -119,9 +119,9 @@ fn wide_lanes_pay_here() -> bool {
 /// Whether, by the first CPU of `cpuinfo` (the text of `/proc/cpuinfo`), 8 f64 lanes with
 /// 512-bit gathers beat AVX2's 4 on an AVX-512 CPU: on Intel's (a Sapphire Rapids-class
 /// Xeon: 0.66× against 0.78× the scalar loop's step time) and on AMD's from Zen 5 on (family
-/// 26; an EPYC of family 26 model 2: 0.94× the step time of 4 lanes, 2026-12-23), not on Zen 4
-/// (family 25, which runs 512-bit gathers at half width: 4 lanes took 0.85× the contact stage
-/// of 8). Any other or unreadable vendor gets 4 lanes, which were never slower than the scalar
+/// 26; an EPYC of family 26 model 2: 0.95× the step time of 4 lanes, 2026-12-23), not on Zen 4
+/// (family 25, whose 512-bit operations run on 256-bit units: 4 lanes took 0.85× the contact
+/// stage of 8). Any other or unreadable vendor gets 4 lanes, which were never slower than the scalar
 /// loop.
 fn wide_lanes_pay(cpuinfo: &str) -> bool {
     let field = |name: &str| {
