@@ -127,9 +127,9 @@ fn wide_lanes_pay(cpuinfo: &str) -> bool {
     let field = |name: &str| {
         cpuinfo
             .lines()
-            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
-            .and_then(|l| l.split_once(':'))
-            .map(|(_, v)| v.trim())
+            .filter_map(|l| l.split_once(':'))
+            .find(|(key, _)| key.trim() == name)
+            .map(|(_, value)| value.trim())
     };
     match field("vendor_id") {
         Some("GenuineIntel") => true,
