@@ -65,6 +65,15 @@ pub(crate) fn take<'a, T>(rest: &mut &'a mut [T], skip: usize, len: usize) -> &'
 impl Particles {
     /// Views of the grains in `ranges` (consecutive, ascending, within the grains).
     pub fn grain_chunks(&mut self, ranges: &[Range<usize>]) -> Vec<GrainChunk<'_>> {
+        self.grain_chunks_and_wall_forces(ranges).0
+    }
+
+    /// [`Particles::grain_chunks`], and beside them the wall particles' force x, force y and
+    /// torque (empty without rotation), for summing their contact forces in the same pass.
+    pub(crate) fn grain_chunks_and_wall_forces(
+        &mut self,
+        ranges: &[Range<usize>],
+    ) -> (Vec<GrainChunk<'_>>, [&mut [f64]; 3]) {
         let rotation = !self.omega.is_empty();
         let (mass, inv_mass, inv_inertia) = (&self.mass, &self.inv_mass, &self.inv_inertia);
         let mut rest = [
@@ -100,7 +109,14 @@ impl Particles {
             });
             at = r.end;
         }
-        chunks
+        let to_walls = self.n_grains.saturating_sub(at);
+        let [.., fx, fy] = rest;
+        let [_, torque] = rest_rotation;
+        let walls = [fx, fy, torque].map(|mut v| {
+            let skip = if v.is_empty() { 0 } else { to_walls };
+            take(&mut v, skip, usize::MAX)
+        });
+        (chunks, walls)
     }
 }
 

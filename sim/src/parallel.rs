@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use crate::contact::kernel::{
     entry_forces_through, sum_into_disks, ContactKernel, DiskSums, EntryForces, KernelInput,
 };
-use crate::contact::neighbor::{Disks, ListGeometry, Rebuild};
+use crate::contact::neighbor::{Disks, EntryArrays, ListGeometry, Rebuild};
 use crate::contact::{ContactStats, NeighborList};
 use crate::error::{Result, SimError};
 use crate::integrate::{take, GrainChunk};
@@ -369,9 +369,9 @@ impl Threads {
         over_workers(self.pool.as_deref(), chunks, &work)
     }
 
-    /// Sum the list's per-entry forces into the disks (the wall particles here, each worker's
-    /// grains on its thread), then run `work` on each worker's grains; its results in worker
-    /// order.
+    /// Sum the list's per-entry forces into the disks (each worker's grains, and the wall
+    /// particles whose rows it computed, on its thread), then run `work` on each worker's
+    /// grains; its results in worker order.
     pub fn with_forces_summed<R: Send>(
         &mut self,
         particles: &mut Particles,
@@ -394,32 +394,41 @@ impl Threads {
         let (entries, start) = (&list.entries, &list.start[..]);
         let n_grains = particles.n_grains;
         let n = particles.len();
+        let wall_cuts = wall_cuts(entries, n_grains..n, &self.ranges);
         let sums = &mut self.sums;
         sums.as_neighbor.resize(n, [0.0; 4]);
         sums.as_owner.resize(n_grains, [0.0; 4]);
         let (grains_as_neighbor, walls_as_neighbor) = sums.as_neighbor.split_at_mut(n_grains);
-        // The wall particles own no entries: only their shares as neighbours.
-        let wall_torque: &mut [f64] = if ROTATION {
-            &mut particles.torque[n_grains..]
-        } else {
-            &mut []
-        };
-        let walls = DiskSums {
-            fx: &mut particles.fx[n_grains..],
-            fy: &mut particles.fy[n_grains..],
-            torque: wall_torque,
-            as_neighbor: walls_as_neighbor,
-            as_owner: &mut [],
-        };
-        sum_into_disks::<ROTATION>(entries, start, n_grains..n, walls);
         let mut rest = [grains_as_neighbor, &mut sums.as_owner[..]];
-        let mut items = Vec::with_capacity(self.grain_ranges.len());
-        for chunk in particles.grain_chunks(&self.grain_ranges) {
+        let (chunks, [mut wall_fx, mut wall_fy, mut wall_torque]) =
+            particles.grain_chunks_and_wall_forces(&self.grain_ranges);
+        let mut wall_scratch = walls_as_neighbor;
+        let mut items = Vec::with_capacity(chunks.len());
+        for (chunk, cut) in chunks.into_iter().zip(wall_cuts.windows(2)) {
             let scratch = rest.each_mut().map(|v| take(v, 0, chunk.len()));
-            items.push((chunk, scratch));
+            // The wall particles own no entries: only their shares as neighbours.
+            let walls_len = cut[1] - cut[0];
+            let walls = DiskSums {
+                fx: take(&mut wall_fx, 0, walls_len),
+                fy: take(&mut wall_fy, 0, walls_len),
+                torque: take(&mut wall_torque, 0, if ROTATION { walls_len } else { 0 }),
+                as_neighbor: take(&mut wall_scratch, 0, walls_len),
+                as_owner: &mut [],
+            };
+            items.push((
+                chunk,
+                scratch,
+                (walls, n_grains + cut[0]..n_grains + cut[1]),
+            ));
         }
         let stage_started = Instant::now();
-        let run = |(mut c, [as_neighbor, as_owner]): (GrainChunk<'_>, [&mut [[f64; 4]]; 2])| {
+        type Item<'c> = (
+            GrainChunk<'c>,
+            [&'c mut [[f64; 4]]; 2],
+            (DiskSums<'c>, Range<usize>),
+        );
+        let run = |(mut c, [as_neighbor, as_owner], (walls, wall_disks)): Item<'_>| {
+            sum_into_disks::<ROTATION>(entries, start, wall_disks, walls);
             let disks = c.first..c.first + c.len();
             let out = DiskSums {
                 fx: c.fx,
@@ -487,25 +496,54 @@ impl Threads {
             let (_, history, mut entry) = shares.remove(0);
             return run(0..n_grains, history, &mut entry);
         };
-        let (first_range, first_history, mut first_entry) = shares.remove(0);
-        let (first, others) = pool.install(|| {
-            join_spinning(
-                || timed(first_range, first_history, &mut first_entry),
-                || {
-                    shares
-                        .into_par_iter()
-                        .map(|(range, history, mut entry)| timed(range, history, &mut entry))
-                        .collect::<Vec<_>>()
-                },
-            )
+        let timed_shares = over_workers(Some(pool), shares, &|(range, history, mut entry)| {
+            timed(range, history, &mut entry)
         });
-        let stats = others.iter().fold(first.0, |stats, o| stats.merge(o.0));
-        let timings = std::iter::once(&first).chain(&others).map(|o| (o.1, o.2));
+        let stats = timed_shares
+            .iter()
+            .fold(ContactStats::default(), |stats, o| stats.merge(o.0));
+        let timings = timed_shares.iter().map(|o| (o.1, o.2));
         if self.contact_shares.record(timings) {
             self.cut_contact_ranges(&list.start);
         }
         stats
     }
+}
+
+/// Which wall particles (of `walls`, the disks after the grains) each worker sums in the grain
+/// stage: a wall particle goes to the worker whose contact range (`contact_ranges`) holds the
+/// owner of its first entry as a neighbour, the worker that computed its rows. Summed on the
+/// other thread, the peer pack's floor and lid rows took 5–7× as long as on one (2026-12-24,
+/// Zen 5 EPYC), since each row had to come from the other core. The cuts, offsets into
+/// `walls`, never go back, so a wall out of that order goes to a later worker; any cut gives
+/// the same sums bit for bit, since no disk's sum depends on who takes it.
+fn wall_cuts(
+    entries: &EntryArrays,
+    walls: Range<usize>,
+    contact_ranges: &[Range<usize>],
+) -> Vec<usize> {
+    let n_walls = walls.len();
+    let mut cuts = vec![0; contact_ranges.len() + 1];
+    let home = |d: usize| {
+        let first = *entries.incoming_start.get(d)? as usize;
+        let last = *entries.incoming_start.get(d + 1)? as usize;
+        let owner = (first < last).then(|| entries.as_neighbor.get(first))??.row as usize;
+        let owner = *entries.owner.get(owner)? as usize;
+        Some(contact_ranges.partition_point(|r| r.end <= owner))
+    };
+    let mut worker = 0;
+    for (w, d) in walls.clone().enumerate() {
+        if let Some(h) = home(d) {
+            while worker < h.min(contact_ranges.len().saturating_sub(1)) {
+                worker += 1;
+                cuts[worker] = w;
+            }
+        }
+    }
+    for cut in &mut cuts[worker + 1..] {
+        *cut = n_walls;
+    }
+    cuts
 }
 
 /// `work` on each worker's item, on its thread (here, without a pool); the results in worker
@@ -556,6 +594,15 @@ fn split_map<T: Send, R: Send>(mut items: Vec<T>, work: &(impl Fn(T) -> R + Sync
     if items.len() <= 1 {
         return items.into_iter().map(work).collect();
     }
+    if let [_, _] = items[..] {
+        // Two workers: no vector is allocated on the other thread and freed on this one.
+        let (b, a) = (items.pop(), items.pop());
+        if let (Some(a), Some(b)) = (a, b) {
+            let (ra, rb) = join_spinning(|| work(a), || work(b));
+            return vec![ra, rb];
+        }
+        return Vec::new();
+    }
     let back = items.split_off(items.len() / 2);
     let (mut front, back) = join_spinning(|| split_map(items, work), || split_map(back, work));
     front.extend(back);
@@ -567,6 +614,25 @@ mod tests {
     use super::*;
     use crate::contact::neighbor::Disks;
     use crate::{Scene, World};
+
+    #[test]
+    fn each_wall_particle_goes_to_the_worker_that_computed_its_first_row() {
+        // Grains 0–3 in two workers' ranges, wall particles 4–7: 4 is touched by grain 0, 5 by
+        // grains 3 then 1 (its first row is grain 1's), 6 by none, 7 by grain 2.
+        let start = [0, 1, 2, 3, 4];
+        let neighbors = [4, 5, 7, 5];
+        let mut entries = EntryArrays::default();
+        entries.prepare(&start, &neighbors, 8, true);
+        let walls = 4..8;
+        assert_eq!(wall_cuts(&entries, walls.clone(), &[0..2, 2..4]), [0, 3, 4]);
+        // One worker sums them all; a worker without walls gets an empty cut.
+        let one_worker = std::iter::once(0..4).collect::<Vec<_>>();
+        assert_eq!(wall_cuts(&entries, walls.clone(), &one_worker), [0, 4]);
+        assert_eq!(
+            wall_cuts(&entries, walls, &[0..1, 1..2, 2..4]),
+            [0, 1, 3, 4]
+        );
+    }
 
     /// The peer scene at 2 × 60 disks (friction, rotation, gravity, damping, periodic x, a
     /// floor and a lid) on 2 threads, its shares pinned to `fractions` (none: measured as in a
