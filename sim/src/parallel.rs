@@ -394,7 +394,8 @@ impl Threads {
         let (entries, start) = (&list.entries, &list.start[..]);
         let n_grains = particles.n_grains;
         let n = particles.len();
-        let wall_cuts = wall_cuts(entries, n_grains..n, &self.ranges);
+        let workers = self.grain_ranges.len();
+        let wall_cuts = wall_cuts(entries, n_grains..n, &self.ranges, workers);
         let sums = &mut self.sums;
         sums.as_neighbor.resize(n, [0.0; 4]);
         sums.as_owner.resize(n_grains, [0.0; 4]);
@@ -510,9 +511,9 @@ impl Threads {
     }
 }
 
-/// Which wall particles (of `walls`, the disks after the grains) each worker sums in the grain
-/// stage: a wall particle goes to the worker whose contact range (`contact_ranges`) holds the
-/// owner of its first entry as a neighbour, the worker that computed its rows. Summed on the
+/// Which wall particles (of `walls`, the disks after the grains) each of the grain stage's
+/// `workers` sums: a wall particle goes to the worker whose contact range (`contact_ranges`)
+/// holds the owner of its first entry as a neighbour, the worker that computed its rows. Summed on the
 /// other thread, the peer pack's floor and lid rows took 5–7× as long as on one (2026-12-24,
 /// Zen 5 EPYC), since each row had to come from the other core. The cuts, offsets into
 /// `walls`, never go back, so a wall out of that order goes to a later worker; any cut gives
@@ -521,9 +522,11 @@ fn wall_cuts(
     entries: &EntryArrays,
     walls: Range<usize>,
     contact_ranges: &[Range<usize>],
+    workers: usize,
 ) -> Vec<usize> {
     let n_walls = walls.len();
-    let mut cuts = vec![0; contact_ranges.len() + 1];
+    let last_worker = workers.max(1) - 1;
+    let mut cuts = vec![0; last_worker + 2];
     let home = |d: usize| {
         let first = *entries.incoming_start.get(d)? as usize;
         let last = *entries.incoming_start.get(d + 1)? as usize;
@@ -534,7 +537,7 @@ fn wall_cuts(
     let mut worker = 0;
     for (w, d) in walls.clone().enumerate() {
         if let Some(h) = home(d) {
-            while worker < h.min(contact_ranges.len().saturating_sub(1)) {
+            while worker < h.min(last_worker) {
                 worker += 1;
                 cuts[worker] = w;
             }
@@ -624,14 +627,17 @@ mod tests {
         let mut entries = EntryArrays::default();
         entries.prepare(&start, &neighbors, 8, true);
         let walls = 4..8;
-        assert_eq!(wall_cuts(&entries, walls.clone(), &[0..2, 2..4]), [0, 3, 4]);
+        assert_eq!(
+            wall_cuts(&entries, walls.clone(), &[0..2, 2..4], 2),
+            [0, 3, 4]
+        );
         // One worker sums them all; a worker without walls gets an empty cut.
         let one_worker = std::iter::once(0..4).collect::<Vec<_>>();
-        assert_eq!(wall_cuts(&entries, walls.clone(), &one_worker), [0, 4]);
-        assert_eq!(
-            wall_cuts(&entries, walls, &[0..1, 1..2, 2..4]),
-            [0, 1, 3, 4]
-        );
+        assert_eq!(wall_cuts(&entries, walls.clone(), &one_worker, 1), [0, 4]);
+        let three = [0..1, 1..2, 2..4];
+        assert_eq!(wall_cuts(&entries, walls.clone(), &three, 3), [0, 1, 3, 4]);
+        // As many cuts as the grain stage has workers, whatever the contact ranges hold.
+        assert_eq!(wall_cuts(&entries, walls, &three, 2), [0, 1, 4]);
     }
 
     /// The peer scene at 2 × 60 disks (friction, rotation, gravity, damping, periodic x, a
