@@ -112,10 +112,7 @@ impl Particles {
         let to_walls = self.n_grains.saturating_sub(at);
         let [.., fx, fy] = rest;
         let [_, torque] = rest_rotation;
-        let walls = [fx, fy, torque].map(|mut v| {
-            let skip = if v.is_empty() { 0 } else { to_walls };
-            take(&mut v, skip, usize::MAX)
-        });
+        let walls = [fx, fy, torque].map(|mut v| take(&mut v, to_walls, usize::MAX));
         (chunks, walls)
     }
 }

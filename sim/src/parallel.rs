@@ -513,11 +513,11 @@ impl Threads {
 
 /// Which wall particles (of `walls`, the disks after the grains) each of the grain stage's
 /// `workers` sums: a wall particle goes to the worker whose contact range (`contact_ranges`)
-/// holds the owner of its first entry as a neighbour, the worker that computed its rows. Summed on the
-/// other thread, the peer pack's floor and lid rows took 5–7× as long as on one (2026-12-24,
-/// Zen 5 EPYC), since each row had to come from the other core. The cuts, offsets into
-/// `walls`, never go back, so a wall out of that order goes to a later worker; any cut gives
-/// the same sums bit for bit, since no disk's sum depends on who takes it.
+/// holds the owner of its first entry as a neighbour, the worker that computed its rows.
+/// Summed on the other thread, the peer pack's floor and lid rows took 5–7× as long as on one
+/// (2026-12-24, Zen 5 EPYC), since each row had to come from the other core. The cuts, offsets
+/// into `walls`, never go back, so a wall out of that order goes to a later worker; any cut
+/// gives the same sums bit for bit, since no disk's sum depends on who takes it.
 fn wall_cuts(
     entries: &EntryArrays,
     walls: Range<usize>,
@@ -535,7 +535,7 @@ fn wall_cuts(
         Some(contact_ranges.partition_point(|r| r.end <= owner))
     };
     let mut worker = 0;
-    for (w, d) in walls.clone().enumerate() {
+    for (w, d) in walls.enumerate() {
         if let Some(h) = home(d) {
             while worker < h.min(last_worker) {
                 worker += 1;
@@ -593,19 +593,18 @@ fn join_spinning<RA: Send, RB: Send>(
 /// `work` on every item, the halves in parallel by `join_spinning` (a step's stages are tens of
 /// microseconds: a parallel iterator's splitting and collecting cost a measurable part of that,
 /// a join of two closures almost nothing). Results in the items' order.
-fn split_map<T: Send, R: Send>(mut items: Vec<T>, work: &(impl Fn(T) -> R + Sync)) -> Vec<R> {
+fn split_map<T: Send, R: Send>(items: Vec<T>, work: &(impl Fn(T) -> R + Sync)) -> Vec<R> {
     if items.len() <= 1 {
         return items.into_iter().map(work).collect();
     }
-    if let [_, _] = items[..] {
-        // Two workers: no vector is allocated on the other thread and freed on this one.
-        let (b, a) = (items.pop(), items.pop());
-        if let (Some(a), Some(b)) = (a, b) {
+    // Two workers: no vector is allocated on the other thread and freed on this one.
+    let mut items = match <[T; 2]>::try_from(items) {
+        Ok([a, b]) => {
             let (ra, rb) = join_spinning(|| work(a), || work(b));
             return vec![ra, rb];
         }
-        return Vec::new();
-    }
+        Err(items) => items,
+    };
     let back = items.split_off(items.len() / 2);
     let (mut front, back) = join_spinning(|| split_map(items, work), || split_map(back, work));
     front.extend(back);
@@ -620,8 +619,8 @@ mod tests {
 
     #[test]
     fn each_wall_particle_goes_to_the_worker_that_computed_its_first_row() {
-        // Grains 0–3 in two workers' ranges, wall particles 4–7: 4 is touched by grain 0, 5 by
-        // grains 3 then 1 (its first row is grain 1's), 6 by none, 7 by grain 2.
+        // Grains 0–3, wall particles 4–7: 4 is touched by grain 0, 5 by grains 1 and 3 (its
+        // first row is grain 1's), 6 by none (it stays with the wall before it), 7 by grain 2.
         let start = [0, 1, 2, 3, 4];
         let neighbors = [4, 5, 7, 5];
         let mut entries = EntryArrays::default();
@@ -631,7 +630,7 @@ mod tests {
             wall_cuts(&entries, walls.clone(), &[0..2, 2..4], 2),
             [0, 3, 4]
         );
-        // One worker sums them all; a worker without walls gets an empty cut.
+        // One worker sums them all.
         let one_worker = std::iter::once(0..4).collect::<Vec<_>>();
         assert_eq!(wall_cuts(&entries, walls.clone(), &one_worker, 1), [0, 4]);
         let three = [0..1, 1..2, 2..4];
