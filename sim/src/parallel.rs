@@ -111,11 +111,11 @@ const SHARES_FLOOR: f64 = 0.25;
 /// other's 744 ms, and in another run they took the same. Each share is timed on its own
 /// thread, from the stage's start to the share's end, so that a worker's time includes the
 /// hand-off that brought it its share (the thread that starts the stage runs its own share at
-/// once; the other waits for the job, about 0.6 µs on the peer pack); every [`SHARES_WINDOW`] calls the
-/// fractions move toward each worker's speed (work units per second in the window), so that
-/// the shares end together. Work is entries in the
-/// contact stage and grains in the grain stage. The split changes no result (see the module
-/// doc), so a run stays the same bit for bit.
+/// once; the other waits for the job, about 0.6 µs on the peer pack); every
+/// [`SHARES_WINDOW`] calls the fractions move toward each worker's speed (work units per
+/// second in the window), so that the shares end together. Work is entries in the contact
+/// stage and grains in the grain stage. The split changes no result (see the module doc), so
+/// a run stays the same bit for bit.
 #[derive(Debug, Clone)]
 pub(crate) struct Shares {
     /// Each worker's fraction, summing to 1.
@@ -493,18 +493,15 @@ impl Threads {
             };
             shares.push((range.clone(), take(&mut history, 0, springs), entry));
         }
-        let Some(pool) = self.pool.as_ref() else {
-            let (_, history, mut entry) = shares.remove(0);
-            return run(0..n_grains, history, &mut entry);
-        };
-        let timed_shares = over_workers(Some(pool), shares, &|(range, history, mut entry)| {
+        let pool = self.pool.as_deref();
+        let timed_shares = over_workers(pool, shares, &|(range, history, mut entry)| {
             timed(range, history, &mut entry)
         });
         let stats = timed_shares
             .iter()
             .fold(ContactStats::default(), |stats, o| stats.merge(o.0));
         let timings = timed_shares.iter().map(|o| (o.1, o.2));
-        if self.contact_shares.record(timings) {
+        if pool.is_some() && self.contact_shares.record(timings) {
             self.cut_contact_ranges(&list.start);
         }
         stats

@@ -121,8 +121,8 @@ fn wide_lanes_pay_here() -> bool {
 /// Xeon: 0.66× against 0.78× the scalar loop's step time) and on AMD's from Zen 5 on (family
 /// 26; an EPYC of family 26 model 2: 0.95× the step time of 4 lanes, 2026-12-23), not on Zen 4
 /// (family 25, whose 512-bit operations run on 256-bit units: 4 lanes took 0.85× the contact
-/// stage of 8). Any other or unreadable vendor gets 4 lanes, which were never slower than the scalar
-/// loop.
+/// stage of 8). Any other or unreadable vendor gets 4 lanes, which were never slower than the
+/// scalar loop.
 fn wide_lanes_pay(cpuinfo: &str) -> bool {
     let field = |name: &str| {
         cpuinfo
