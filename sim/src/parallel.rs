@@ -461,7 +461,7 @@ impl Threads {
         n_grains: usize,
     ) -> ContactStats {
         let kernel = self.kernel;
-        list.prepare_entries(input.x.len(), ROTATION);
+        list.prepare_entries(input.radius, ROTATION);
         let (start, neighbors, pair) = (&list.start, &list.neighbors, &list.pair);
         // Each worker owns a contiguous range of grains, so their entries' springs and forces
         // split alike.
@@ -469,7 +469,7 @@ impl Threads {
         let mut history: &mut [f64] = &mut list.history;
         let mut rows: &mut [[f64; 4]] = &mut list.entries.rows;
         let mut force_rows: &mut [[f64; 2]] = &mut list.entries.force_rows;
-        let owner = &list.entries.owner;
+        let owner = (&list.entries.owner[..], &list.entries.owner_radius[..]);
         // One worker's share of the loop: its grains, its entries' springs and forces.
         let run = |range: Range<usize>, history: &mut [f64], entry: &mut EntryForces<'_>| {
             entry_forces_through::<FRICTION, ROTATION>(
@@ -621,7 +621,7 @@ mod tests {
         let start = [0, 1, 2, 3, 4];
         let neighbors = [4, 5, 7, 5];
         let mut entries = EntryArrays::default();
-        entries.prepare(&start, &neighbors, 8, true);
+        entries.prepare(&start, &neighbors, &[0.5; 8], true);
         let walls = 4..8;
         assert_eq!(
             wall_cuts(&entries, walls.clone(), &[0..2, 2..4], 2),

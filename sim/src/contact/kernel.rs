@@ -375,14 +375,15 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
 
 /// The forces of the list entries of grains `grains` into `entry` (and their springs into
 /// `history`, both counted from the range's first entry) through the loop `kernel`; every loop
-/// writes the same values bit for bit. `owner[k]` is entry k's grain.
+/// writes the same values bit for bit. `owner[k]` is entry k's grain, `owner_radius[k]` its
+/// radius.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
     kernel: ContactKernel,
     input: &KernelInput<'_>,
     start: &[u32],
     neighbors: &[u32],
-    owner: &[u32],
+    (owner, owner_radius): (&[u32], &[f64]),
     pair: &[[f64; 4]],
     grains: std::ops::Range<usize>,
     n_grains: usize,
@@ -390,7 +391,12 @@ pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
     entry: &mut EntryForces<'_>,
 ) -> ContactStats {
     let (k0, k1) = (start[grains.start] as usize, start[grains.end] as usize);
-    let (nb, own, pr) = (&neighbors[k0..k1], &owner[k0..k1], &pair[k0..k1]);
+    let (nb, own, own_r, pr) = (
+        &neighbors[k0..k1],
+        &owner[k0..k1],
+        &owner_radius[k0..k1],
+        &pair[k0..k1],
+    );
     let on_lanes = match kernel {
         ContactKernel::Scalar => {
             return accumulate::<FRICTION, ROTATION>(
@@ -404,6 +410,7 @@ pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
         input,
         nb,
         own,
+        own_r,
         pr,
         n_grains,
         history,
@@ -588,6 +595,7 @@ macro_rules! entry_forces_compiled_for {
             input: &KernelInput<'_>,
             neighbors: &[u32],
             owner: &[u32],
+            owner_radius: &[f64],
             pair: &[[f64; 4]],
             n_grains: usize,
             history: &mut [f64],
@@ -595,7 +603,7 @@ macro_rules! entry_forces_compiled_for {
             force_rows: &mut [[f64; 2]],
         ) -> ContactStats {
             entry_forces::<FRICTION, ROTATION>(
-                input, neighbors, owner, pair, n_grains, history, rows, force_rows,
+                input, neighbors, owner, owner_radius, pair, n_grains, history, rows, force_rows,
             )
         }
     };
@@ -623,6 +631,7 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     input: &KernelInput<'_>,
     neighbors: &[u32],
     owner: &[u32],
+    owner_radius: &[f64],
     pair: &[[f64; 4]],
     n_grains: usize,
     history: &mut [f64],
@@ -635,7 +644,6 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
         vx,
         vy,
         omega,
-        radius,
         law,
         period_x,
         dt,
@@ -646,7 +654,7 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     if n == 0 || len == 0 {
         return ContactStats::default();
     }
-    let (owner, pair) = (&owner[..len], &pair[..len]);
+    let (owner, owner_radius, pair) = (&owner[..len], &owner_radius[..len], &pair[..len]);
     let (rows, force_rows): (&mut [[f64; 4]], &mut [[f64; 2]]) = if ROTATION {
         (&mut rows[..len], &mut [])
     } else {
@@ -684,7 +692,7 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
             r2,
             (vx[i] - vx[j], vy[i] - vy[j]),
             pair[k],
-            (radius[i], wi, wj),
+            (owner_radius[k], wi, wj),
             spring,
         );
         if FRICTION {
@@ -700,7 +708,7 @@ fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
         if ROTATION {
             // The torques' R f_t, with R_j from the stored sum as the scalar loop takes it.
             let ft = if contact { f.ft } else { 0.0 };
-            rows[k] = entry_row(fx, fy, ft, radius[i], pair[k][0]);
+            rows[k] = entry_row(fx, fy, ft, owner_radius[k], pair[k][0]);
         } else {
             force_rows[k] = [fx, fy];
         }
@@ -755,7 +763,7 @@ mod tests {
             start.push(neighbors.len() as u32);
         }
         let mut entries = EntryArrays::default();
-        entries.prepare(&start, &neighbors, n, rotation);
+        entries.prepare(&start, &neighbors, &vec![0.5; n], rotation);
         for row in &mut entries.rows {
             *row = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
         }

@@ -44,6 +44,9 @@ pub(crate) struct EntryArrays {
     ready: bool,
     /// The grain owning each entry.
     pub(crate) owner: Vec<u32>,
+    /// The radius of each entry's owner, so that the lanes loop streams it rather than
+    /// gathering it (a gather of 8 lanes cost about 1.4 ns on the Zen 5 EPYC, 2026-12-24).
+    pub(crate) owner_radius: Vec<f64>,
     /// The grain stage's sum over the entries as neighbours: for disk d, the entries naming it
     /// as the neighbour j are `as_neighbor[incoming_start[d]..incoming_start[d + 1]]`, in the
     /// list's order (length: the disks + 1), so the sums run as one flat loop.
@@ -62,21 +65,24 @@ pub(crate) struct EntryArrays {
 }
 
 impl EntryArrays {
-    /// Derive the index arrays from the list's `start` and `neighbors` over `n_disks` disks, and
-    /// size the force arrays (a no-op but after a build or a restore).
+    /// Derive the index arrays from the list's `start` and `neighbors` over the disks of radii
+    /// `radius`, and size the force arrays (a no-op but after a build or a restore).
     pub(crate) fn prepare(
         &mut self,
         start: &[u32],
         neighbors: &[u32],
-        n_disks: usize,
+        radius: &[f64],
         rotation: bool,
     ) {
-        let entries = neighbors.len();
+        let (entries, n_disks) = (neighbors.len(), radius.len());
         if !self.ready || self.incoming_start.len() != n_disks + 1 {
             self.owner.clear();
+            self.owner_radius.clear();
             for (i, w) in start.windows(2).enumerate() {
-                self.owner
-                    .extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
+                let count = (w[1] - w[0]) as usize;
+                self.owner.extend(std::iter::repeat_n(i as u32, count));
+                self.owner_radius
+                    .extend(std::iter::repeat_n(radius[i], count));
             }
             // A counting sort by j: each disk's incoming entries in ascending order.
             self.incoming_start.clear();
@@ -334,11 +340,11 @@ impl NeighborList {
         self.builds += 1;
     }
 
-    /// Make the per-entry arrays ready for a contact stage over `n_disks` disks (a no-op but
-    /// after a build or a restore).
-    pub(crate) fn prepare_entries(&mut self, n_disks: usize, rotation: bool) {
+    /// Make the per-entry arrays ready for a contact stage over the disks of radii `radius` (a
+    /// no-op but after a build or a restore).
+    pub(crate) fn prepare_entries(&mut self, radius: &[f64], rotation: bool) {
         self.entries
-            .prepare(&self.start, &self.neighbors, n_disks, rotation);
+            .prepare(&self.start, &self.neighbors, radius, rotation);
     }
 
     /// Force a rebuild at the next check (history is still carried).
