@@ -141,8 +141,9 @@ pub struct StepTiming {
     pub ns_per_particle_step: f64,
 }
 
-/// Time `segments` runs of `steps` steps each.
+/// Time `segments` runs of `steps` steps each, with the stages timed ([`World::timers`]).
 pub fn time_steps(world: &mut World, steps: u64, segments: usize) -> Result<StepTiming> {
+    world.time_stages();
     let particles = world.state().particles.len();
     let mut per = Vec::with_capacity(segments);
     for _ in 0..segments.max(1) {
@@ -340,6 +341,9 @@ pub fn thread_speedup(
     ];
     worlds[0].set_threads(1)?;
     worlds[1].set_threads(threads)?;
+    for w in &mut worlds {
+        w.time_stages();
+    }
     // Per world, per segment, per stage: seconds.
     let mut per: [Vec<[f64; 5]>; 2] = [Vec::new(), Vec::new()];
     for _ in 0..segments.max(1) {

@@ -422,7 +422,8 @@ impl Threads {
                 (walls, n_grains + cut[0]..n_grains + cut[1]),
             ));
         }
-        let stage_started = Instant::now();
+        // The shares' times set the next cuts; one worker has nothing to balance (no clock read).
+        let stage_started = self.pool.is_some().then(Instant::now);
         type Item<'c> = (
             GrainChunk<'c>,
             [&'c mut [[f64; 4]]; 2],
@@ -440,7 +441,7 @@ impl Threads {
             };
             sum_into_disks::<ROTATION>(entries, start, disks, out);
             let result = work(&mut c);
-            (result, c.len(), stage_started.elapsed().as_secs_f64())
+            (result, c.len(), seconds_since(stage_started))
         };
         let timed = over_workers(self.pool.as_deref(), items, &run);
         if self.pool.is_none() {
@@ -476,12 +477,13 @@ impl Threads {
                 kernel, input, start, neighbors, owner, pair, range, n_grains, history, entry,
             )
         };
-        // A share timed on its thread: its stats, entries and seconds from the stage's start.
-        let stage_started = Instant::now();
+        // A share timed on its thread: its stats, entries and seconds from the stage's start
+        // (with workers to balance).
+        let stage_started = self.pool.is_some().then(Instant::now);
         let timed = |range: Range<usize>, history: &mut [f64], entry: &mut EntryForces<'_>| {
             let entries = (start[range.end] - start[range.start]) as usize;
             let stats = run(range, history, entry);
-            (stats, entries, stage_started.elapsed().as_secs_f64())
+            (stats, entries, seconds_since(stage_started))
         };
         for range in &self.ranges {
             let entries = (start[range.end] - start[range.start]) as usize;
@@ -557,6 +559,11 @@ fn over_workers<T: Send, R: Send>(
         Some(p) => p.install(|| split_map(items, work)),
         None => items.into_iter().map(work).collect(),
     }
+}
+
+/// Seconds since `started`, 0 where the stage is not timed.
+fn seconds_since(started: Option<Instant>) -> f64 {
+    started.map_or(0.0, |t| t.elapsed().as_secs_f64())
 }
 
 /// `rayon::join(a, b)`, with the calling thread spinning (and running `b` itself if no other

@@ -16,7 +16,8 @@ use crate::scene::Scene;
 use crate::state::{State, WallRole};
 use crate::walls;
 
-/// Wall-clock time spent in each stage of the step (rapier-style counters).
+/// Wall-clock time spent in each stage of the step (rapier-style counters), counted only once
+/// [`World::time_stages`] asked for them.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StageTimers {
     /// The passes over the grains: kicks and drift with the Verlet displacement check, field
@@ -59,6 +60,8 @@ pub struct World {
     pub(crate) stats: ContactStats,
     threads: Threads,
     timers: StageTimers,
+    /// Whether the stages are timed ([`World::time_stages`]).
+    timing_stages: bool,
     /// Overlaps beyond this (half the smallest radius) are refused.
     overlap_limit: f64,
     /// Largest overlap since dt was last re-derived (`dt_from_load` scenes; see `load_dt.rs`).
@@ -93,6 +96,7 @@ impl World {
             stats: ContactStats::default(),
             threads,
             timers: StageTimers::default(),
+            timing_stages: false,
             overlap_limit,
             load_peak_overlap: 0.0,
         };
@@ -215,8 +219,11 @@ impl World {
         Ok(())
     }
 
-    /// Run `stage`, adding its wall-clock time to its timer.
+    /// Run `stage`, adding its wall-clock time to its timer if the stages are timed.
     fn timed<R>(&mut self, stage: Stage, run: impl FnOnce(&mut World) -> R) -> R {
+        if !self.timing_stages {
+            return run(self);
+        }
         let started = Instant::now();
         let result = run(self);
         *self.timers.of(stage) += started.elapsed();
@@ -450,9 +457,16 @@ impl World {
     pub fn neighbor_entries(&self) -> usize {
         self.list.neighbors.len()
     }
-    /// Time spent per stage since the world was built.
+    /// Time spent per stage since [`World::time_stages`] (zero without it).
     pub fn timers(&self) -> StageTimers {
         self.timers
+    }
+
+    /// From now on, count each stage's wall-clock time in [`World::timers`] (for benchmarks).
+    /// Off by default: a step reads the clock a dozen times when timed, about 20 ns a read on
+    /// the Zen 5 EPYC of 2026-12-24, which was 14% of `shearcell demo`'s CPU time at 100 disks.
+    pub fn time_stages(&mut self) {
+        self.timing_stages = true;
     }
 }
 

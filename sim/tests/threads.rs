@@ -96,3 +96,24 @@ fn a_step_loop_is_its_single_steps_bit_for_bit() {
         assert!(dts.len() > 2, "dt never changed: {dts:?}");
     }
 }
+
+#[test]
+fn the_stages_are_timed_only_when_asked_and_timing_changes_no_bit() {
+    // The step reads the clock only for benchmarks (`World::time_stages`): untimed, every
+    // stage's timer stays zero; timed, they count, and the run is the same bit for bit.
+    let extra = "[[effect]]\nkind = \"piston\"\nmass = 10.0\npressure = 1.0\n[integration]\nthreads = 2";
+    let toml = common::pile_toml(60, 12.0, 30.0, 0.5, extra);
+    let (mut untimed, mut timed) = (common::world(&toml), common::world(&toml));
+    timed.time_stages();
+    for w in [&mut untimed, &mut timed] {
+        w.run_steps(2000).unwrap();
+    }
+    let t = untimed.timers();
+    assert_eq!(
+        [t.grains, t.walls, t.neighbors, t.contacts],
+        [std::time::Duration::ZERO; 4]
+    );
+    let t = timed.timers();
+    assert!(t.grains > std::time::Duration::ZERO && t.contacts > std::time::Duration::ZERO);
+    assert_eq!(common::positions(&untimed), common::positions(&timed));
+}
