@@ -101,7 +101,8 @@ fn a_step_loop_is_its_single_steps_bit_for_bit() {
 fn the_stages_are_timed_only_when_asked_and_timing_changes_no_bit() {
     // The step reads the clock only for benchmarks (`World::time_stages`): untimed, every
     // stage's timer stays zero; timed, they count, and the run is the same bit for bit.
-    let extra = "[[effect]]\nkind = \"piston\"\nmass = 10.0\npressure = 1.0\n[integration]\nthreads = 2";
+    let extra =
+        "[[effect]]\nkind = \"piston\"\nmass = 10.0\npressure = 1.0\n[integration]\nthreads = 2";
     let toml = common::pile_toml(60, 12.0, 30.0, 0.5, extra);
     let (mut untimed, mut timed) = (common::world(&toml), common::world(&toml));
     timed.time_stages();
