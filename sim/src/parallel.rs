@@ -444,10 +444,7 @@ impl Threads {
             (result, c.len(), seconds_since(stage_started))
         };
         let timed = over_workers(self.pool.as_deref(), items, &run);
-        if self.pool.is_none() {
-            return timed.into_iter().map(|(r, _, _)| r).collect();
-        }
-        if self.grain_shares.record(timed.iter().map(|t| (t.1, t.2))) {
+        if self.pool.is_some() && self.grain_shares.record(timed.iter().map(|t| (t.1, t.2))) {
             self.cut_grain_ranges();
         }
         timed.into_iter().map(|(r, _, _)| r).collect()
