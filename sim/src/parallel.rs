@@ -212,13 +212,15 @@ impl Shares {
     }
 }
 
-/// Scratch of the grain stage's sums (+0.0 between steps; see [`DiskSums`]): each disk's
+/// Scratch of the grain stage's sums (+0.0 where no sum step writes; see [`DiskSums`]): each disk's
 /// running sum as a neighbour and each grain's as an owner, split among the workers as the
 /// disks are.
 #[derive(Default)]
 struct RunningSums {
     as_neighbor: Vec<[f64; 4]>,
     as_owner: Vec<[f64; 4]>,
+    /// The list's index arrays the scratch was zeroed for (`EntryArrays::generation`).
+    zeroed_for: Option<u64>,
 }
 
 /// The workers of a world and the grain range each owns (one range, no pool, with one thread).
@@ -397,8 +399,18 @@ impl Threads {
         let workers = self.grain_ranges.len();
         let wall_cuts = wall_cuts(entries, n_grains..n, &self.ranges, workers);
         let sums = &mut self.sums;
-        sums.as_neighbor.resize(n, [0.0; 4]);
-        sums.as_owner.resize(n_grains, [0.0; 4]);
+        if sums.zeroed_for != Some(entries.generation)
+            || sums.as_neighbor.len() != n
+            || sums.as_owner.len() != n_grains
+        {
+            // Every sum step overwrites its disk's scratch, so only a disk without steps reads
+            // it, and finds +0.0 there until the steps change.
+            sums.as_neighbor.clear();
+            sums.as_neighbor.resize(n, [0.0; 4]);
+            sums.as_owner.clear();
+            sums.as_owner.resize(n_grains, [0.0; 4]);
+            sums.zeroed_for = Some(entries.generation);
+        }
         let (grains_as_neighbor, walls_as_neighbor) = sums.as_neighbor.split_at_mut(n_grains);
         let mut rest = [grains_as_neighbor, &mut sums.as_owner[..]];
         let (chunks, [mut wall_fx, mut wall_fy, mut wall_torque]) =

@@ -420,7 +420,8 @@ pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
 }
 
 /// Where [`sum_into_disks`] adds: the force arrays of a range of disks, and scratch for their
-/// running sums (all +0.0 between calls, and left so).
+/// running sums (+0.0 for each disk no sum step names, and left so; the steps overwrite the
+/// rest, so the scratch is zeroed only when the steps change, not every step).
 pub(crate) struct DiskSums<'a> {
     /// Force x of the disks.
     pub fx: &'a mut [f64],
@@ -495,25 +496,19 @@ pub(crate) fn sum_into_disks<const ROTATION: bool>(
     } else {
         &mut []
     };
-    for (o, (j, i)) in as_neighbor[..n_own]
-        .iter_mut()
-        .zip(as_owner.iter_mut())
-        .enumerate()
-    {
+    for (o, (j, i)) in as_neighbor[..n_own].iter().zip(as_owner.iter()).enumerate() {
         fx[o] = j[0] + i[0];
         fy[o] = j[1] + i[1];
         if ROTATION {
             torque[o] = j[3] + i[2];
         }
-        [*j, *i] = [[0.0; 4]; 2];
     }
-    for (o, j) in as_neighbor.iter_mut().enumerate().skip(n_own) {
+    for (o, j) in as_neighbor.iter().enumerate().skip(n_own) {
         fx[o] = j[0];
         fy[o] = j[1];
         if ROTATION {
             torque[o] = j[3];
         }
-        *j = [0.0; 4];
     }
 }
 
@@ -827,7 +822,15 @@ mod tests {
         ] {
             let (mut fx, mut fy) = (vec![0.0; n], vec![0.0; n]);
             let mut torque = vec![0.0; if rotation { n } else { 0 }];
-            let (mut as_neighbor, mut as_owner) = (vec![[0.0; 4]; n], vec![[0.0; 4]; n_grains]);
+            // The scratch as a step before left it: +0.0 for a disk without sum steps, anything
+            // (here NaN) where steps write, since each step overwrites its disk's sum.
+            let stale = |has_steps: bool| if has_steps { [f64::NAN; 4] } else { [0.0; 4] };
+            let mut as_neighbor: Vec<[f64; 4]> = (0..n)
+                .map(|d| stale(neighbors.contains(&(d as u32))))
+                .collect();
+            let mut as_owner: Vec<[f64; 4]> = (0..n_grains)
+                .map(|d| stale(start[d] < start[d + 1]))
+                .collect();
             for w in cuts.windows(2) {
                 let owners = w[0].min(n_grains)..w[1].min(n_grains);
                 let out = DiskSums {
@@ -855,12 +858,17 @@ mod tests {
                     "disk {d}, rotation {rotation}"
                 );
             }
-            // The scratch is left at +0.0 for the next step.
-            assert!(as_neighbor
-                .iter()
-                .chain(&as_owner)
-                .flatten()
-                .all(|v| v.to_bits() == 0));
+            // The scratch of a disk without steps is still +0.0 for the next step.
+            for (d, sum) in as_neighbor.iter().enumerate() {
+                if !neighbors.contains(&(d as u32)) {
+                    assert!(sum.iter().all(|v| v.to_bits() == 0), "disk {d} as j");
+                }
+            }
+            for (d, sum) in as_owner.iter().enumerate() {
+                if start[d] == start[d + 1] {
+                    assert!(sum.iter().all(|v| v.to_bits() == 0), "grain {d} as owner");
+                }
+            }
         }
     }
 }

@@ -42,6 +42,10 @@ pub struct NeighborList {
 pub(crate) struct EntryArrays {
     /// Whether the index arrays below describe the list (false after a build or a restore).
     ready: bool,
+    /// Which derivation of the index arrays these are, unique in the process: the grain stage's
+    /// scratch, +0.0 wherever no sum step writes, is zeroed again when it changes
+    /// (`parallel::RunningSums`). 0 before the first.
+    pub(crate) generation: u64,
     /// The grain owning each entry.
     pub(crate) owner: Vec<u32>,
     /// The radius of each entry's owner, so that the lanes loop streams it rather than
@@ -123,11 +127,19 @@ impl EntryArrays {
                 }
             }
             self.ready = true;
+            self.generation = next_generation();
         }
         let (with, without) = if rotation { (entries, 0) } else { (0, entries) };
         self.rows.resize(with, [0.0; 4]);
         self.force_rows.resize(without, [0.0; 2]);
     }
+}
+
+/// A number no earlier call returned in this process (from 1), so that scratch zeroed for one
+/// list's steps is never taken for another's, whichever world it came from.
+fn next_generation() -> u64 {
+    static LAST: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    LAST.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1
 }
 
 /// One step of the grain stage's running sums (`kernel::sum_into_disks`): entry `row`'s forces
