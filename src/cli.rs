@@ -292,6 +292,8 @@ pub enum KernelChoice {
     Lanes,
     /// SIMD lanes, at most AVX2's 4.
     Lanes4,
+    /// The loop written out on AVX-512 (else as `lanes`).
+    Avx512,
 }
 
 /// Rigs of `run`.

@@ -874,6 +874,7 @@ fn bench_step(
         KernelChoice::Scalar => world.set_contact_kernel(ContactKernel::Scalar),
         KernelChoice::Lanes => world.set_contact_kernel(ContactKernel::Lanes),
         KernelChoice::Lanes4 => world.set_contact_kernel(ContactKernel::Lanes4),
+        KernelChoice::Avx512 => world.set_contact_kernel(ContactKernel::Avx512),
     }
     let o = world.observe();
     say!(

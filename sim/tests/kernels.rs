@@ -1,6 +1,7 @@
-//! The contact loops: the SIMD-lanes loop (the default where the CPU has AVX2; on the widest
-//! lanes and on AVX2's 4) and the scalar loop give the same run bit for bit, for each compiled combination of friction and rotation,
-//! on one and two threads. They share the contact law's arithmetic; what this checks is the
+//! The contact loops: the SIMD-lanes loop (on the widest lanes and on AVX2's 4), the same loop
+//! written out on AVX-512 (the default where 8 lanes pay; elsewhere it runs as the widest
+//! lanes) and the scalar loop give the same run bit for bit, for each compiled combination of
+//! friction and rotation, on one and two threads. They share the contact law's arithmetic; what this checks is the
 //! rest: the lanes' masking of entries out of contact (forces +0.0, springs reset), the
 //! minimum image, the order in which forces are summed into the disks, and the stats.
 
@@ -50,14 +51,15 @@ fn the_lanes_and_the_scalar_loop_give_the_same_run_bit_for_bit() {
         for threads in [1, 2] {
             let toml = pile(effects, threads);
             let (mut lanes, mut scalar) = (common::world(&toml), common::world(&toml));
-            let mut lanes4 = common::world(&toml);
+            let (mut lanes4, mut avx512) = (common::world(&toml), common::world(&toml));
             lanes.set_contact_kernel(ContactKernel::Lanes);
             lanes4.set_contact_kernel(ContactKernel::Lanes4);
+            avx512.set_contact_kernel(ContactKernel::Avx512);
             scalar.set_contact_kernel(ContactKernel::Scalar);
             let has_springs = lanes.tangential_history_len() > 0;
             assert_eq!(has_springs, effects != "frictionless", "{effects}");
             for round in 0..8 {
-                for w in [&mut lanes, &mut lanes4, &mut scalar] {
+                for w in [&mut lanes, &mut lanes4, &mut avx512, &mut scalar] {
                     w.run_for(1.0).unwrap();
                 }
                 let at = format!(
@@ -66,6 +68,7 @@ fn the_lanes_and_the_scalar_loop_give_the_same_run_bit_for_bit() {
                 );
                 assert_eq!(exact_state(&lanes), exact_state(&scalar), "{at}");
                 assert_eq!(exact_state(&lanes4), exact_state(&scalar), "4 lanes, {at}");
+                assert_eq!(exact_state(&avx512), exact_state(&scalar), "AVX-512, {at}");
             }
             // Entries out of contact must be in the list for the masking to be tested.
             let contacts = lanes.observe().contacts;

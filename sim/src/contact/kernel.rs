@@ -7,11 +7,13 @@
 //! ([`EntryForces`]); [`sum_into_disks`] then sums them into each disk in the order the scalar
 //! loop of one thread always used (j's share in the list's order, then the owner's sum), so the
 //! forces are the same bit for bit whichever loop ran them and whichever worker sums a disk.
-//! Three loops run the same arithmetic ([`pair_force`]):
+//! Four loops run the same arithmetic ([`pair_force`]):
 //! - `entry_forces_on_widest_lanes` and `entry_forces_on_4_lanes` (the default on x86-64 with
 //!   AVX2): a branch-free loop that the compiler turns into SIMD lanes (8 f64 lanes with gathers
 //!   on AVX-512, 4 on AVX2, chosen at run time). An entry out of contact costs as much as a
 //!   contact there.
+//! - `contact::avx512` ([`ContactKernel::Avx512`], the default where 8 lanes pay): the same
+//!   loop written out on AVX-512's lanes, loading the disks' values without gathers.
 //! - [`accumulate`] (the scalar loop, elsewhere): one entry at a time, skipping the force of an
 //!   entry out of contact after its distance test. Compiled for SSE2 alone, the lanes loop is 7%
 //!   slower than it (`docs/engine.md`).
@@ -78,6 +80,10 @@ pub enum ContactKernel {
     Lanes,
     /// The same on at most 4 lanes (AVX2), also where AVX-512 is present.
     Lanes4,
+    /// The loop written out on AVX-512's 8 lanes (`contact::avx512`): the owner's values by a
+    /// load and a permute, j's by scalar loads, in place of the gathers. Where the CPU lacks
+    /// AVX-512 it runs as [`ContactKernel::Lanes`].
+    Avx512,
 }
 
 impl ContactKernel {
@@ -87,12 +93,17 @@ impl ContactKernel {
     /// the lanes were 1.07× slower). 8 lanes only where the CPU's 512-bit gathers are known to
     /// be fast ([`wide_lanes_pay`]): on a Zen 4 EPYC the contact stage took 0.85× as long on 4
     /// lanes as on 8, on a Zen 5 EPYC 8 lanes took 0.95× the step time of 4. No feature flag
-    /// tells those apart, so the vendor and family decide.
+    /// tells those apart, so the vendor and family decide. Where 8 lanes pay, the loop written
+    /// out on them ([`ContactKernel::Avx512`]): 0.84× the step time of the compiler's 8 lanes on
+    /// the Zen 5 EPYC (4 interleaved pairs, 2026-12-24).
     pub fn fastest() -> ContactKernel {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
-            return if std::arch::is_x86_feature_detected!("avx512f") && wide_lanes_pay_here() {
-                ContactKernel::Lanes
+            return if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+                && wide_lanes_pay_here()
+            {
+                ContactKernel::Avx512
             } else {
                 ContactKernel::Lanes4
             };
@@ -405,6 +416,10 @@ pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
         }
         ContactKernel::Lanes4 => entry_forces_on_4_lanes::<FRICTION, ROTATION>,
         ContactKernel::Lanes => entry_forces_on_widest_lanes::<FRICTION, ROTATION>,
+        #[cfg(target_arch = "x86_64")]
+        ContactKernel::Avx512 => super::avx512::entry_forces::<FRICTION, ROTATION>,
+        #[cfg(not(target_arch = "x86_64"))]
+        ContactKernel::Avx512 => entry_forces_on_widest_lanes::<FRICTION, ROTATION>,
     };
     on_lanes(
         input,
@@ -582,11 +597,11 @@ fn kept(sum: f64, keep: u64) -> f64 {
 /// A function running [`entry_forces`] compiled for the given instruction sets, the best the
 /// CPU has chosen at run time (the `multiversion` crate; without any, the baseline x86-64).
 macro_rules! entry_forces_compiled_for {
-    ($(#[$doc:meta])* $name:ident, $($target:literal),+) => {
+    ($(#[$doc:meta])* $vis:vis $name:ident, $($target:literal),+) => {
         $(#[$doc])*
         #[multiversion(targets($($target),+))]
         #[allow(clippy::too_many_arguments)]
-        fn $name<const FRICTION: bool, const ROTATION: bool>(
+        $vis fn $name<const FRICTION: bool, const ROTATION: bool>(
             input: &KernelInput<'_>,
             neighbors: &[u32],
             owner: &[u32],
@@ -606,7 +621,7 @@ macro_rules! entry_forces_compiled_for {
 
 entry_forces_compiled_for!(
     /// [`entry_forces`] on the widest lanes the CPU has: 8 with AVX-512, 4 with AVX2.
-    entry_forces_on_widest_lanes,
+    pub(crate) entry_forces_on_widest_lanes,
     "x86_64+avx512f+avx512vl+avx512dq",
     "x86_64+avx2+fma"
 );
@@ -622,7 +637,7 @@ entry_forces_compiled_for!(
 /// the inputs, and does not vectorise.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
+pub(crate) fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
     input: &KernelInput<'_>,
     neighbors: &[u32],
     owner: &[u32],
