@@ -7,7 +7,7 @@
 //! (entries are sorted by owner, so 8 entries almost always span fewer than 8 grains), and j's
 //! from eight scalar loads each, which this CPU runs faster than a gather.
 
-use core::arch::x86_64::{__m512d, __m512i, __mmask8, _CMP_GT_OQ, _CMP_LT_OQ};
+use core::arch::x86_64::{__m256i, __m512d, __m512i, __mmask8, _CMP_GT_OQ, _CMP_LT_OQ};
 
 use pulp::bytemuck::{cast, cast_slice, cast_slice_mut};
 use pulp::core_arch::x86::{Avx512dq, Avx512f};
@@ -294,6 +294,7 @@ fn chunks<const FRICTION: bool, const ROTATION: bool>(
     let length = period_x.unwrap_or(0.0);
     let (period, half) = (v.splat(length), v.splat(0.5 * length));
     let walls_from = v.f._mm512_set1_epi64(n_grains as i64);
+    let last_disk = v.f._mm512_set1_epi64(n as i64 - 1);
     let (mut touching, mut touching_walls) = (0u32, 0u32);
     let mut max_overlap_bits = v.f._mm512_set1_epi64(0);
     let pair_flat: &[f64] = cast_slice(&pair[..whole]);
@@ -308,16 +309,21 @@ fn chunks<const FRICTION: bool, const ROTATION: bool>(
         cast_slice_mut(&mut force_rows[..whole])
     };
     for c in (0..whole).step_by(8) {
-        let own: [usize; 8] = std::array::from_fn(|l| (owner[c + l] as usize).min(n - 1));
+        let own: [u32; 8] = std::array::from_fn(|l| owner[c + l]);
         let js: [usize; 8] = std::array::from_fn(|l| (neighbors[c + l] as usize).min(n - 1));
-        // Entries are sorted by owner (`EntryArrays::prepare`), so own[7] is the largest.
-        let base = own[0];
-        let window = (own[7] - base < 8 && base + 8 <= n)
-            .then(|| index(std::array::from_fn(|l| (own[l] - base) as i64)));
+        // Entries are sorted by owner (`EntryArrays::prepare`), so own[7] is the largest; the
+        // offsets come from one load and a widening, not from eight scalars.
+        let base = own[0] as usize;
+        let window = ((own[7] as usize).wrapping_sub(base) < 8 && base + 8 <= n).then(|| {
+            v.f._mm512_sub_epi64(
+                v.f._mm512_cvtepu32_epi64(cast::<[u32; 8], __m256i>(own)),
+                v.f._mm512_set1_epi64(base as i64),
+            )
+        });
         let owner_value = |a: &[f64]| -> __m512d {
             match window {
                 Some(offsets) => v.window(a, base, offsets),
-                None => v.lane_loads(a, &own),
+                None => v.lane_loads(a, &own.map(|i| (i as usize).min(n - 1))),
             }
         };
         let mut dx = v.sub(owner_value(x), v.lane_loads(x, &js));
@@ -386,7 +392,13 @@ fn chunks<const FRICTION: bool, const ROTATION: bool>(
         } else {
             v.store_pairs(fx, fy, &mut pairs_flat[2 * c..2 * c + 16]);
         }
-        let js_v = index(std::array::from_fn(|l| js[l] as i64));
+        // j clamped as the compiler's loop clamps it (a list's j always is below n).
+        let js_v = v.f._mm512_min_epu64(
+            v.f._mm512_cvtepu32_epi64(cast::<[u32; 8], __m256i>(std::array::from_fn(|l| {
+                neighbors[c + l]
+            }))),
+            last_disk,
+        );
         let walls = v.f._mm512_cmpge_epu64_mask(js_v, walls_from);
         touching += u32::from(contact).count_ones();
         touching_walls += u32::from(contact & walls).count_ones();
