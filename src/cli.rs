@@ -271,7 +271,8 @@ pub(crate) enum BenchCommand {
         #[arg(long)]
         cache: Option<PathBuf>,
         /// The contact loop (the same forces bit for bit; only the speed differs): `fastest`
-        /// picks SIMD lanes where the CPU has AVX2, `scalar` one entry at a time.
+        /// picks the loop written out on AVX-512 where 8 lanes pay, else SIMD lanes where the
+        /// CPU has AVX2; `scalar` one entry at a time.
         #[arg(long, value_enum, default_value_t = KernelChoice::Fastest)]
         kernel: KernelChoice,
         /// With --threads N > 1: also run the pack on one thread, segment by segment
