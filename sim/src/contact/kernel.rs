@@ -94,8 +94,8 @@ impl ContactKernel {
     /// be fast ([`wide_lanes_pay`]): on a Zen 4 EPYC the contact stage took 0.85× as long on 4
     /// lanes as on 8, on a Zen 5 EPYC 8 lanes took 0.95× the step time of 4. No feature flag
     /// tells those apart, so the vendor and family decide. Where 8 lanes pay, the loop written
-    /// out on them ([`ContactKernel::Avx512`]): 0.84× the step time of the compiler's 8 lanes on
-    /// the Zen 5 EPYC (4 interleaved pairs, 2026-12-24).
+    /// out on them ([`ContactKernel::Avx512`]): 0.80× the step time of the compiler's 8 lanes on
+    /// the Zen 5 EPYC (4 interleaved pairs, 2026-12-24; measured on no other CPU).
     pub fn fastest() -> ContactKernel {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
