@@ -187,57 +187,10 @@ pub(crate) fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
         f: simd.avx512f,
         dq: simd.avx512dq,
     };
-    pulp::Simd::vectorize(
-        simd,
-        Chunks::<FRICTION, ROTATION> {
-            v: lanes,
-            input,
-            neighbors,
-            owner,
-            owner_radius,
-            pair,
-            n_grains,
-            history,
-            rows,
-            force_rows,
-        },
-    )
-}
-
-/// The loop's arguments, run by `pulp` with the CPU's features enabled.
-struct Chunks<'a, 'b, const FRICTION: bool, const ROTATION: bool> {
-    v: Lanes,
-    input: &'a KernelInput<'b>,
-    neighbors: &'a [u32],
-    owner: &'a [u32],
-    owner_radius: &'a [f64],
-    pair: &'a [[f64; 4]],
-    n_grains: usize,
-    history: &'a mut [f64],
-    rows: &'a mut [[f64; 4]],
-    force_rows: &'a mut [[f64; 2]],
-}
-
-impl<const FRICTION: bool, const ROTATION: bool> pulp::WithSimd
-    for Chunks<'_, '_, FRICTION, ROTATION>
-{
-    type Output = ContactStats;
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) -> ContactStats {
-        let Chunks {
-            v,
-            input,
-            neighbors,
-            owner,
-            owner_radius,
-            pair,
-            n_grains,
-            history,
-            rows,
-            force_rows,
-        } = self;
+    // A closure is pulp's `WithSimd`: it runs inlined into a function with the features on.
+    pulp::Simd::vectorize(simd, || {
         chunks::<FRICTION, ROTATION>(
-            v,
+            lanes,
             input,
             neighbors,
             owner,
@@ -248,7 +201,7 @@ impl<const FRICTION: bool, const ROTATION: bool> pulp::WithSimd
             rows,
             force_rows,
         )
-    }
+    })
 }
 
 /// The loop itself, its outputs separate `&mut` arguments: as fields of one struct, the
@@ -387,7 +340,8 @@ fn chunks<const FRICTION: bool, const ROTATION: bool>(
         let (fx, fy) = (v.or_zero(contact, fx), v.or_zero(contact, fy));
         if ROTATION {
             let ft = v.or_zero(contact, ft);
-            let columns = [fx, fy, v.neg(v.mul(ri, ft)), v.mul(v.sub(rsum, ri), ft)];
+            // `kernel::entry_row`: [F_x, F_y, −R_i f_t, R_j f_t], R_j = (R_i + R_j) − R_i.
+            let columns = [fx, fy, v.neg(v.mul(ri, ft)), v.mul(rj, ft)];
             v.store_rows(columns, &mut rows_flat[4 * c..4 * c + 32]);
         } else {
             v.store_pairs(fx, fy, &mut pairs_flat[2 * c..2 * c + 16]);
