@@ -445,3 +445,82 @@ fn slurm_limits_come_from_the_cost_file_unless_the_user_set_them() {
         "{train}"
     );
 }
+
+/// The small campaign with `prune_snapshots`, its scene and protocol by absolute path.
+fn pruning_campaign(dir: &Path) -> Campaign {
+    let file = dir.join("pruned.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "scene = {:?}\nprotocol = {:?}\nrealizations = 1\nprune_snapshots = true\n\
+             [axes]\nn = [1, 2]\nfriction = [0.3, 0.5]\n",
+            data("dem-rig-small.toml").display().to_string(),
+            data("short-protocol.toml").display().to_string()
+        ),
+    )
+    .unwrap();
+    Campaign::load(&file).unwrap()
+}
+
+fn messages(path: &Path) -> Vec<(String, Vec<u8>)> {
+    read_log(path)
+        .unwrap()
+        .messages
+        .into_iter()
+        .map(|m| (m.topic, m.data))
+        .collect()
+}
+
+#[test]
+fn pruned_snapshots_leave_a_finished_campaign_of_logs_that_a_rerun_keeps_and_a_lost_run_retrains() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = pruning_campaign(dir.path());
+    let out = Layout::new(&dir.path().join("out"));
+    run_all(&c, &out, 2, &|_| ()).unwrap();
+    // Every snapshot was removed once its measurements were done; nothing else was.
+    let snapshots: Vec<_> = std::fs::read_dir(dir.path().join("out/snapshots"))
+        .unwrap()
+        .collect();
+    assert!(snapshots.is_empty(), "{snapshots:?}");
+    for m in &c.measurements {
+        assert!(out.run_log(m).is_file());
+    }
+
+    // A rerun finds everything done: no task runs again.
+    let seen = std::sync::Mutex::new(Vec::new());
+    let manifest = run_all(&c, &out, 1, &|p: Progress| seen.lock().unwrap().push(p)).unwrap();
+    let last = seen.into_inner().unwrap().pop().unwrap();
+    assert_eq!((last.skipped, last.total), (6, 6));
+    assert!(manifest.trajectories.iter().all(|t| t.summary.is_some()));
+
+    // A measurement lost after its snapshot was pruned: its trajectory trains again and the
+    // measurement comes back message for message; the other trajectory is untouched.
+    let lost = &c.measurements[0];
+    let before = messages(&out.run_log(lost));
+    let other = c
+        .trajectories
+        .iter()
+        .find(|t| **t != c.trajectories[lost.trajectory])
+        .unwrap();
+    let other_log_time = std::fs::metadata(out.training_log(other))
+        .unwrap()
+        .modified()
+        .unwrap();
+    std::fs::remove_file(out.run_log(lost)).unwrap();
+    run_all(&c, &out, 1, &|_| ()).unwrap();
+    assert!(messages(&out.run_log(lost)) == before);
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("out/snapshots"))
+            .unwrap()
+            .count(),
+        0,
+        "the retrained trajectory's snapshots are pruned too"
+    );
+    assert_eq!(
+        std::fs::metadata(out.training_log(other))
+            .unwrap()
+            .modified()
+            .unwrap(),
+        other_log_time
+    );
+}

@@ -14,7 +14,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{Measurement, Trajectory};
+use super::{Campaign, Measurement, Trajectory};
 use crate::error::{DaqError, Result};
 
 /// The output folder of a campaign.
@@ -152,14 +152,48 @@ impl Layout {
         log.with_extension("json")
     }
 
-    /// Whether a trajectory's outputs are all complete.
-    pub(crate) fn trajectory_done(&self, t: &Trajectory) -> bool {
+    /// Whether a trajectory's outputs are all complete: its log, its summary, and each snapshot,
+    /// unless every measurement that branches from it is done (a pruned snapshot,
+    /// [`Layout::prune_snapshots`]).
+    pub(crate) fn trajectory_done(&self, c: &Campaign, t: &Trajectory) -> bool {
         let log = self.training_log(t);
         log.is_file()
             && Layout::summary(&log).is_file()
             && t.snapshot_cycles
                 .iter()
-                .all(|&k| self.snapshot(t, k).is_file())
+                .all(|&k| self.snapshot(t, k).is_file() || self.branches_measured(c, t, k))
+    }
+
+    /// Whether every measurement branching from `t`'s snapshot after `cycles` cycles is done.
+    fn branches_measured(&self, c: &Campaign, t: &Trajectory, cycles: u32) -> bool {
+        c.measurements
+            .iter()
+            .filter(|m| c.trajectories.get(m.trajectory) == Some(t) && m.n - 1 == cycles)
+            .all(|m| self.measurement_done(m))
+    }
+
+    /// With the campaign's `prune_snapshots`: remove each of `t`'s snapshots whose measurements
+    /// are all done. Two tasks finishing together may both remove one.
+    pub(crate) fn prune_snapshots(&self, c: &Campaign, t: &Trajectory) -> Result<()> {
+        if !c.spec.prune_snapshots {
+            return Ok(());
+        }
+        for &cycles in &t.snapshot_cycles {
+            if !self.branches_measured(c, t, cycles) {
+                continue;
+            }
+            let path = self.snapshot(t, cycles);
+            match std::fs::remove_file(&path) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(DaqError::Io {
+                        path: path.display().to_string(),
+                        source: e,
+                    })
+                }
+                _ => {}
+            }
+        }
+        Ok(())
     }
 
     /// Whether a measurement's outputs are complete.

@@ -142,7 +142,7 @@ pub fn manifest(c: &Campaign, out: &Layout) -> Manifest {
                 .map(|&k| relative(out, &out.snapshot(t, k)))
                 .collect(),
             summary: out
-                .trajectory_done(t)
+                .trajectory_done(c, t)
                 .then(|| task::read_summary(&Layout::summary(&out.training_log(t))).ok())
                 .flatten(),
         })
@@ -233,7 +233,9 @@ fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<Start> {
                     ),
                 )
             })?;
-            task::train(c, t, out).map(|(_, start)| start)
+            let (_, start) = task::train(c, t, out)?;
+            out.prune_snapshots(c, t)?;
+            Ok(start)
         }
         Task::Measure(k) => {
             let m = c.measurements.get(k).ok_or_else(|| {
@@ -247,7 +249,11 @@ fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<Start> {
                     ),
                 )
             })?;
-            task::measure(c, m, out).map(|_| Start::Fresh)
+            task::measure(c, m, out)?;
+            if let Some(t) = c.trajectories.get(m.trajectory) {
+                out.prune_snapshots(c, t)?;
+            }
+            Ok(Start::Fresh)
         }
     }
 }
@@ -262,7 +268,7 @@ pub fn run_one(c: &Campaign, out: &Layout, task: Task) -> Result<Option<Start>> 
         Task::Train(k) => c
             .trajectories
             .get(k)
-            .is_some_and(|t| out.trajectory_done(t)),
+            .is_some_and(|t| out.trajectory_done(c, t)),
         Task::Measure(k) => c
             .measurements
             .get(k)
@@ -286,7 +292,7 @@ pub fn collect(c: &Campaign, out: &Layout) -> Result<(Manifest, Vec<Task>)> {
         .trajectories
         .iter()
         .enumerate()
-        .filter(|(_, t)| !out.trajectory_done(t))
+        .filter(|(_, t)| !out.trajectory_done(c, t))
         .map(|(k, _)| Task::Train(k));
     let measurements = c
         .measurements
@@ -324,7 +330,7 @@ pub fn run_all(
         .filter(|m| out.measurement_done(m))
         .count();
     for (k, t) in c.trajectories.iter().enumerate() {
-        if out.trajectory_done(t) {
+        if out.trajectory_done(c, t) {
             skipped += 1;
             // Its unfinished measurements can start now.
             ready.extend(

@@ -23,6 +23,12 @@ pub struct CampaignSpec {
     /// How the campaign is submitted to Slurm (`--slurm`).
     #[serde(default)]
     pub slurm: SlurmSpec,
+    /// Remove a snapshot once every measurement that branches from it is done, so that a
+    /// finished campaign folder holds logs and summaries only: a campaign whose state travels
+    /// in the repository (campaigns/paper-mu0.1). A trajectory whose pruned snapshot a new
+    /// measurement needs is trained again. Default: every snapshot is kept.
+    #[serde(default)]
+    pub prune_snapshots: bool,
 }
 
 /// The cluster's side of a campaign: what its scripts ask Slurm for.
