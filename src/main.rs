@@ -718,9 +718,6 @@ fn recover(broken: &Path, fixed: &Path, force: bool) -> anyhow::Result<()> {
         Some(why) if saved.skipped.is_empty() => say!("  ({why})"),
         _ => {}
     }
-    if recovered == 0 {
-        anyhow::bail!("{}: no message could be recovered", broken.display());
-    }
     Ok(())
 }
 

@@ -417,6 +417,108 @@ fn outputs_never_replace_inputs_or_existing_files_unless_forced() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// A run its rig refuses (the scene's top wall is a piston, the protocol drives a stage) exits 2
+/// and leaves `--out` as it was: a log `--force` was told to replace stays whole, and no stub
+/// is left where there was nothing, so the corrected run is not refused as "exists" (issue 35).
+#[test]
+fn a_refused_run_leaves_its_output_as_it_was() {
+    let dir = scratch("refused-run");
+    let piston = common::workspace("tests/data/dem-rig-small.toml");
+    let stage_protocol = common::workspace("tests/data/stage-protocol.toml");
+    let kinematic = common::workspace("scenes/kinematic-rig.toml");
+    let short = common::workspace("tests/data/short-protocol.toml");
+    let keep = dir.join("keep.mcap");
+    assert!(common::run_protocol(&kinematic, &short, &keep)
+        .status
+        .success());
+    let good = std::fs::read(&keep).unwrap();
+    let refused = shearcell(&[
+        "run",
+        "--rig",
+        "sim",
+        "--scene",
+        piston.to_str().unwrap(),
+        "--protocol",
+        stage_protocol.to_str().unwrap(),
+        "--out",
+        keep.to_str().unwrap(),
+        "--force",
+    ]);
+    assert_eq!(refused.status.code(), Some(2), "{}", text(&refused.stderr));
+    assert!(
+        std::fs::read(&keep).unwrap() == good,
+        "the good log was replaced"
+    );
+
+    let fresh = dir.join("fresh.mcap");
+    let refused = common::run_protocol(&piston, &stage_protocol, &fresh);
+    assert_eq!(refused.status.code(), Some(2), "{}", text(&refused.stderr));
+    assert!(!fresh.exists(), "a refused run left a file");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// `recover` writes nothing where nothing can be recovered (so the retry is not refused by an
+/// empty file), and refuses a device node named as its output, even with --force, instead of
+/// replacing the node with a file (issue 35).
+#[test]
+fn recover_writes_nothing_it_cannot_fill_and_never_replaces_a_device() {
+    let dir = scratch("recover-outputs");
+    let log = dir.join("run.mcap");
+    let run = common::run_protocol(
+        &common::workspace("scenes/kinematic-rig.toml"),
+        &common::workspace("tests/data/short-protocol.toml"),
+        &log,
+    );
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let bytes = std::fs::read(&log).unwrap();
+    // The header and the first records only: no chunk, no message.
+    let stub = dir.join("stub.mcap");
+    std::fs::write(&stub, &bytes[..60]).unwrap();
+    let fixed = dir.join("fixed.mcap");
+    let failed = shearcell(&["recover", stub.to_str().unwrap(), fixed.to_str().unwrap()]);
+    assert!(!failed.status.success());
+    assert!(
+        text(&failed.stderr).contains("no message could be recovered"),
+        "{}",
+        text(&failed.stderr)
+    );
+    assert!(!fixed.exists(), "a failed recover left a file");
+    assert!(!dir.join("fixed.mcap.partial").exists());
+
+    // A copy of /dev/null (root only: skipped where mknod is refused).
+    let node = dir.join("null");
+    let made = std::process::Command::new("mknod")
+        .arg(&node)
+        .args(["c", "1", "3"])
+        .output();
+    if !made.is_ok_and(|o| o.status.success()) {
+        eprintln!("skipping the device case: mknod refused here");
+        let _ = std::fs::remove_dir_all(dir);
+        return;
+    }
+    let into = shearcell(&[
+        "recover",
+        log.to_str().unwrap(),
+        node.to_str().unwrap(),
+        "--force",
+    ]);
+    assert_eq!(into.status.code(), Some(2), "{}", text(&into.stderr));
+    assert!(
+        text(&into.stderr).contains("not a file"),
+        "{}",
+        text(&into.stderr)
+    );
+    use std::os::unix::fs::FileTypeExt;
+    assert!(
+        std::fs::symlink_metadata(&node)
+            .unwrap()
+            .file_type()
+            .is_char_device(),
+        "the device node was replaced"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 /// Folders, binary or UTF-16 files and files of no known kind are bad input (exit 2), named.
 #[test]
 fn inputs_that_are_not_text_files_of_a_known_kind_exit_2() {

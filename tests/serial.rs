@@ -380,3 +380,29 @@ fn the_shipped_rig_configs_validate() {
         );
     }
 }
+
+/// `simrig --link` at an existing file exits 2 and leaves the file (issue 35): only a link, as a
+/// killed simrig leaves, is replaced.
+#[test]
+fn simrig_never_replaces_a_file_at_its_link() {
+    let dir = scratch("simrig-precious");
+    let precious = dir.join("precious.txt");
+    std::fs::write(&precious, "keep me").unwrap();
+    let out = shearcell(&[
+        "simrig",
+        "--scene",
+        workspace("scenes/kinematic-rig.toml").to_str().unwrap(),
+        "--link",
+        precious.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("not a symbolic link"),
+        "{}",
+        text(&out.stderr)
+    );
+    let m = std::fs::symlink_metadata(&precious).unwrap();
+    assert!(m.file_type().is_file());
+    assert_eq!(std::fs::read_to_string(&precious).unwrap(), "keep me");
+    let _ = std::fs::remove_dir_all(dir);
+}

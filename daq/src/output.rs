@@ -27,8 +27,8 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     commit(path)
 }
 
-/// Refuse to write `out` over one of `inputs` (ever), over a folder, or over an existing file
-/// unless `force`: a previous run's log is never replaced without a word. Inputs are compared
+/// Refuse to write `out` over one of `inputs` (ever), over a folder, a device, a FIFO or a
+/// socket (ever), or over an existing file unless `force`: a previous run's log is never replaced without a word. Inputs are compared
 /// by device and inode, so another name for the same file is caught too.
 pub fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
     use std::os::unix::fs::MetadataExt;
@@ -53,6 +53,14 @@ pub fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
     }
     if existing.is_dir() {
         return refuse("is a folder; expected the name of a file to write".to_string());
+    }
+    if !existing.is_file() {
+        // A device, a FIFO or a socket: never replaced by a file of its name (as root that
+        // would delete /dev/full), and no log can be written into one (MCAP seeks).
+        return refuse(
+            "is a device, a FIFO or a socket, not a file; expected the name of a file to write"
+                .to_string(),
+        );
     }
     if !force {
         return refuse("exists; give --force to replace it".to_string());

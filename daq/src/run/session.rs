@@ -112,13 +112,15 @@ impl Session {
                     }
                     info.phi = Some(record::phi_geometry(scene));
                 }
-                let log =
-                    record::create_cell_log(out, &cell, &scene_name, &scene_text, Some(&source))?;
+                // The rig first: a protocol it refuses must leave `out` as it was (a file that
+                // --force would replace stays whole; no stub blocks the retry).
                 let rig = simulated::for_cell(
-                    cell,
+                    cell.clone(),
                     protocol.spec.sampling,
                     Some(protocol.spec.training.control),
                 )?;
+                let log =
+                    record::create_cell_log(out, &cell, &scene_name, &scene_text, Some(&source))?;
                 (rig, log, None)
             }
             RigChoice::Serial { config, port } => {

@@ -219,6 +219,18 @@ impl Pty {
             message: "the pseudo-terminal has no name".to_string(),
         })?;
         let tmp = PathBuf::from(format!("{}.new", link.display()));
+        // Only a link (one a killed simrig left, say) is ever replaced: a file or a device at
+        // `link` or at its `.new` is somebody's, and stays.
+        for path in [link, tmp.as_path()] {
+            if std::fs::symlink_metadata(path).is_ok_and(|m| !m.file_type().is_symlink()) {
+                return Err(DaqError::Refused {
+                    path: path.display().to_string(),
+                    message: "exists and is not a symbolic link; the simulated rig replaces \
+                              only a link, so give --link a new path"
+                        .to_string(),
+                });
+            }
+        }
         let _ = std::fs::remove_file(&tmp);
         std::os::unix::fs::symlink(&name, &tmp).map_err(io_error(&tmp))?;
         std::fs::rename(&tmp, link).map_err(io_error(link))?;
