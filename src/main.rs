@@ -635,6 +635,9 @@ fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
         analysis_dir.join("x_n.png").display(),
         analysis_dir.join("scaling.png").display()
     );
+    say!(
+        "  (the demo's 100 disks and 3 trajectories a μ show the pipeline; the laws are decided at the paper's\n   size by campaigns/paper-mu0.1, 4000 disks and 12 trajectories, still running: docs/campaigns.md)"
+    );
     Ok(())
 }
 

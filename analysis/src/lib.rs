@@ -15,6 +15,7 @@ pub mod lsq;
 pub mod pipeline;
 pub mod plot;
 pub mod report;
+pub mod resolution;
 pub mod run;
 pub mod runs;
 pub mod spectrum;

@@ -27,6 +27,7 @@ use serde::Serialize;
 use crate::bootstrap::{self, Interval};
 use crate::fit::{self, Point, PowerLaw, RecursionLaw};
 use crate::laws::{self, Family};
+use crate::resolution::{self, Resolution};
 use crate::run::RecordedRun;
 use crate::spectrum::{self, Peak, Spectrum};
 use crate::stats::{estimate, Estimate};
@@ -61,6 +62,9 @@ pub struct Training {
     pub c: Option<Estimate>,
     /// Its bootstrap interval over trajectories.
     pub c_interval: Option<Interval>,
+    /// Whether C is resolved ([`crate::resolution::of_c`]): where it is not, the summaries say
+    /// why instead of quoting it.
+    pub c_resolution: Resolution,
     /// C of the 1/(C n) law, for comparison.
     pub c_inverse: Option<Estimate>,
     /// Its bootstrap interval.
@@ -133,6 +137,8 @@ pub struct Collapse {
     pub a_interval: Option<Interval>,
     /// The exponent's interval.
     pub b_interval: Option<Interval>,
+    /// Whether the collapse is resolved ([`crate::resolution::of_collapse`]).
+    pub resolution: Resolution,
 }
 
 /// Everything computed.
@@ -218,14 +224,16 @@ fn training(
             (Some(f), Some(last)) if f.b > 1.0 => Some(last.value.mean + tail_sum(&f, last.n)),
             _ => None,
         };
+        let x: Vec<SeriesPoint> =
+            t.x.iter()
+                .map(|&(n, value)| SeriesPoint { n, value })
+                .collect();
+        let c_resolution = resolution::of_c(&x, t.recursion.as_ref(), intervals.c[fi].as_ref());
         out.push(Training {
             friction: family.friction,
             realizations: family.trajectories.iter().map(|t| t.name.clone()).collect(),
             phi_at_max,
-            x: t.x
-                .iter()
-                .map(|&(n, value)| SeriesPoint { n, value })
-                .collect(),
+            x,
             x_fit: t.free,
             x_inverse_fit: t.inverse,
             x_recursion_fit: t.recursion,
@@ -235,6 +243,7 @@ fn training(
                 count: r.points,
             }),
             c_interval: intervals.c[fi],
+            c_resolution,
             c_inverse: t.inverse.filter(|f| f.a > 0.0).map(|f| Estimate {
                 mean: 1.0 / f.a,
                 se: f.a_se / (f.a * f.a),
@@ -412,10 +421,15 @@ fn scaling(
             });
         }
     }
-    let collapse = estimated.collapse.map(|fit| Collapse {
-        fit,
-        a_interval: intervals.collapse_a,
-        b_interval: intervals.collapse_b,
+    let collapse = estimated.collapse.map(|fit| {
+        let mut c = Collapse {
+            fit,
+            a_interval: intervals.collapse_a,
+            b_interval: intervals.collapse_b,
+            resolution: Resolution::Resolved,
+        };
+        c.resolution = resolution::of_collapse(&c);
+        c
     });
     if intervals.collapse_failures > 0 {
         notes.push(format!(

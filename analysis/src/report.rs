@@ -6,7 +6,8 @@ use std::path::Path;
 
 use crate::bootstrap::Interval;
 use crate::fit::PowerLaw;
-use crate::pipeline::Analysis;
+use crate::pipeline::{Analysis, Collapse};
+use crate::resolution::Resolution;
 use crate::stats::Estimate;
 
 fn pm(e: &Estimate, scale: f64, digits: usize) -> String {
@@ -74,6 +75,9 @@ pub fn table(a: &Analysis) -> String {
                 r.n0_se,
                 r.reduced_chi2
             );
+        }
+        if let Resolution::NotResolved { why } = &t.c_resolution {
+            let _ = writeln!(o, "  C not resolved: {why}");
         }
         if let Some(c) = t.c_inverse {
             let _ = writeln!(
@@ -164,6 +168,9 @@ pub fn table(a: &Analysis) -> String {
             interval(&c.a_interval, 1.0, 3),
             interval(&c.b_interval, 1.0, 3)
         );
+        if let Resolution::NotResolved { why } = &c.resolution {
+            let _ = writeln!(o, "  the collapse is not resolved: {why}");
+        }
     }
     let _ = writeln!(
         o,
@@ -195,6 +202,14 @@ pub fn laws_summary(a: &Analysis) -> String {
         "the laws ({trajectories} training trajectories per μ; 90% intervals over trajectories):"
     );
     for t in &a.training {
+        if let Resolution::NotResolved { why } = &t.c_resolution {
+            let _ = writeln!(
+                o,
+                "  X_n = 1/(C (n + n₀)), μ = {}: not resolved: {why}",
+                mu(t.friction)
+            );
+            continue;
+        }
         let _ = match (t.c, t.x_recursion_fit) {
             (Some(c), Some(r)) => writeln!(
                 o,
@@ -209,6 +224,10 @@ pub fn laws_summary(a: &Analysis) -> String {
         };
     }
     let _ = match &a.collapse {
+        Some(Collapse {
+            resolution: Resolution::NotResolved { why },
+            ..
+        }) => writeln!(o, "  A[D_(n+1) − D_n]: not resolved: {why}"),
         Some(c) => writeln!(
             o,
             "  A[D_(n+1) − D_n] = {:.2} n^−{:.2}, amplitude {}, exponent {}, from {} points   (paper: 1.18 n^−1.03 in simulation)",
