@@ -659,9 +659,11 @@ fn analyze(
         );
     }
     let mut files =
-        shearcell_analysis::report::write_files(&analysis, out).map_err(|source| DaqError::Io {
-            path: out.display().to_string(),
-            source,
+        shearcell_analysis::report::write_files(&analysis, &runs, out).map_err(|source| {
+            DaqError::Io {
+                path: out.display().to_string(),
+                source,
+            }
         })?;
     let plots = shearcell_analysis::plot::write_plots(&analysis, &runs, out);
     if json {

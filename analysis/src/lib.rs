@@ -18,6 +18,7 @@ pub mod report;
 pub mod resolution;
 pub mod run;
 pub mod runs;
+pub mod runs_table;
 pub mod spectrum;
 pub mod stats;
 pub mod tradeoff;

@@ -319,14 +319,18 @@ fn shear(runs: &[RecordedRun], notes: &mut Vec<String>) -> Vec<ShearGroup> {
         let spectra: Vec<Spectrum> = records.iter().filter_map(|s| s.spectrum.clone()).collect();
         if spectra.len() < records.len() {
             notes.push(format!(
-                "{label}: {} of {} runs have an incomplete averaging window: left out of the spectrum",
+                "{label}: {} of {} runs have no spectrum (an incomplete averaging window, or runs read from a runs.csv): left out of the spectrum",
                 records.len() - spectra.len(),
                 records.len()
             ));
         }
-        let spectrum = spectrum::average(&spectra)
-            .map_err(|e| notes.push(format!("{label}: {e}")))
-            .ok();
+        let spectrum = (!spectra.is_empty())
+            .then(|| {
+                spectrum::average(&spectra)
+                    .map_err(|e| notes.push(format!("{label}: {e}")))
+                    .ok()
+            })
+            .flatten();
         let peak = spectrum.as_ref().and_then(|s| {
             spectrum::dominant_frequency(s)
                 .map_err(|e| notes.push(format!("{label}: {e}")))

@@ -242,8 +242,13 @@ pub fn laws_summary(a: &Analysis) -> String {
     o
 }
 
-/// Write results.json and the CSV tables into `dir`; returns the files written.
-pub fn write_files(a: &Analysis, dir: &Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+/// Write results.json, the CSV tables and `runs.csv` (the runs behind them,
+/// [`crate::runs_table`]) into `dir`; returns the files written.
+pub fn write_files(
+    a: &Analysis,
+    runs: &[crate::RecordedRun],
+    dir: &Path,
+) -> std::io::Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let mut files = Vec::new();
     let mut write = |name: &str, text: String| -> std::io::Result<()> {
@@ -256,6 +261,7 @@ pub fn write_files(a: &Analysis, dir: &Path) -> std::io::Result<Vec<std::path::P
         "results.json",
         serde_json::to_string_pretty(a).map_err(std::io::Error::other)?,
     )?;
+    write(crate::runs_table::FILE_NAME, crate::runs_table::write(runs))?;
     let mut x = String::from("friction,n,phi_at_max,phi_at_max_se,x_n,x_n_se,realizations\n");
     for t in &a.training {
         for p in &t.phi_at_max {

@@ -97,6 +97,8 @@ pub struct RecordedRun {
     /// Which realization (training trajectory) it belongs to: the campaign's trajectory, else the
     /// run itself.
     pub realization: String,
+    /// Its campaign seed, where a campaign recorded it.
+    pub seed: Option<u64>,
     /// μ of its sample.
     pub friction: Option<f64>,
     /// Its protocol.
@@ -126,6 +128,7 @@ pub struct RunBuilder {
     sample: Option<SampleMeta>,
     run_id: Option<String>,
     trajectory: Option<String>,
+    seed: Option<u64>,
     protocol: Option<ProtocolInfo>,
     window_override: Option<[f64; 2]>,
     last_gap_m: Option<f64>,
@@ -202,10 +205,9 @@ impl RunBuilder {
                 self.run_id = (!id.is_empty()).then_some(id);
             }
             CampaignMeta::NAME => {
-                let t = CampaignMeta::from_entries(entries)
-                    .map_err(typed)?
-                    .trajectory;
-                self.trajectory = (!t.is_empty()).then_some(t);
+                let c = CampaignMeta::from_entries(entries).map_err(typed)?;
+                self.seed = entries.contains_key("seed").then_some(c.seed);
+                self.trajectory = (!c.trajectory.is_empty()).then_some(c.trajectory);
             }
             _ => {}
         }
@@ -401,6 +403,7 @@ impl RunBuilder {
         let id = self.run_id.unwrap_or_else(|| self.source.clone());
         Ok(RecordedRun {
             realization: self.trajectory.unwrap_or_else(|| id.clone()),
+            seed: self.seed,
             friction: self.sample.and_then(|s| s.friction_coefficient),
             id,
             protocol,

@@ -64,7 +64,9 @@ pub struct Analyzed {
 pub type Truncated = Vec<(PathBuf, String)>;
 
 /// The runs of every log under `paths` ([`find_logs`]), in order, with the logs that end early;
-/// `window_s` overrides each protocol's averaging window.
+/// `window_s` overrides each protocol's averaging window. A `runs.csv` named among them (a
+/// report's, [`crate::runs_table`]) gives its runs as the report read them (`window_s` does not
+/// apply to them: their window means are in the table).
 pub fn load_logs(
     paths: &[PathBuf],
     window_s: Option<[f64; 2]>,
@@ -78,6 +80,17 @@ pub fn load_logs(
     let mut runs = Vec::with_capacity(logs.len());
     let mut truncated = Vec::new();
     for log in logs {
+        if log.extension().is_some_and(|e| e == "csv") {
+            // A report's runs.csv: the runs as the report read them, without their logs.
+            let text = std::fs::read_to_string(&log).map_err(|source| {
+                LoadError::Log(LogError::Io {
+                    path: log.display().to_string(),
+                    source,
+                })
+            })?;
+            runs.extend(crate::runs_table::read(&text, &log.display().to_string())?);
+            continue;
+        }
         let loaded = load_run(&log, window_s)?;
         if let Some(why) = loaded.truncated {
             truncated.push((log, why));

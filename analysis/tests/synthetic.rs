@@ -368,3 +368,71 @@ fn degenerate_input_is_a_clear_error_or_a_note() {
     assert!(phi[0].value.mean.is_finite() && phi[0].value.se.is_finite());
     assert!(serde_json::to_string(&a).is_ok());
 }
+
+/// runs.csv carries everything the laws need (issue 32, item 1): noisy constructed runs, written
+/// and read back, give the same C, X_n, A, every point, the collapse and every bootstrap interval
+/// to the last bit; a malformed file names its line and field.
+#[test]
+fn runs_csv_redoes_the_reports_laws_and_intervals_to_the_last_bit() {
+    use shearcell_analysis::runs_table;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let c = 50.0;
+    let phi_star = 0.79;
+    let mut runs = Vec::new();
+    for r in 0..5 {
+        let trajectory = format!("r{r}");
+        let mut t = Recorder::new(&format!("train-{r}"), 6, &trajectory);
+        let offset = 1e-3 * normal(&mut rng);
+        t.step("prepare", 0, 0.1, 0.75);
+        for n in 1..=6 {
+            let noise = 3e-4 * normal(&mut rng);
+            t.step("compress", n, 100.0, phi_n(0.82, c, n) + offset + noise);
+            t.step("decompress", n, 0.0, phi_n(0.80, c, n) + offset);
+        }
+        runs.push(t.finish());
+        for n in 1..=5 {
+            let mut m = Recorder::new(&format!("m-{r}-{n}"), n - 1, &trajectory);
+            let before = phi_n(0.80, c, n) + offset;
+            m.step("compress_to_working", 0, 5.0, before);
+            m.shear(before, phi_star + 2e-3 * normal(&mut rng));
+            runs.push(m.finish());
+        }
+    }
+    let a = analyze(&runs);
+    let text = runs_table::write(&runs);
+    assert_eq!(text.lines().count(), 1 + 5 * 6 + 5 * 5, "{text}");
+    let back = runs_table::read(&text, "runs.csv").unwrap();
+    assert_eq!(back.len(), runs.len());
+    let b = analyze(&back);
+    assert_eq!(a.training.len(), 1);
+    for (x, y) in a.training.iter().zip(&b.training) {
+        assert_eq!(x.x, y.x);
+        assert_eq!(x.c, y.c);
+        assert!(x.c_interval.is_some());
+        assert_eq!(x.c_interval, y.c_interval);
+        assert_eq!(x.c_inverse_interval, y.c_inverse_interval);
+        assert_eq!(x.c_resolution, y.c_resolution);
+    }
+    assert_eq!(a.scaling, b.scaling);
+    assert!(a.collapse.as_ref().is_some_and(|c| c.b_interval.is_some()));
+    assert_eq!(a.collapse, b.collapse);
+    for (g, h) in a.shear.iter().zip(&b.shear) {
+        assert_eq!(
+            (g.dilatancy, g.mean_dilation_m, g.phi_before, g.gap0_m),
+            (h.dilatancy, h.mean_dilation_m, h.phi_before, h.gap0_m)
+        );
+    }
+
+    let bad = text.replacen(",r0,", ",r0,,", 1);
+    let e = runs_table::read(&bad, "runs.csv").unwrap_err().to_string();
+    assert!(e.contains("runs.csv:2"), "{e}");
+    let e = runs_table::read("row,trajectory\n", "runs.csv")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("expected the header"), "{e}");
+    let garbled = text.replacen("0.8", "O.8", 1);
+    let e = runs_table::read(&garbled, "runs.csv")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("is not a number"), "{e}");
+}
