@@ -77,6 +77,15 @@ pub struct Intervals {
     pub collapse_b: Option<Interval>,
     /// Resamples in which the collapse could not be fitted (left out of its intervals).
     pub collapse_failures: usize,
+    /// The free law over n ≥ 2: amplitude and exponent.
+    pub from_n2_a: Option<Interval>,
+    /// Its exponent.
+    pub from_n2_b: Option<Interval>,
+    /// The finite-n form's amplitude.
+    pub finite_n_a: Option<Interval>,
+    /// The share of resamples in which the finite-n form has the lower AIC (None without both
+    /// forms on the data).
+    pub finite_n_preferred: Option<f64>,
 }
 
 /// Values of one estimate over the resamples.
@@ -177,6 +186,9 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
     let mut points = shape(&|fi, gi| laws.groups[fi][gi].points.len());
     let (mut collapse_a, mut collapse_b) = (Samples::default(), Samples::default());
     let mut collapse_failures = 0;
+    let (mut from_n2_a, mut from_n2_b) = (Samples::default(), Samples::default());
+    let mut finite_n_a = Samples::default();
+    let (mut finite_n_wins, mut compared) = (0usize, 0usize);
     for _ in 0..options.resamples {
         let drawn = resample(families, &mut rng);
         let mut ignored = Vec::new();
@@ -196,6 +208,17 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
                     points[fi][gi][pi].push(value);
                 }
             }
+        }
+        if laws.forms.from_n2.is_some() {
+            from_n2_a.push(r.forms.from_n2.map(|f| f.a));
+            from_n2_b.push(r.forms.from_n2.map(|f| f.b));
+        }
+        if laws.forms.finite_n.is_some() {
+            finite_n_a.push(r.forms.finite_n.map(|f| f.a));
+        }
+        if let Some(wins) = r.forms.finite_n_preferred() {
+            compared += 1;
+            finite_n_wins += usize::from(wins);
         }
         if laws.collapse.is_some() {
             match r.collapse {
@@ -226,6 +249,11 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
         .filter(|(g, _)| !g.is_empty())
         .map(|(_, f)| f.trajectories.len())
         .sum();
+    let pooled_interval = |s: Samples| {
+        (pooled >= 2)
+            .then(|| s.interval(tail_of(pooled), n))
+            .flatten()
+    };
     Intervals {
         options,
         c: c.into_iter()
@@ -261,6 +289,10 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
             .then(|| collapse_b.interval(tail_of(pooled), n))
             .flatten(),
         collapse_failures,
+        from_n2_a: pooled_interval(from_n2_a),
+        from_n2_b: pooled_interval(from_n2_b),
+        finite_n_a: pooled_interval(finite_n_a),
+        finite_n_preferred: (compared > 0).then(|| finite_n_wins as f64 / compared as f64),
     }
 }
 

@@ -232,6 +232,9 @@ pub struct GroupLaws {
     pub points: Vec<Point>,
     /// How many trajectories gave each point.
     pub pairs: Vec<usize>,
+    /// Φ_{n+1}(P_w) − Φ_n(P_w) by n, paired within each trajectory: the derivation's step
+    /// D_{n+1} − D_n ≈ D′ X_n assumes it equals X_n (the step at P_max).
+    pub phi_w_steps: Vec<(u32, Estimate)>,
 }
 
 /// The scaling of every group of `family`, with C (of the recursion form) from its training.
@@ -260,6 +263,7 @@ fn group_laws<'a>(family: &'a Family, c: f64) -> Vec<GroupLaws> {
         let d_inf = at_max.iter().map(|s| s.dilatancy).sum::<f64>() / count;
         let a = phi_inf * c / (1.0 + d_inf);
         let mut diffs: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+        let mut phi_steps: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
         for t in &family.trajectories {
             let m = measured(t);
             for (&n, s) in m {
@@ -268,9 +272,17 @@ fn group_laws<'a>(family: &'a Family, c: f64) -> Vec<GroupLaws> {
                         .entry(n)
                         .or_default()
                         .push(next.dilatancy - s.dilatancy);
+                    phi_steps
+                        .entry(n)
+                        .or_default()
+                        .push(next.phi_before - s.phi_before);
                 }
             }
         }
+        let phi_w_steps = phi_steps
+            .into_iter()
+            .filter_map(|(n, v)| estimate(&v).map(|e| (n, e)))
+            .collect();
         let (points, pairs) = diffs
             .into_iter()
             .filter_map(|(n, d)| {
@@ -293,6 +305,7 @@ fn group_laws<'a>(family: &'a Family, c: f64) -> Vec<GroupLaws> {
             a,
             points,
             pairs,
+            phi_w_steps,
         });
     }
     out
@@ -308,6 +321,90 @@ pub struct Laws {
     /// The collapse: every group's points fitted together (with a single group, its own fit at
     /// equal weights; None without one).
     pub collapse: Option<PowerLaw>,
+    /// The collapse in the other forms the theory states ([`CollapseForms`]).
+    pub forms: CollapseForms,
+}
+
+/// A[D_{n+1} − D_n] = a/(n + n₀), with each μ's n₀ its X_n's (the recursion form's): the
+/// paper's derivation at finite n, which predicts a ≈ 1.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FiniteNLaw {
+    /// The amplitude a.
+    pub a: f64,
+    /// Its standard error (the points taken as independent, scaled by χ²/dof above 1).
+    pub a_se: f64,
+    /// Points fitted.
+    pub points: usize,
+    /// χ² per degree of freedom, at the collapse's equal weights.
+    pub reduced_chi2: f64,
+}
+
+/// The collapse beside the free power law over every n ([`Laws::collapse`]), at the same equal
+/// weights: the free law without n = 1 (whose shear is on a pack never trained, where the
+/// derivation's step does not hold), and the finite-n form. Which form the data prefer is
+/// decided by Akaike's criterion on the same points, AIC = χ² + 2 k (k = 2 for the free law,
+/// 1 for the finite-n form, whose n₀ comes from X_n): the rule fixed before the paper-size
+/// campaign's results (issue 32, item 2).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct CollapseForms {
+    /// a n^(−b) over the points with n ≥ 2.
+    pub from_n2: Option<PowerLaw>,
+    /// a/(n + n₀).
+    pub finite_n: Option<FiniteNLaw>,
+    /// AIC of the free law over every n.
+    pub aic_free: Option<f64>,
+    /// AIC of the finite-n form over the same points.
+    pub aic_finite_n: Option<f64>,
+}
+
+impl CollapseForms {
+    /// True where the finite-n form has the lower AIC (None without both).
+    pub fn finite_n_preferred(&self) -> Option<bool> {
+        Some(self.aic_finite_n? < self.aic_free?)
+    }
+}
+
+/// The finite-n form through `points`, each with its μ's n₀, at unit weights relative to the
+/// common σ: y = a g, g = 1/(n + n₀), so a = Σ y g / Σ g² (linear least squares).
+fn finite_n_fit(points: &[(Point, f64)], sigma: f64) -> Option<FiniteNLaw> {
+    if points.len() < 2 || sigma.is_nan() || sigma <= 0.0 {
+        return None;
+    }
+    let g: Vec<f64> = points.iter().map(|(p, n0)| 1.0 / (p.n + n0)).collect();
+    if g.iter().any(|g| !g.is_finite() || *g <= 0.0) {
+        return None;
+    }
+    let sgg: f64 = g.iter().map(|g| g * g).sum();
+    let a = points
+        .iter()
+        .zip(&g)
+        .map(|((p, _), g)| p.y * g)
+        .sum::<f64>()
+        / sgg;
+    let chi2: f64 = points
+        .iter()
+        .zip(&g)
+        .map(|((p, _), g)| ((p.y - a * g) / sigma).powi(2))
+        .sum();
+    let reduced_chi2 = chi2 / (points.len() - 1) as f64;
+    Some(FiniteNLaw {
+        a,
+        a_se: sigma * (reduced_chi2.max(1.0) / sgg).sqrt(),
+        points: points.len(),
+        reduced_chi2,
+    })
+}
+
+/// The forms of the collapse through `all` (equal weights `sigma`), each point with its μ's n₀.
+fn collapse_forms(all: &[(Point, f64)], free: Option<&PowerLaw>, sigma: f64) -> CollapseForms {
+    let from_n2: Vec<Point> = all.iter().map(|(p, _)| *p).filter(|p| p.n >= 2.0).collect();
+    let finite_n = finite_n_fit(all, sigma);
+    CollapseForms {
+        from_n2: fit::power_law(&from_n2, "A[D_(n+1) − D_n] at n ≥ 2").ok(),
+        finite_n,
+        aic_free: free.map(|f| f.reduced_chi2 * (f.points - 2) as f64 + 4.0),
+        aic_finite_n: finite_n.map(|f| f.reduced_chi2 * (f.points - 1) as f64 + 2.0),
+    }
 }
 
 /// The laws of `families` (the free X_n exponent only `with_free`: nothing downstream uses it).
@@ -331,15 +428,22 @@ pub fn estimate_laws(families: &[Family], with_free: bool, notes: &mut Vec<Strin
         groups.push(t.c().map_or_else(Vec::new, |c| group_laws(f, c)));
         training.push(t);
     }
-    let mut all: Vec<Point> = groups
+    // Each point with its μ's n₀ (NaN where the family has no recursion fit, and so no points).
+    let with_n0: Vec<(Point, f64)> = groups
         .iter()
-        .flatten()
-        .flat_map(|g| g.points.iter().copied())
+        .zip(&training)
+        .flat_map(|(gs, t)| {
+            let n0 = t.recursion.map_or(f64::NAN, |r| r.n0);
+            gs.iter()
+                .flat_map(move |g| g.points.iter().map(move |p| (*p, n0)))
+        })
         .collect();
-    let common = all.iter().map(|p| p.sigma).sum::<f64>() / all.len().max(1) as f64;
-    for p in &mut all {
-        p.sigma = common;
-    }
+    let common = with_n0.iter().map(|(p, _)| p.sigma).sum::<f64>() / with_n0.len().max(1) as f64;
+    let with_n0: Vec<(Point, f64)> = with_n0
+        .into_iter()
+        .map(|(p, n0)| (Point { sigma: common, ..p }, n0))
+        .collect();
+    let all: Vec<Point> = with_n0.iter().map(|(p, _)| *p).collect();
     let n_groups: usize = groups.iter().map(Vec::len).sum();
     let collapse = (n_groups >= 1)
         .then(|| {
@@ -348,9 +452,11 @@ pub fn estimate_laws(families: &[Family], with_free: bool, notes: &mut Vec<Strin
                 .ok()
         })
         .flatten();
+    let forms = collapse_forms(&with_n0, collapse.as_ref(), common);
     Laws {
         training,
         groups,
         collapse,
+        forms,
     }
 }

@@ -126,6 +126,21 @@ pub struct Scaling {
     pub point_intervals: Vec<Option<Interval>>,
     /// a n^(−b) through them.
     pub fit: Option<PowerLaw>,
+    /// The derivation's assumption, by n: Φ_{n+1}(P_w) − Φ_n(P_w) (paired within each
+    /// trajectory) beside X_n (its μ's step at P_max); the step D_{n+1} − D_n ≈ D′ X_n holds
+    /// where they agree.
+    pub phi_w_steps: Vec<PhiStep>,
+}
+
+/// Φ_{n+1}(P_w) − Φ_n(P_w) beside X_n at one n.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PhiStep {
+    /// n.
+    pub n: u32,
+    /// Φ_{n+1}(P_w) − Φ_n(P_w) over trajectories.
+    pub at_working: Estimate,
+    /// X_n = Φ_{n+1}(P_max) − Φ_n(P_max), where measured.
+    pub x: Option<Estimate>,
 }
 
 /// The collapse of every group's A[D_{n+1} − D_n], with its bootstrap intervals.
@@ -139,6 +154,24 @@ pub struct Collapse {
     pub b_interval: Option<Interval>,
     /// Whether the collapse is resolved ([`crate::resolution::of_collapse`]).
     pub resolution: Resolution,
+    /// The free law without n = 1, and its intervals.
+    pub from_n2: Option<PowerLaw>,
+    /// Its amplitude's interval.
+    pub from_n2_a_interval: Option<Interval>,
+    /// Its exponent's interval.
+    pub from_n2_b_interval: Option<Interval>,
+    /// The finite-n form a/(n + n₀), n₀ each μ's from X_n (the derivation predicts a ≈ 1).
+    pub finite_n: Option<laws::FiniteNLaw>,
+    /// Its amplitude's interval.
+    pub finite_n_a_interval: Option<Interval>,
+    /// AIC = χ² + 2k of the free law (k = 2) and of the finite-n form (k = 1) on the same
+    /// points and weights: the lower is the form the data prefer (the rule fixed in
+    /// [`crate::laws::CollapseForms`]).
+    pub aic_free: Option<f64>,
+    /// The finite-n form's AIC.
+    pub aic_finite_n: Option<f64>,
+    /// The share of bootstrap resamples in which the finite-n form has the lower AIC.
+    pub finite_n_preferred_share: Option<f64>,
 }
 
 /// Everything computed.
@@ -422,15 +455,33 @@ fn scaling(
                 points: g.points.clone(),
                 point_intervals: intervals.points[fi][k].clone(),
                 fit,
+                phi_w_steps: g
+                    .phi_w_steps
+                    .iter()
+                    .map(|&(n, at_working)| PhiStep {
+                        n,
+                        at_working,
+                        x: training.x.iter().find(|(m, _)| *m == n).map(|(_, e)| *e),
+                    })
+                    .collect(),
             });
         }
     }
     let collapse = estimated.collapse.map(|fit| {
+        let forms = &estimated.forms;
         let mut c = Collapse {
             fit,
             a_interval: intervals.collapse_a,
             b_interval: intervals.collapse_b,
             resolution: Resolution::Resolved,
+            from_n2: forms.from_n2,
+            from_n2_a_interval: intervals.from_n2_a,
+            from_n2_b_interval: intervals.from_n2_b,
+            finite_n: forms.finite_n,
+            finite_n_a_interval: intervals.finite_n_a,
+            aic_free: forms.aic_free,
+            aic_finite_n: forms.aic_finite_n,
+            finite_n_preferred_share: intervals.finite_n_preferred,
         };
         c.resolution = resolution::of_collapse(&c);
         c

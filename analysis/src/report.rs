@@ -159,6 +159,21 @@ pub fn table(a: &Analysis) -> String {
             );
         }
         let _ = writeln!(o, "  fit: {}", law(&s.fit));
+        if !s.phi_w_steps.is_empty() {
+            let _ = writeln!(
+                o,
+                "  the derivation's step: Φ_(n+1)(P_w) − Φ_n(P_w) against X_n (it assumes them equal)"
+            );
+            for p in &s.phi_w_steps {
+                let _ = writeln!(
+                    o,
+                    "{:>4} {:>26} {:>26}",
+                    p.n,
+                    pm(&p.at_working, 1.0, 6),
+                    p.x.map_or_else(|| "-".to_string(), |x| pm(&x, 1.0, 6))
+                );
+            }
+        }
     }
     if let Some(c) = &a.collapse {
         let _ = writeln!(
@@ -170,6 +185,41 @@ pub fn table(a: &Analysis) -> String {
         );
         if let Resolution::NotResolved { why } = &c.resolution {
             let _ = writeln!(o, "  the collapse is not resolved: {why}");
+        }
+        let _ = writeln!(
+            o,
+            "  without n = 1: {}, 90% intervals: amplitude {}, exponent {}",
+            law(&c.from_n2),
+            interval(&c.from_n2_a_interval, 1.0, 3),
+            interval(&c.from_n2_b_interval, 1.0, 3)
+        );
+        let _ = match c.finite_n {
+            Some(f) => writeln!(
+                o,
+                "  a/(n + n₀), n₀ from X_n: a = {:.3} ± {:.3}, 90% interval {} (the derivation predicts 1) [{} points, χ²/dof {:.2}]",
+                f.a,
+                f.a_se,
+                interval(&c.finite_n_a_interval, 1.0, 3),
+                f.points,
+                f.reduced_chi2
+            ),
+            None => writeln!(o, "  a/(n + n₀): no fit"),
+        };
+        if let (Some(free), Some(finite)) = (c.aic_free, c.aic_finite_n) {
+            let _ = writeln!(
+                o,
+                "  AIC: free power law {free:.2}, a/(n + n₀) {finite:.2}: the data prefer {}{}",
+                if finite < free {
+                    "a/(n + n₀)"
+                } else {
+                    "the free power law"
+                },
+                c.finite_n_preferred_share
+                    .map_or_else(String::new, |p| format!(
+                        " (a/(n + n₀) preferred in {:.0}% of bootstrap resamples)",
+                        100.0 * p
+                    ))
+            );
         }
     }
     let _ = writeln!(
@@ -262,6 +312,26 @@ pub fn write_files(
         serde_json::to_string_pretty(a).map_err(std::io::Error::other)?,
     )?;
     write(crate::runs_table::FILE_NAME, crate::runs_table::write(runs))?;
+    let mut steps = String::from(
+        "friction,shear_rate_per_s,working_pressure_n_per_m,n,phi_w_step,phi_w_step_se,x_n,x_n_se\n",
+    );
+    for g in &a.scaling {
+        for p in &g.phi_w_steps {
+            let _ = writeln!(
+                steps,
+                "{},{},{},{},{},{},{},{}",
+                mu(g.friction),
+                g.shear_rate_per_s,
+                g.working_pressure_n_per_m,
+                p.n,
+                p.at_working.mean,
+                p.at_working.se,
+                p.x.map_or(String::new(), |x| x.mean.to_string()),
+                p.x.map_or(String::new(), |x| x.se.to_string())
+            );
+        }
+    }
+    write("derivation_step.csv", steps)?;
     let mut x = String::from("friction,n,phi_at_max,phi_at_max_se,x_n,x_n_se,realizations\n");
     for t in &a.training {
         for p in &t.phi_at_max {

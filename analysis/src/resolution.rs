@@ -185,6 +185,14 @@ mod tests {
             a_interval: a,
             b_interval: b,
             resolution: Resolution::Resolved,
+            from_n2: None,
+            from_n2_a_interval: None,
+            from_n2_b_interval: None,
+            finite_n: None,
+            finite_n_a_interval: None,
+            aic_free: None,
+            aic_finite_n: None,
+            finite_n_preferred_share: None,
         };
         let ok = collapse(Some(interval(1.0, 1.4)), Some(interval(0.9, 1.2)));
         assert!(of_collapse(&ok).is_resolved());

@@ -13,7 +13,9 @@
 //! and the collapse cover the truth in 85–95% of 200 seeds (binomial spread at 200 seeds: 2.1%).
 //! Measured on three sets of 200 seeds (this test's, and bases 5000 and 9000): C 92–93%, A
 //! 92–93%, the points 88–90%, the collapse's amplitude 90–94% and exponent 82.5–92.5% (88% over
-//! the 600: its interval undercovers slightly).
+//! the 600: its interval undercovers slightly). The finite-n form a/(n + n₀) (issue 32, item 2;
+//! truth a = 1): its amplitude's interval covered 87.5% and 90.5% (bases 1000, 5000), and AIC
+//! preferred it to the free power law in 89.5% and 90.5% of seeds.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -178,6 +180,8 @@ fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
     // Coverage counts: C, A, the points, the collapse (with n₀ = 0 the collapse is 1/n exactly).
     let (mut c_in, mut a_in, mut p_in, mut p_total) = (0, 0, 0, 0);
     let (mut ca_in, mut cb_in) = (0, 0);
+    // The finite-n form a/(n + n₀) (truth a = 1 with n₀ = 1) and how often AIC prefers it.
+    let (mut fa_in, mut finite_preferred) = (0, 0);
     let collapse_truth = Truth { n0: 0.0, ..TRUTH };
     for seed in 0..seeds {
         let mut rng = ChaCha8Rng::seed_from_u64(
@@ -189,6 +193,8 @@ fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
         // One family is enough for the C and A counts (the second is independent and alike).
         c_in += usize::from(iv.c[0].unwrap().contains(TRUTH.c));
         a_in += usize::from(iv.a[0][0].unwrap().contains(TRUTH.c * TRUTH.phi_star[0]));
+        fa_in += usize::from(iv.finite_n_a.unwrap().contains(1.0));
+        finite_preferred += usize::from(laws.forms.finite_n_preferred().unwrap());
         for (p, i) in laws.groups[0][0].points.iter().zip(&iv.points[0][0]) {
             p_in += usize::from(i.unwrap().contains(1.0 / (p.n + TRUTH.n0)));
             p_total += 1;
@@ -206,6 +212,7 @@ fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
         ("A[D_(n+1) − D_n]", p_in, p_total),
         ("collapse amplitude", ca_in, seeds as usize),
         ("collapse exponent", cb_in, seeds as usize),
+        ("a of a/(n + n₀)", fa_in, seeds as usize),
     ] {
         eprintln!("{what}: covered in {:.1}%", 100.0 * share(k, of));
         assert!(
@@ -214,6 +221,18 @@ fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
             100.0 * share(k, of)
         );
     }
+    // Where the truth is a/(n + n₀), AIC must pick it over the free power law most of the time:
+    // 89.5% and 90.5% of seeds at bases 1000 and 5000; below 80% (5 binomial standard errors
+    // under those) the criterion would not tell the forms apart at this design.
+    let preferred = share(finite_preferred, seeds as usize);
+    eprintln!(
+        "AIC prefers a/(n + n₀) in {:.1}% of seeds",
+        100.0 * preferred
+    );
+    assert!(
+        preferred >= 0.8,
+        "AIC preferred the true form in {preferred}"
+    );
 }
 
 #[test]
