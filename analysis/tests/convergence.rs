@@ -1,5 +1,5 @@
 //! The convergence study on synthetic campaigns of the convergence campaign's design (one μ, one
-//! (γ̇, P_w) group, 4 trajectories of 8 cycles per size, at 200, 400 and 800 disks), drawn from
+//! (γ̇, P_w) group, 6 trajectories of 8 cycles per size, at 200, 400 and 800 disks), drawn from
 //! laws whose size dependence is known: C(N) = 300 + 4000 N^(−1/2), n₀ = 0, noise ∝ N^(−1/2).
 //! With n₀ = 0 the truth at every size is X_n = 1/(C n) (b = 1) and A[D_{n+1} − D_n] = 1/n
 //! (amplitude 1, exponent 1), and C extrapolates along the study's own form to C(4000).

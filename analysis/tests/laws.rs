@@ -243,3 +243,101 @@ fn a_rerun_gives_the_same_intervals() {
     let o = Options::default();
     assert_eq!(bootstrap(&f, &laws, o), bootstrap(&f, &laws, o));
 }
+
+/// Coverage of the nominal 90% intervals at one design: C (first μ), the collapse's amplitude
+/// and exponent (truth 1/n: n₀ = 0) and the finite-n amplitude (truth 1 with n₀ = 1), and the
+/// seeds in which an interval could not be formed, over `seeds` seeds from `base`.
+fn coverage(t: &Truth, seeds: u64, base: u64) -> [(&'static str, usize, usize); 4] {
+    let options = |seed| Options {
+        resamples: 200,
+        seed,
+        level: 0.9,
+    };
+    let mut counts = [(0usize, 0usize); 4];
+    let mut tally = |k: usize, i: Option<shearcell_analysis::bootstrap::Interval>, truth: f64| {
+        counts[k].1 += 1;
+        counts[k].0 += usize::from(i.is_some_and(|i| i.contains(truth)));
+    };
+    for seed in 0..seeds {
+        let mut rng = ChaCha8Rng::seed_from_u64(base + seed);
+        let f = families(t, &mut rng);
+        let laws = estimate_laws(&f, false, &mut Vec::new());
+        let iv = bootstrap(&f, &laws, options(seed));
+        tally(0, iv.c[0], t.c);
+        tally(3, iv.finite_n_a, 1.0);
+        let f = families(&Truth { n0: 0.0, ..*t }, &mut rng);
+        let laws = estimate_laws(&f, false, &mut Vec::new());
+        let iv = bootstrap(&f, &laws, options(seed));
+        tally(1, iv.collapse_a, 1.0);
+        tally(2, iv.collapse_b, 1.0);
+    }
+    let names = [
+        "C",
+        "collapse amplitude",
+        "collapse exponent",
+        "a of a/(n + n₀)",
+    ];
+    std::array::from_fn(|k| (names[k], counts[k].0, counts[k].1))
+}
+
+/// The designs and noise of the committed campaigns (issue 32, item 3): X_n's relative spread
+/// over trajectories about 0.6 at the median n, A[D_(n+1) − D_n]'s about 0.8 (A ≈ 330), and the
+/// decisive campaign's at 4000 disks (12 trajectories, n ≤ 10, both spreads about 0.2).
+fn data_design(trajectories: usize, cycles: u32, x_rel_sd: f64, add_sd: f64) -> Truth {
+    let median_n = f64::from(cycles + 1) / 2.0;
+    let x_mid = 1.0 / (TRUTH.c * (median_n + TRUTH.n0));
+    Truth {
+        trajectories,
+        cycles,
+        phi_noise: x_rel_sd * x_mid / std::f64::consts::SQRT_2,
+        d_noise: add_sd / (TRUTH.c * TRUTH.phi_star[0] * std::f64::consts::SQRT_2),
+        ..TRUTH
+    }
+}
+
+/// Coverage at the data's designs on one seed base: every interval within 85% to 100% of
+/// seeds (the binomial spread at 200 seeds is 2.1%, so 85% is 2.4 spreads under nominal).
+/// Measured (200 seeds each, bases 1000 and 5000): the reproduction's design C 89.0/87.0%,
+/// collapse amplitude 93.0/91.5%, exponent 86.0/87.0%, finite-n a 90.5/96.5%; the convergence
+/// campaign's C 99.5/99.5% (it overcovers: with noisy X_n the resamples' recursion fits spread
+/// wider than the estimate does), amplitude 93.0/88.5%, exponent 91.5/86.0%, a 93.0/90.0%; the
+/// decisive campaign's C 95.0/94.0%, amplitude 89.0/88.5%, exponent 88.5/89.0%, a 93.0/86.0%.
+fn assert_coverage_at_the_datas_designs(base: u64) {
+    for (name, t) in [
+        (
+            "reproduction: 4 trajectories, n ≤ 5",
+            data_design(4, 4, 0.6, 0.8),
+        ),
+        (
+            "convergence: 6 trajectories, n ≤ 10",
+            data_design(6, 9, 0.6, 0.8),
+        ),
+        (
+            "paper-mu0.1: 12 trajectories, n ≤ 10",
+            data_design(12, 9, 0.2, 0.2),
+        ),
+    ] {
+        for (what, k, of) in coverage(&t, 200, base) {
+            let share = k as f64 / of as f64;
+            eprintln!(
+                "{name}, base {base}: {what} covered in {:.1}%",
+                100.0 * share
+            );
+            assert!(
+                share >= 0.85,
+                "{name}, base {base}: the 90% interval of {what} covered the truth in {:.1}% of seeds",
+                100.0 * share
+            );
+        }
+    }
+}
+
+#[test]
+fn intervals_cover_at_the_datas_design_and_noise_on_seed_base_1000() {
+    assert_coverage_at_the_datas_designs(1000);
+}
+
+#[test]
+fn intervals_cover_at_the_datas_design_and_noise_on_seed_base_5000() {
+    assert_coverage_at_the_datas_designs(5000);
+}
