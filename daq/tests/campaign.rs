@@ -524,3 +524,61 @@ fn pruned_snapshots_leave_a_finished_campaign_of_logs_that_a_rerun_keeps_and_a_l
         other_log_time
     );
 }
+
+/// A campaign whose scene or protocol changed since its folder was begun is refused, naming the
+/// file and the first changed line (issue 35: a changed seed and damping had been run into a
+/// finished folder, "done in 0.0 s", every log the old run's); more realizations are welcome.
+#[test]
+fn a_campaign_folder_refuses_a_changed_scene_or_protocol_and_takes_more_realizations() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.toml");
+    let protocol = dir.path().join("protocol.toml");
+    let scene_text = std::fs::read_to_string(data("dem-rig-small.toml")).unwrap();
+    let protocol_text = std::fs::read_to_string(data("short-protocol.toml")).unwrap();
+    std::fs::write(&scene, &scene_text).unwrap();
+    std::fs::write(&protocol, &protocol_text).unwrap();
+    let file = dir.path().join("c.toml");
+    let write_campaign = |realizations: u32| {
+        std::fs::write(
+            &file,
+            format!(
+                "scene = \"scene.toml\"\nprotocol = \"protocol.toml\"\n\
+                 realizations = {realizations}\n[axes]\nn = [1]\n"
+            ),
+        )
+        .unwrap();
+        Campaign::load(&file).unwrap()
+    };
+    let out = Layout::new(&dir.path().join("out"));
+    run_all(&write_campaign(1), &out, 1, &|_| ()).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("out/inputs/scene.toml")).unwrap(),
+        scene_text
+    );
+
+    let changed = scene_text.replacen("seed = ", "seed = 1", 1);
+    assert_ne!(changed, scene_text);
+    std::fs::write(&scene, &changed).unwrap();
+    let e = run_all(&write_campaign(1), &out, 1, &|_| ()).unwrap_err();
+    let text = e.to_string();
+    assert!(e.is_bad_input(), "{e:?}");
+    assert!(
+        text.contains("scene.toml") && text.contains("line ") && text.contains("new --out folder"),
+        "{text}"
+    );
+    std::fs::write(&scene, &scene_text).unwrap();
+
+    std::fs::write(
+        &protocol,
+        protocol_text.replacen("cycles", "# a note\ncycles", 1),
+    )
+    .unwrap();
+    let e = run_all(&write_campaign(1), &out, 1, &|_| ()).unwrap_err();
+    assert!(e.to_string().contains("protocol.toml"), "{e}");
+    std::fs::write(&protocol, &protocol_text).unwrap();
+
+    // Two realizations: the first is found done, the second runs.
+    let c = write_campaign(2);
+    run_all(&c, &out, 1, &|_| ()).unwrap();
+    assert!(c.measurements.iter().all(|m| out.run_log(m).is_file()));
+}

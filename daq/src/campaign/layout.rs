@@ -9,6 +9,7 @@
 //! DIR/snapshots/<trajectory>-c<k>.snap   the state after k cycles (k = 0: after the preparation)
 //! DIR/runs/<measurement>.mcap            one log per shear measurement (+ .json: its summary)
 //! DIR/slurm/                             job-array scripts (--slurm)
+//! DIR/inputs/scene.toml, protocol.toml   the texts its tasks were begun with (see check_inputs)
 //! DIR/.lock                              held while a process works here (who: inside)
 //! ```
 
@@ -118,6 +119,51 @@ impl Layout {
         Ok(())
     }
 
+    /// Refuse to run `c` into a folder begun with another scene or protocol: its logs would be
+    /// labelled with the new texts while their runs followed the old (issue 35). The texts a
+    /// folder's tasks were begun with are kept in `DIR/inputs/`, written by the first run (and
+    /// by the first run of this check in a folder begun before it). Realizations and axis
+    /// values may be added: they make new tasks, named by their parameters.
+    pub fn check_inputs(&self, c: &Campaign) -> Result<()> {
+        let dir = self.dir.join("inputs");
+        std::fs::create_dir_all(&dir).map_err(|source| DaqError::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
+        for (name, file, text) in [
+            ("scene.toml", &c.scene_file, &c.scene_text),
+            ("protocol.toml", &c.protocol_file, &c.protocol_text),
+        ] {
+            let kept = dir.join(name);
+            match std::fs::read_to_string(&kept) {
+                Ok(then) if then == *text => {}
+                Ok(then) => {
+                    let (line, now_line, then_line) = first_difference(text, &then);
+                    return Err(DaqError::Refused {
+                        path: file.display().to_string(),
+                        message: format!(
+                            "differs from {} that this campaign folder's runs were made with \
+                             (line {line}: {now_line:?} now, {then_line:?} then); its logs would \
+                             be mislabelled: run the changed campaign into a new --out folder, \
+                             or restore the file",
+                            kept.display()
+                        ),
+                    });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                    write_atomically(&kept, text.as_bytes())?;
+                }
+                Err(source) => {
+                    return Err(DaqError::Io {
+                        path: kept.display().to_string(),
+                        source,
+                    })
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The manifest.
     pub fn manifest(&self) -> PathBuf {
         self.dir.join("manifest.json")
@@ -200,5 +246,18 @@ impl Layout {
     pub(crate) fn measurement_done(&self, m: &Measurement) -> bool {
         let log = self.run_log(m);
         log.is_file() && Layout::summary(&log).is_file()
+    }
+}
+
+/// The first line where `now` and `then` differ: its number (from 1) and both lines.
+fn first_difference(now: &str, then: &str) -> (usize, String, String) {
+    let show = |l: Option<&str>| l.unwrap_or("(end of file)").to_string();
+    let (mut a, mut b) = (now.lines(), then.lines());
+    let mut line = 1;
+    loop {
+        match (a.next(), b.next()) {
+            (Some(x), Some(y)) if x == y => line += 1,
+            (x, y) => return (line, show(x), show(y)),
+        }
     }
 }

@@ -78,6 +78,8 @@ pub struct Campaign {
     pub protocol_file: PathBuf,
     /// The protocol as written (validated).
     pub protocol: Protocol,
+    /// Its text.
+    pub protocol_text: String,
     /// Training tasks.
     pub trajectories: Vec<Trajectory>,
     /// Measurement tasks.
@@ -142,6 +144,7 @@ impl Campaign {
             scene_spec,
             protocol_file,
             protocol,
+            protocol_text,
             trajectories: Vec::new(),
             measurements: Vec::new(),
         };

@@ -264,6 +264,7 @@ fn run_task(c: &Campaign, out: &Layout, task: Task) -> Result<Start> {
 pub fn run_one(c: &Campaign, out: &Layout, task: Task) -> Result<Option<Start>> {
     let _lock = out.lock(false)?;
     out.create()?;
+    out.check_inputs(c)?;
     let done = match task {
         Task::Train(k) => c
             .trajectories
@@ -287,6 +288,7 @@ pub fn run_one(c: &Campaign, out: &Layout, task: Task) -> Result<Option<Start>> 
 pub fn collect(c: &Campaign, out: &Layout) -> Result<(Manifest, Vec<Task>)> {
     let _lock = out.lock(true)?;
     out.create()?;
+    out.check_inputs(c)?;
     let manifest = write_manifest(c, out)?;
     let trainings = c
         .trajectories
@@ -321,6 +323,7 @@ pub fn run_all(
 ) -> Result<Manifest> {
     let _lock = out.lock(true)?;
     out.create()?;
+    out.check_inputs(c)?;
     remove_partials(c, out)?;
     let total = c.trajectories.len() + c.measurements.len();
     let mut ready = VecDeque::new();

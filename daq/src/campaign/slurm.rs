@@ -86,6 +86,7 @@ pub fn write_scripts(
         source,
     })?;
     out.create()?;
+    out.check_inputs(c)?;
     let command = |task: &str| {
         format!(
             "exec {} campaign {} --out {} --task {task}\n",
