@@ -43,6 +43,29 @@ fn pile(effects: &str, threads: usize) -> String {
 
 #[test]
 fn the_lanes_and_the_scalar_loop_give_the_same_run_bit_for_bit() {
+    // Every variant runs on every CPU; say which ran as itself here (visible with --nocapture).
+    #[cfg(target_arch = "x86_64")]
+    {
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        let avx512 = std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq");
+        eprintln!(
+            "kernels on this CPU: Lanes on {} lanes, Lanes4 on {}, Avx512 {}",
+            if avx512 {
+                8
+            } else if avx2 {
+                4
+            } else {
+                2
+            },
+            if avx2 { "4 lanes" } else { "SSE2's 2" },
+            if avx512 {
+                "written out"
+            } else {
+                "SKIPPED as itself (no AVX-512: it runs as Lanes)"
+            }
+        );
+    }
     for effects in [
         "friction with rotation",
         "friction without rotation",

@@ -441,6 +441,13 @@ mod tests {
     #[test]
     fn the_written_out_loop_equals_the_compilers_bit_for_bit() {
         if V4::try_new().is_none() {
+            // Not a pass: nothing was compared (cargo test shows this with --nocapture; the
+            // kernels' bit-identity test in sim/tests/kernels.rs then runs this variant as the
+            // compiler's lanes).
+            eprintln!(
+                "SKIPPED: this CPU lacks AVX-512 F/DQ (pulp's x86-v4): the written-out loop was \
+                 not compared"
+            );
             return;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(11);
