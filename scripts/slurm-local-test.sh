@@ -14,9 +14,10 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 campaign="${1:-$root/tests/data/campaign-small/campaign.toml}"
 scratch="${2:-/tmp/shearcell-slurm}"
 sudo=""; [ "$(id -u)" = 0 ] || sudo=sudo
-if ! command -v slurmctld > /dev/null || ! command -v munged > /dev/null; then
-  echo "== apt-get install slurm-wlm munge"
-  $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq slurm-wlm munge > /dev/null
+if ! command -v slurmctld > /dev/null || ! command -v munged > /dev/null || ! command -v pgrep > /dev/null; then
+  echo "== apt-get install slurm-wlm munge procps"
+  $sudo apt-get update -qq
+  $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq slurm-wlm munge procps > /dev/null
 fi
 # SHEARCELL_BIN: a binary already built (CI passes the test build's); default: a release build.
 bin="${SHEARCELL_BIN:-}"
@@ -65,7 +66,12 @@ trap cleanup EXIT
 if ! pgrep -x munged > /dev/null; then
   [ -f /etc/munge/munge.key ] || $sudo mungekey --create > /dev/null
   $sudo mkdir -p /run/munge && $sudo chown munge: /run/munge 2> /dev/null || true
-  $sudo -u munge munged 2> /dev/null || $sudo munged --force
+  # munged runs as its own user; as root that is runuser's job (sudo may not be installed).
+  if [ -z "$sudo" ]; then
+    runuser -u munge -- munged 2> /dev/null || munged --force
+  else
+    sudo -u munge munged 2> /dev/null || sudo munged --force
+  fi
   started+=("$(pgrep -xn munged)")
 fi
 $sudo env SLURM_CONF="$conf" slurmctld
@@ -99,7 +105,8 @@ grep -q '^#SBATCH --time=' "$scratch/cluster/slurm/train.sbatch" && grep -q '^#S
 }
 bash "$scratch/cluster/slurm/submit.sh"
 wait_for_queue
-failed=$(sacct -n -X -o State 2> /dev/null | grep -vc COMPLETED || true)
+# No accounting storage is configured (sacct would answer nothing): the manifest below, which
+# the collect job writes, is what says every task finished.
 echo "== jobs done ($(ls "$scratch/cluster/slurm/logs" | wc -l) job logs)"
 python3 - "$scratch/local/manifest.json" "$scratch/cluster/manifest.json" <<'PY'
 import json, sys
@@ -112,13 +119,16 @@ def results(path):
             s.pop("wall_time_s", None)
             out[t["id"]] = json.dumps(s, sort_keys=True)
     return out
+for path in sys.argv[1:]:
+    m = json.load(open(path))
+    unfinished = [t["id"] for kind in ("trajectories", "measurements") for t in m[kind] if t["summary"] is None]
+    assert not unfinished, f"{path}: not finished: {unfinished}"
 local, cluster = results(sys.argv[1]), results(sys.argv[2])
 assert local.keys() == cluster.keys(), (sorted(local), sorted(cluster))
 diff = [k for k in local if local[k] != cluster[k]]
 assert not diff, f"results differ: {diff}"
 print(f"== {len(local)} tasks run as Slurm job arrays: every result equals the local run's")
 PY
-[ "$failed" = 0 ] || { echo "$failed Slurm jobs did not complete"; sacct -X; exit 1; }
 
 echo "== one training fails: the other trajectory's measurements still run"
 # The first trajectory's training log cannot be created (a folder is in its way), so its task
@@ -135,7 +145,7 @@ ran=$(ls "$broken/runs" 2> /dev/null | grep '\.mcap$' | grep -vc "^$first-" || t
 blocked=$(ls "$broken/runs" 2> /dev/null | grep -c "^$first-" || true)
 [ "$ran" = "$healthy" ] && [ "$blocked" = 0 ] || {
   echo "expected the $healthy measurements of the healthy training and none of $first; got $ran and $blocked"
-  sacct -X; exit 1
+  tail -n 20 "$scratch"/log/*.log; exit 1
 }
 echo "== $first failed; the other trajectory's $ran measurements ran, $first's none"
 
@@ -189,6 +199,10 @@ def results(path):
     m = json.load(open(path))
     return {t["id"]: json.dumps({k: v for k, v in t["summary"].items() if k != "wall_time_s"}, sort_keys=True)
             for kind in ("trajectories", "measurements") for t in m[kind]}
+for path in sys.argv[1:]:
+    m = json.load(open(path))
+    unfinished = [t["id"] for kind in ("trajectories", "measurements") for t in m[kind] if t["summary"] is None]
+    assert not unfinished, f"{path}: not finished: {unfinished}"
 local, cluster = results(sys.argv[1]), results(sys.argv[2])
 assert local == cluster, (local, cluster)
 print(f"== the cancelled training resumed after cycle 1; its {len(local) - 1} measurements ran; every result equals the local run's")
