@@ -1,7 +1,8 @@
 //! Hostile input files, seeded and bounded in time: every committed scene, protocol, rig.toml
 //! and campaign is mutated (a number made NaN, ±inf, 0, negative, huge or tiny; a field dropped
 //! or duplicated; a value's type swapped) and given to `shearcell check` under a 1 GiB
-//! address-space limit. Each must end in exit 2 with a message naming the file and the field, or
+//! address-space limit. Each must end in exit 2 with a message naming the file and the field
+//! mutated (or the table holding it), or
 //! in a successful check whose printed bounds are within the run limits — never a panic (101),
 //! an abort or a kill (an allocation beyond the limit aborts), never a hang.
 //!
@@ -41,6 +42,8 @@ fn committed_inputs() -> Vec<PathBuf> {
         "study",
         "campaigns/paper",
         "campaigns/reproduction",
+        "campaigns/convergence",
+        "campaigns/paper-mu0.1",
         "tests/data/campaign-small",
     ] {
         for entry in std::fs::read_dir(workspace(dir)).unwrap() {
@@ -102,8 +105,9 @@ fn at<'a>(value: &'a mut toml::Value, path: &[String]) -> Option<&'a mut toml::V
     })
 }
 
-/// One mutation of `text`, and what it did (for the failure message).
-fn mutate(text: &str, rng: &mut ChaCha8Rng) -> (String, String) {
+/// One mutation of `text`, what it did (for the failure message), and the keys of the field it
+/// touched (outermost first; empty for a doubled line).
+fn mutate(text: &str, rng: &mut ChaCha8Rng) -> (String, String, Vec<String>) {
     let mut doc: toml::Value = toml::Value::Table(text.parse().unwrap());
     let mut paths = Vec::new();
     leaves(&doc, &mut Vec::new(), &mut paths);
@@ -115,7 +119,11 @@ fn mutate(text: &str, rng: &mut ChaCha8Rng) -> (String, String) {
         let k = rng.gen_range(0..lines.len());
         let mut out: Vec<&str> = lines.clone();
         out.insert(k, lines[k]);
-        return (out.join("\n"), format!("line {} doubled", k + 1));
+        return (
+            out.join("\n"),
+            format!("line {} doubled", k + 1),
+            Vec::new(),
+        );
     }
     let numbers = [
         f64::NAN,
@@ -171,7 +179,11 @@ fn mutate(text: &str, rng: &mut ChaCha8Rng) -> (String, String) {
             description = format!("{} = {x:e}", path.join("."));
         }
     }
-    (toml::to_string(&doc).unwrap(), description)
+    let keys = path
+        .into_iter()
+        .filter(|k| k.parse::<usize>().is_err())
+        .collect();
+    (toml::to_string(&doc).unwrap(), description, keys)
 }
 
 /// Copy the folders the inputs live in (campaigns read their scene and protocol beside them).
@@ -198,12 +210,13 @@ fn mutated_inputs_are_refused_precisely_or_bounded() {
     copy_tree(&root);
     let mut rng = ChaCha8Rng::seed_from_u64(15);
     let (mut refused, mut passed, mut ran) = (0, 0, 0);
+    let mut unnamed: Vec<String> = Vec::new();
     for file in committed_inputs() {
         let path = root.join(&file);
         let original = std::fs::read_to_string(&path).unwrap();
         let name = path.to_str().unwrap().to_string();
         for _ in 0..VARIANTS_PER_FILE {
-            let (mutated, what) = mutate(&original, &mut rng);
+            let (mutated, what, keys) = mutate(&original, &mut rng);
             std::fs::write(&path, &mutated).unwrap();
             let out = limited(&["check", &name]);
             let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
@@ -223,6 +236,10 @@ fn mutated_inputs_are_refused_precisely_or_bounded() {
                             || after_file.contains("expected"),
                         "no field named: {context}"
                     );
+                    // The field named is the one mutated, or the table holding it.
+                    if !keys.is_empty() && !keys.iter().any(|k| message.contains(k.as_str())) {
+                        unnamed.push(context.clone());
+                    }
                 }
                 Some(0) => {
                     passed += 1;
@@ -252,6 +269,12 @@ fn mutated_inputs_are_refused_precisely_or_bounded() {
         std::fs::write(&path, &original).unwrap();
     }
     eprintln!("{refused} refused, {passed} passed the check, {ran} of those run");
+    assert!(
+        unnamed.is_empty(),
+        "{} refusals do not name the mutated field:\n{}",
+        unnamed.len(),
+        unnamed.join("\n---\n")
+    );
     assert!(
         refused > 100 && passed > 10,
         "{refused} refused, {passed} passed"

@@ -101,6 +101,49 @@ fn entries(pairs: &[(&str, &str)]) -> BTreeMap<String, String> {
 }
 
 /// 2000 messages on four topics in 16 KiB chunks, metadata before, between and after them.
+/// The four messages written at step `k`, in order.
+fn written_at(k: u32) -> (StagePosition, Pressure, DisplacementBatch, SimDiagnostics) {
+    let t_s = f64::from(k) / 100.0;
+    (
+        StagePosition {
+            t_s,
+            position_m: 0.3 + 1e-6 * f64::from(k),
+        },
+        Pressure {
+            t_s,
+            pressure_n_per_m: 5.0 * f64::from(k),
+        },
+        DisplacementBatch {
+            t_s,
+            sample_rate_hz: 10_000.0,
+            displacement_m: (0..20).map(|s| f64::from(s * k % 97) * 1e-8).collect(),
+        },
+        SimDiagnostics {
+            t_s,
+            kinetic_energy_j: 1e-3 / f64::from(k + 1),
+            contacts: 700 + u64::from(k),
+            coordination: 3.5,
+            max_overlap_m: 1e-5,
+            packing_fraction: 0.81,
+            dt_s: 6e-6,
+        },
+    )
+}
+
+/// Every message of the log `write_log` writes, as (topic, JSON value), in order.
+fn written_messages() -> Vec<(String, serde_json::Value)> {
+    use shearcell_format::Topic;
+    fn one<T: Topic + serde::Serialize>(m: &T) -> (String, serde_json::Value) {
+        (T::TOPIC.to_string(), serde_json::to_value(m).unwrap())
+    }
+    (0..500u32)
+        .flat_map(|k| {
+            let (a, b, c, d) = written_at(k);
+            [one(&a), one(&b), one(&c), one(&d)]
+        })
+        .collect()
+}
+
 fn write_log(path: &Path) -> shearcell_daq::log::writer::LogSummary {
     let options = LogOptions {
         start_unix_nanos: 1_700_000_000_000_000_000,
@@ -120,33 +163,11 @@ fn write_log(path: &Path) -> shearcell_daq::log::writer::LogSummary {
     w.write_metadata("sample", &entries(&[("grains", "1000"), ("d_m", "0.004")]))
         .unwrap();
     for k in 0..500u32 {
-        let t_s = f64::from(k) / 100.0;
-        w.log(&StagePosition {
-            t_s,
-            position_m: 0.3 + 1e-6 * f64::from(k),
-        })
-        .unwrap();
-        w.log(&Pressure {
-            t_s,
-            pressure_n_per_m: 5.0 * f64::from(k),
-        })
-        .unwrap();
-        w.log(&DisplacementBatch {
-            t_s,
-            sample_rate_hz: 10_000.0,
-            displacement_m: (0..20).map(|s| f64::from(s * k % 97) * 1e-8).collect(),
-        })
-        .unwrap();
-        w.log(&SimDiagnostics {
-            t_s,
-            kinetic_energy_j: 1e-3 / f64::from(k + 1),
-            contacts: 700 + u64::from(k),
-            coordination: 3.5,
-            max_overlap_m: 1e-5,
-            packing_fraction: 0.81,
-            dt_s: 6e-6,
-        })
-        .unwrap();
+        let (stage, pressure, batch, diagnostics) = written_at(k);
+        w.log(&stage).unwrap();
+        w.log(&pressure).unwrap();
+        w.log(&batch).unwrap();
+        w.log(&diagnostics).unwrap();
         if k == 250 {
             w.write_metadata("note", &entries(&[("text", "half way")]))
                 .unwrap();
@@ -243,6 +264,16 @@ fn truncated_and_flipped_logs_never_panic_stay_bounded_and_recover_at_least_what
     let original = read_log(&good_path).unwrap();
     assert!(original.truncated.is_none());
     assert_eq!(original.messages.len(), written);
+    // What is read is what was written, topic and content, in order: the reference every
+    // variant's recovery is compared with below.
+    let expected = written_messages();
+    assert_eq!(expected.len(), written);
+    for (k, (m, (topic, value))) in original.messages.iter().zip(&expected).enumerate() {
+        assert_eq!(&m.topic, topic, "message {k}");
+        let read: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        assert_eq!(&read, value, "message {k} on {topic}");
+    }
+    let payload: usize = original.messages.iter().map(|m| m.data.len()).sum();
 
     let mut variants: Vec<(String, Vec<u8>)> = Vec::new();
     let stride = good.len() / 60;
@@ -293,6 +324,13 @@ fn truncated_and_flipped_logs_never_panic_stay_bounded_and_recover_at_least_what
         );
         let (read, allocated) = peak(|| read_log(path));
         worst_read = worst_read.max(allocated);
+        // Reading whole holds every message: at most about three times the good log's payload
+        // (the messages, their topics and the decompressed chunk in hand) plus the buffers,
+        // whatever a flipped length claims.
+        assert!(
+            allocated <= 3 * payload + (72 << 20),
+            "{name}: read_log allocated {allocated} bytes for a log of {payload} payload bytes"
+        );
         let read = match read {
             Ok(log) => log.messages.len(),
             Err(e) => {

@@ -97,12 +97,36 @@ fn high_speed_impacts_run_or_are_refused_beyond_the_hertz_range() {
 fn near_zero_overlaps_give_finite_forces() {
     let extra =
         "[[effect]]\nkind = \"friction\"\ncoefficient = 0.5\n[[effect]]\nkind = \"rotation\"";
-    // Overlap at round-off: 1e-15 d.
-    let w = common::world(&pair(9.0 + 1.0 - 1e-15, 0.0, extra));
+    // Overlap at round-off, 1e-15 d, at rest, stepped: the force is finite, repulsive, at most
+    // the Hertz force at that overlap (√(Δ R_eff) k_n Δ ≈ 3e-18 m g with k_n = 2e5: the bound
+    // 1e-12 leaves six decades for the damping term and round-off), equal and opposite (the
+    // velocities stay opposite to round-off), and head-on, so no spin arises.
+    let mut w = common::world(&pair(9.0 + 1.0 - 1e-15, 0.0, extra));
+    w.run_steps(10).unwrap();
     assert_finite(&w);
+    let p = &w.state().particles;
+    assert!(p.fx[0] <= 0.0 && p.fx[1] >= 0.0, "repulsive: {:?}", p.fx);
+    assert!(p.fx[0].abs() < 1e-12, "{:?}", p.fx);
+    assert!((p.vx[0] + p.vx[1]).abs() <= 1e-25, "{:?}", p.vx);
+    assert!(p.omega.iter().all(|&w| w == 0.0), "{:?}", p.omega);
+    // Touching exactly and approaching at 1e-9: the contact forms from zero overlap. Stepped
+    // through the collision, nothing becomes non-finite and no energy is created (the damped
+    // contact can only remove it).
     let mut w = common::world(&pair(10.0, 1e-9, extra));
-    w.run_for(0.5).unwrap();
-    assert_finite(&w);
+    let e0 = w.observe().kinetic_energy;
+    for _ in 0..50 {
+        w.run_for(0.01).unwrap();
+        assert_finite(&w);
+        assert!(
+            w.observe().kinetic_energy <= e0 * (1.0 + 1e-9),
+            "t = {}: energy created",
+            w.time()
+        );
+    }
+    assert!(
+        w.observe().contacts == 1 || w.state().particles.vx[0] < 0.0,
+        "the disks met: in contact, or bounced apart"
+    );
 }
 
 #[test]

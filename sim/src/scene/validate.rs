@@ -107,6 +107,21 @@ pub(crate) fn check_sizes(c: &Checker<'_>, spec: &SceneSpec, plan: &Plan) -> Res
             Some((format!("effect[{k}].row"), row, length))
         })
         .collect();
+    for (field, row, _) in &wall_rows {
+        // As for a disk: a wall particle wider than the cell leaves no room for anything.
+        if !limits::at_most(row.diameter_max, width.min(height)) {
+            return Err(c.err(
+                format!("{field}.diameter_max"),
+                format!(
+                    "{} d: a wall particle wider than the {} × {} cell; expected at most {}",
+                    number(row.diameter_max),
+                    number(width),
+                    number(height),
+                    number(width.min(height))
+                ),
+            ));
+        }
+    }
     let max = limits::MAX_PARTICLES as f64;
     let mut particles = 0.0;
     for (field, row, length) in &wall_rows {
