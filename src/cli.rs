@@ -151,6 +151,9 @@ pub(crate) enum Command {
         /// protocol's), e.g. 6.4,22.4.
         #[arg(long, value_name = "T0,T1", value_parser = parse_window)]
         window: Option<[f64; 2]>,
+        /// Replace an earlier analysis in DIR (its results.json and tables).
+        #[arg(long)]
+        force: bool,
     },
     /// Play a recorded log (or one still being written) through the terminal dashboard.
     Replay {

@@ -29,8 +29,13 @@ macro_rules! say {
     };
 }
 
+/// Set when standard output failed other than by its reader leaving (a full disk): the command
+/// then exits 1 once its files are written, since results it was to print were lost.
+static STDOUT_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 /// Write one line of results to standard output (see [`say!`]); other write errors are
-/// reported once on standard error.
+/// reported once on standard error. A reader that stopped reading (`| head`) is not an error;
+/// any other failure makes the exit status 1 ([`STDOUT_FAILED`]).
 fn print_line(line: std::fmt::Arguments<'_>) {
     use std::sync::atomic::{AtomicBool, Ordering};
     static GONE: AtomicBool = AtomicBool::new(false);
@@ -41,6 +46,7 @@ fn print_line(line: std::fmt::Arguments<'_>) {
     if let Err(e) = out.write_fmt(line).and_then(|()| out.write_all(b"\n")) {
         GONE.store(true, Ordering::Relaxed);
         if e.kind() != std::io::ErrorKind::BrokenPipe {
+            STDOUT_FAILED.store(true, Ordering::Relaxed);
             eprintln!("warning: standard output: {e}; the rest of the results are not printed");
         }
     }
@@ -94,6 +100,10 @@ impl From<anyhow::Error> for Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli.command) {
+        Ok(()) if STDOUT_FAILED.load(std::sync::atomic::Ordering::Relaxed) => {
+            eprintln!("error: standard output could not be written: results were lost");
+            ExitCode::from(1)
+        }
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
             eprintln!("error: {:#}", f.error);
@@ -177,7 +187,8 @@ fn run(command: Command) -> Result<(), Failure> {
             out,
             json,
             window,
-        } => analyze(&runs, &out, json, window).map(|_| ()),
+            force,
+        } => analyze(&runs, &out, json, window, force).map(|_| ()),
         Command::Replay { file, speed } => replay(&file, speed),
         Command::Recover {
             broken,
@@ -462,9 +473,9 @@ fn study_convergence(
     };
     let report = shearcell_study::convergence::run(campaigns, out, options)
         .map_err(|e| anyhow::Error::from(e).context("study convergence"))?;
-    print!(
+    say!(
         "{}",
-        shearcell_study::convergence::markdown(&report.convergence, campaigns)
+        shearcell_study::convergence::markdown(&report.convergence, campaigns).trim_end()
     );
     for f in &report.files {
         eprintln!("wrote {}", f.display());
@@ -628,8 +639,12 @@ fn demo(out: &Path, jobs: Option<usize>) -> anyhow::Result<()> {
         manifest.trajectories.len() + manifest.measurements.len()
     );
     let analysis_dir = out.join("analysis");
-    let analysis = analyze(&runs, &analysis_dir, false, None)?;
-    print!("\n{}", shearcell_analysis::report::laws_summary(&analysis));
+    // The demo's own analysis folder: replaced on every rerun, as its summary is.
+    let analysis = analyze(&runs, &analysis_dir, false, None, true)?;
+    say!(
+        "\n{}",
+        shearcell_analysis::report::laws_summary(&analysis).trim_end()
+    );
     say!(
         "  figures: {}, {}",
         analysis_dir.join("x_n.png").display(),
@@ -646,7 +661,11 @@ fn analyze(
     out: &Path,
     json: bool,
     window: Option<[f64; 2]>,
+    force: bool,
 ) -> anyhow::Result<shearcell_analysis::Analysis> {
+    // An earlier analysis in `out` is replaced only with --force, as any output.
+    let inputs: Vec<&Path> = paths.iter().map(PathBuf::as_path).collect();
+    shearcell_daq::output::check_output(&out.join("results.json"), &inputs, force)?;
     let shearcell_analysis::Analyzed {
         analysis,
         runs,
@@ -669,7 +688,10 @@ fn analyze(
     if json {
         say!("{}", serde_json::to_string_pretty(&analysis)?);
     } else {
-        print!("{}", shearcell_analysis::report::table(&analysis));
+        say!(
+            "{}",
+            shearcell_analysis::report::table(&analysis).trim_end()
+        );
     }
     // The numbers are written even when the plots cannot be: report that last.
     let plot_error = match plots {

@@ -280,6 +280,71 @@ fn a_reader_that_stopped_reading_is_not_an_error() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// A full disk on standard output loses results: `analyze > /dev/full` exits 1 without a panic
+/// (it had exited 0 with --json and panicked without), its files still written; an earlier
+/// analysis is replaced only with --force (issue 35).
+#[test]
+fn a_full_standard_output_exits_1_and_still_writes_the_files() {
+    let full = std::path::Path::new("/dev/full");
+    if !full.exists() {
+        eprintln!("skipping: no /dev/full");
+        return;
+    }
+    let dir = scratch("full-stdout");
+    let log = dir.join("run.mcap");
+    let run = common::run_protocol(
+        &common::workspace("scenes/analytic-rig.toml"),
+        &common::workspace("tests/data/short-protocol.toml"),
+        &log,
+    );
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    for json in [false, true] {
+        let out_dir = dir.join(format!("analysis-{json}"));
+        let mut args = vec![
+            "analyze",
+            log.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ];
+        if json {
+            args.push("--json");
+        }
+        let out = bin()
+            .args(&args)
+            .stdout(std::fs::OpenOptions::new().write(true).open(full).unwrap())
+            .output()
+            .unwrap();
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "--json {json}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(stderr.contains("No space left"), "{stderr}");
+        assert!(out_dir.join("results.json").is_file());
+    }
+    // An earlier analysis is replaced only with --force (issue 35).
+    let earlier = dir.join("analysis-false");
+    let again = shearcell(&[
+        "analyze",
+        log.to_str().unwrap(),
+        "--out",
+        earlier.to_str().unwrap(),
+    ]);
+    assert_eq!(again.status.code(), Some(2), "{}", text(&again.stderr));
+    assert!(
+        text(&again.stderr).contains("give --force"),
+        "{}",
+        text(&again.stderr)
+    );
+    let forced = shearcell(&[
+        "analyze",
+        log.to_str().unwrap(),
+        "--out",
+        earlier.to_str().unwrap(),
+        "--force",
+    ]);
+    assert!(forced.status.success(), "{}", text(&forced.stderr));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 #[test]
 fn bench_campaign_ends_with_its_figure_and_writes_the_cost_file() {
     let dir = scratch("bench-campaign");
@@ -516,6 +581,31 @@ fn recover_writes_nothing_it_cannot_fill_and_never_replaces_a_device() {
             .is_char_device(),
         "the device node was replaced"
     );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// An input that is not a regular file is refused at once (exit 2), naming it: a FIFO without a
+/// writer had blocked `check` forever, and /dev/zero was read to 2 GB (issue 35).
+#[test]
+fn fifos_and_devices_as_inputs_are_refused_at_once() {
+    let dir = scratch("fifo-input");
+    let fifo = dir.join("scene.toml");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+    let mut inputs = vec![std::path::PathBuf::from("/dev/zero")];
+    if made.is_ok_and(|s| s.success()) {
+        inputs.push(fifo);
+    }
+    for input in &inputs {
+        let started = std::time::Instant::now();
+        let out = shearcell(&["check", input.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+        let err = text(&out.stderr);
+        assert!(
+            err.contains(input.to_str().unwrap()) && err.contains("not a file"),
+            "{err}"
+        );
+        assert!(started.elapsed() < std::time::Duration::from_secs(10));
+    }
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -95,7 +95,7 @@ fn value_tag(v: f64) -> String {
 /// and the field.
 pub(crate) fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| DaqError::Io {
+    let text = shearcell_sim::toml_input::read_text(path).map_err(|source| DaqError::Io {
         path: name.clone(),
         source,
     })?;
@@ -112,7 +112,7 @@ impl Campaign {
         let scene_file = base.join(&spec.scene);
         let protocol_file = base.join(&spec.protocol);
         let read = |file: &Path, field: &str| {
-            std::fs::read_to_string(file).map_err(|e| {
+            shearcell_sim::toml_input::read_text(file).map_err(|e| {
                 DaqError::invalid(&name, field, format!("cannot read {}: {e}", file.display()))
             })
         };

@@ -261,7 +261,7 @@ pub fn from_spec(spec: ProtocolSpec, file: &str) -> Result<Protocol> {
 /// Read, parse and validate a protocol file.
 pub fn load(path: &std::path::Path) -> Result<Protocol> {
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| DaqError::Io {
+    let text = shearcell_sim::toml_input::read_text(path).map_err(|source| DaqError::Io {
         path: name.clone(),
         source,
     })?;

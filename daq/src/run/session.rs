@@ -63,7 +63,7 @@ pub struct Session {
 }
 
 fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|source| DaqError::Io {
+    shearcell_sim::toml_input::read_text(path).map_err(|source| DaqError::Io {
         path: path.display().to_string(),
         source,
     })

@@ -213,7 +213,7 @@ impl RigConfig {
     /// Read and check the file at `path`.
     pub fn load(path: &std::path::Path) -> Result<RigConfig> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| DaqError::Io {
+        let text = shearcell_sim::toml_input::read_text(path).map_err(|source| DaqError::Io {
             path: file.clone(),
             source,
         })?;

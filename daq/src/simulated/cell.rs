@@ -79,7 +79,7 @@ impl SimulatedCell {
 /// The text of an input file at `path`; one that cannot be read says so as the engine does
 /// (`FILE: cannot read`).
 pub fn read_input(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|source| {
+    shearcell_sim::toml_input::read_text(path).map_err(|source| {
         DaqError::Scene(shearcell_sim::SimError::Io {
             file: path.to_path_buf(),
             source,

@@ -34,7 +34,7 @@ pub struct Scene {
 impl Scene {
     /// Read, parse and validate a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+        let text = crate::toml_input::read_text(path).map_err(|source| SimError::Io {
             file: path.to_path_buf(),
             source,
         })?;
