@@ -251,3 +251,38 @@ fn dt_at_the_stable_bound_runs_and_beyond_it_is_refused() {
     );
     assert!(err.contains(&format!("{bound:.4e}")), "{err}");
 }
+
+/// Values valid alone that the chosen dt cannot hold are refused by the scene's check, naming
+/// the field (issue 35: `check` had passed them and the run then blew up): a damping rate whose
+/// one step removes more than the velocity, and a piston far lighter than any grain.
+#[test]
+fn damping_and_piston_mass_beyond_what_dt_holds_are_refused_at_the_field() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../campaigns/reproduction/scene.toml"
+    );
+    let scene = std::fs::read_to_string(path).unwrap();
+    assert!(Scene::from_toml(&scene, "ok.toml").is_ok());
+    for (from, to, field) in [
+        ("rate = 0.5", "rate = 1e12", "].rate"),
+        ("rate = 0.5", "rate = 1e300", "].rate"),
+        ("mass = 40.0", "mass = 5e-324", "].mass"),
+        ("mass = 40.0", "mass = 1e-4", "].mass"),
+    ] {
+        let text = scene.replacen(from, to, 1);
+        let err = Scene::from_toml(&text, "bad.toml").unwrap_err().to_string();
+        assert!(
+            err.contains("bad.toml") && err.contains(field) && err.contains("expected"),
+            "{to}: {err}"
+        );
+    }
+    // At the bounds' safe side they run: damping 10 (rate · dt ≈ 2e-3) and a piston of 0.05 m.
+    for text in [
+        scene.replacen("rate = 0.5", "rate = 10.0", 1),
+        scene.replacen("mass = 40.0", "mass = 0.05", 1),
+    ] {
+        let mut w = World::new(&Scene::from_toml(&text, "ok.toml").unwrap()).unwrap();
+        w.run_for(2.0).unwrap();
+        assert_finite(&w);
+    }
+}

@@ -11,6 +11,7 @@ use crate::effects::{EffectSpec, Plan};
 use crate::error::Result;
 use crate::state::BodyMotion;
 use crate::timestep::{self, PairKind, TimestepInfo};
+use crate::toml_input::number;
 
 /// Largest impact overlap accepted, as a fraction of the smaller radius.
 pub const MAX_IMPACT_OVERLAP: f64 = 0.2;
@@ -173,5 +174,63 @@ pub(crate) fn choose(
             ),
         ));
     }
+    check_against_dt(c, spec, grains, info.dt)?;
     Ok(info)
+}
+
+/// What the chosen dt cannot hold, though each value is valid alone: a velocity damping that
+/// removes more than the whole velocity in one explicit step (rate · dt > 1), and a piston so
+/// light that its contacts ring faster than the grains' that dt resolves (below 1/100 of the
+/// lightest grain's mass: the contact frequency goes as 1/√m, and dt = t_c/50 leaves a factor
+/// of about 30 in frequency to the stable bound).
+fn check_against_dt(
+    c: &Checker<'_>,
+    spec: &SceneSpec,
+    grains: &[GrainPlan],
+    dt: f64,
+) -> Result<()> {
+    let lightest = grains
+        .iter()
+        .map(|gp| gp.mass)
+        .fold(f64::INFINITY, f64::min);
+    for (k, e) in spec.effects.iter().enumerate() {
+        match e {
+            EffectSpec::Damping(d) => {
+                let rate = d.rate.max(d.angular_rate.unwrap_or(d.rate));
+                if !limits::at_most(rate * dt, 1.0) {
+                    let field = if d.rate >= rate {
+                        "rate"
+                    } else {
+                        "angular_rate"
+                    };
+                    return Err(c.err(
+                        format!("effect[{k}].{field}"),
+                        format!(
+                            "{} √(g/d) at dt = {dt:.4e} removes {:.3e} of a velocity in one step; the explicit step \
+                             holds rate · dt ≤ 1: expected at most {:.4e}",
+                            number(rate),
+                            rate * dt,
+                            1.0 / dt
+                        ),
+                    ));
+                }
+            }
+            EffectSpec::Piston(p)
+                if lightest.is_finite() && !limits::at_most(0.01 * lightest, p.mass) =>
+            {
+                return Err(c.err(
+                    format!("effect[{k}].mass"),
+                    format!(
+                        "{} m: a piston under 1/100 of the lightest grain's mass ({}) rings faster than \
+                         the step resolves; expected at least {}",
+                        number(p.mass),
+                        number(lightest),
+                        number(0.01 * lightest)
+                    ),
+                ));
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
