@@ -63,9 +63,14 @@ fn hex(digest: &[u8]) -> String {
     })
 }
 
-/// Every TOML file under the scene folders, relative to the workspace, sorted.
+/// Every TOML file under the scene folders, relative to the workspace, sorted; a campaign's
+/// output folder (one with a manifest.json, as campaigns/paper-mu0.1/state) holds no shipped
+/// input and is not walked.
 fn toml_files() -> Vec<String> {
     fn walk(dir: &Path, root: &Path, out: &mut Vec<String>) {
+        if dir.join("manifest.json").is_file() {
+            return;
+        }
         for entry in std::fs::read_dir(dir).unwrap().flatten() {
             let path = entry.path();
             if path.is_dir() {
