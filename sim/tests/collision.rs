@@ -53,7 +53,8 @@ fn collide(v: f64, dt: f64, gamma_n: f64) -> Collision {
             t_end = Some(crossing);
         }
         prev = now;
-        assert!(w.time() < 1.0, "no collision");
+        // The 0.2 d gap closes at v, and the contact lasts well under a time unit.
+        assert!(w.time() < 1.0 + 0.2 / v, "no collision");
     }
     let p = &w.state().particles;
     Collision {
@@ -156,4 +157,43 @@ fn restitution_and_contact_time_converge_as_dt_shrinks() {
     // At 160 steps per contact both are within 0.1% of the finest run.
     assert!(e_err[3] / reference.restitution < 1e-3, "{e_err:?}");
     assert!(t_err[3] / reference.contact_time < 1e-3, "{t_err:?}");
+}
+
+/// The restitution's dependence on impact speed (issue 35, item 8). The damping the model uses
+/// grows with the overlap as √Δ (F_n = √(Δ R_eff)(k_n′ Δ − m_eff γ_n′ v_n)), so e is *not*
+/// independent of the impact speed: scaling the collision onto its own overlap and time leaves a
+/// damping number ∝ v^{1/5}, and to first order in the damping 1 − e = c γ_n′ v^{1/5}
+/// (Kuwabara & Kono 1987; Brilliantov, Spahn, Hertzsch & Pöschel, Phys. Rev. E 53, 5382 (1996);
+/// Schwager & Pöschel, Phys. Rev. E 57, 650 (1998)). Checked on weak damping (1 − e ≈ 5e-4),
+/// where the second-order term is that small against the first: over two decades of speed
+/// (1 − e) follows v^{1/5} to 0.5% (measured: ×1.5833 and ×1.5854 a decade against 1.5849), and
+/// at fixed speed it is linear in γ_n′ to 2%. A speed-independent e would make each ratio 1,
+/// a hundred times the tolerance away.
+#[test]
+fn the_restitution_follows_the_viscoelastic_law_one_fifth_power_of_the_impact_speed() {
+    let loss = |v: f64, gamma: f64| {
+        let dt = hertz_contact_time(v) / 400.0;
+        1.0 - collide(v, dt, gamma).restitution
+    };
+    let gamma = 2.0;
+    let (slow, mid, fast) = (loss(0.01, gamma), loss(0.1, gamma), loss(1.0, gamma));
+    assert!(
+        slow > 0.0 && fast < 0.05,
+        "weak damping: 1 − e = {slow}, {fast}"
+    );
+    for (a, b, what) in [(slow, mid, "0.01 → 0.1"), (mid, fast, "0.1 → 1")] {
+        let ratio = b / a;
+        let law = 10f64.powf(0.2);
+        eprintln!("{what}: 1 − e grew ×{ratio:.4} (law ×{law:.4}); 1 − e = {a:.5} → {b:.5}");
+        assert!(
+            (ratio / law - 1.0).abs() < 0.005,
+            "{what}: (1 − e) grew ×{ratio:.4}, the law says ×{law:.4}"
+        );
+    }
+    let twice = loss(0.1, 2.0 * gamma);
+    assert!(
+        (twice / mid / 2.0 - 1.0).abs() < 0.02,
+        "1 − e at 2 γ: ×{:.4} of 1 − e at γ",
+        twice / mid
+    );
 }

@@ -286,3 +286,90 @@ fn damping_and_piston_mass_beyond_what_dt_holds_are_refused_at_the_field() {
         assert_finite(&w);
     }
 }
+
+/// A gas of 100 disks of two sizes (1 and 1.4) on a lattice, random velocities, in an open cell
+/// (no walls, no gravity): `extra` adds effects and contact constants.
+fn gas(extra: &str, seed: u64) -> String {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut disks = Vec::new();
+    for i in 0..10 {
+        for j in 0..10 {
+            let d = if (i + j) % 2 == 0 { 1.0 } else { 1.4 };
+            disks.push(format!(
+                "{{ x = {}, y = {}, diameter = {d}, vx = {}, vy = {} }}",
+                80.0 + 1.25 * f64::from(i),
+                80.0 + 1.25 * f64::from(j),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0)
+            ));
+        }
+    }
+    format!(
+        "cell = {{ width = 200.0, height = 200.0 }}\n[grains]\nkind = \"list\"\ndisks = [ {} ]\n{extra}",
+        disks.join(", ")
+    )
+}
+
+/// Linear momentum to round-off (issue 35, item 8): every contact force is applied equal and
+/// opposite, so Σ m v stays its initial value through hundreds of frictional, damped
+/// collisions, to 1e-12 of Σ m |v| (round-off of 100 sums over 10⁴ steps).
+#[test]
+fn momentum_is_conserved_to_round_off_through_frictional_damped_collisions() {
+    let extra =
+        "[[effect]]\nkind = \"friction\"\ncoefficient = 0.5\n[[effect]]\nkind = \"rotation\"";
+    let mut w = common::world(&gas(extra, 3));
+    let momentum = |w: &World| {
+        let p = &w.state().particles;
+        let (mut px, mut py, mut scale) = (0.0, 0.0, 0.0);
+        for i in p.grains() {
+            px += p.mass[i] * p.vx[i];
+            py += p.mass[i] * p.vy[i];
+            scale += p.mass[i] * p.vx[i].hypot(p.vy[i]);
+        }
+        (px, py, scale)
+    };
+    let (px0, py0, scale) = momentum(&w);
+    let mut collided = 0;
+    for _ in 0..200 {
+        w.run_for(0.01).unwrap();
+        collided += w.observe().contacts;
+        let (px, py, _) = momentum(&w);
+        assert!(
+            (px - px0).abs() < 1e-12 * scale && (py - py0).abs() < 1e-12 * scale,
+            "t = {}: Σ m v = ({px}, {py}), initially ({px0}, {py0})",
+            w.time()
+        );
+    }
+    assert!(
+        collided > 100,
+        "the gas must collide: {collided} contacts over the samples"
+    );
+}
+
+/// Energy over a long undamped run (issue 35, item 8): the frictionless, undamped gas (γ_n′ = 0)
+/// conserves kinetic plus Hertz elastic energy; velocity Verlet's error per collision is second
+/// order in dt and does not accumulate into a drift. Over 10⁵ steps and every collision of the
+/// expanding gas, the energy once every contact has ended is within 1e-5 of the initial
+/// (measured 7.7e-7 at dt = 2e-4, about t_c/50, and 1.2e-7 at 1e-4), and at dt/2 the error
+/// falls more than 2.5-fold (second order would be 4).
+#[test]
+fn energy_is_conserved_over_a_long_undamped_run_at_second_order() {
+    let error = |dt: f64| {
+        let mut w = common::world(&gas(
+            &format!("[contact]\ngamma_n = 0.0\ngamma_t = 0.0\n[integration]\ndt = {dt}"),
+            5,
+        ));
+        let e0 = common::kinetic_energy(&w);
+        let steps = (20.0 / dt) as u64;
+        w.run_steps(steps).unwrap();
+        // 20 time units: the gas has spread and no contact remains (no elastic energy).
+        assert_eq!(w.observe().contacts, 0);
+        assert_finite(&w);
+        (common::kinetic_energy(&w) - e0).abs() / e0
+    };
+    let (coarse, fine) = (error(2e-4), error(1e-4));
+    eprintln!("energy error over 20 time units: {coarse:.3e} at dt = 2e-4, {fine:.3e} at 1e-4");
+    assert!(coarse < 1e-5, "{coarse}");
+    assert!(fine < coarse / 2.5, "not second order: {coarse} → {fine}");
+}
