@@ -197,3 +197,181 @@ fn the_restitution_follows_the_viscoelastic_law_one_fifth_power_of_the_impact_sp
         twice / mid
     );
 }
+
+/// One two-disk collision against LAMMPS (issue 35, item 8): disk 1 (d = 1, m = 1) at the origin
+/// moving at `v1x` with spin `w1`, disk 2 (`d2`, `m2`) at rest at (`x2`, `y2`), the paper's
+/// stiffnesses, damping γ_n′ = γ_t′ = `gamma`, `steps` steps of `dt`; LAMMPS's final
+/// (v_x, v_y, ω) of both.
+struct LammpsCase {
+    name: &'static str,
+    d2: f64,
+    m2: f64,
+    x2: f64,
+    y2: f64,
+    v1x: f64,
+    w1: f64,
+    mu: f64,
+    gamma: f64,
+    dt: f64,
+    steps: u64,
+    lammps: [[f64; 3]; 2],
+}
+
+/// From `lmp -in sim/tests/data/lammps-collide.in -var gn γ -var gt γ -var d2 … -var steps …
+/// -var out r.txt` (LAMMPS 7 Jan 2022, Debian's `lammps`: `pair_style gran/hertz/history 2e5
+/// 57142.857142857143 γ γ μ 1`, `fix nve/sphere disc`). The damped cases at dt = 4e-7, where
+/// LAMMPS has converged (from 2e-6 its outcomes move by under 2e-7, from 1e-5 by under 1e-6).
+// LAMMPS's outcomes as it printed them (%.17g), not rounded to the nearest f64's shortest form.
+#[allow(clippy::excessive_precision)]
+const LAMMPS_CASES: [LammpsCase; 4] = [
+    LammpsCase {
+        name: "unequal head-on, undamped, frictionless",
+        d2: 1.4,
+        m2: 1.96,
+        x2: 1.25,
+        y2: 0.0,
+        v1x: 1.0,
+        w1: 0.0,
+        mu: 0.0,
+        gamma: 0.0,
+        dt: 1e-5,
+        steps: 15_000,
+        lammps: [
+            [-0.32432432425924251, 0.0, 0.0],
+            [0.67567567564247188, 0.0, 0.0],
+        ],
+    },
+    LammpsCase {
+        name: "unequal head-on, frictionless",
+        d2: 1.4,
+        m2: 1.96,
+        x2: 1.25,
+        y2: 0.0,
+        v1x: 1.0,
+        w1: 0.0,
+        mu: 0.0,
+        gamma: 50.0,
+        dt: 4e-7,
+        steps: 375_000,
+        lammps: [
+            [-0.30915882176916543, 0.0, 0.0],
+            [0.66793817437200431, 0.0, 0.0],
+        ],
+    },
+    LammpsCase {
+        name: "equal, oblique (impact parameter 0.6), μ = 0.5",
+        d2: 1.0,
+        m2: 1.0,
+        x2: 1.0,
+        y2: 0.6,
+        v1x: 1.0,
+        w1: 0.0,
+        mu: 0.5,
+        gamma: 50.0,
+        dt: 4e-7,
+        steps: 750_000,
+        lammps: [
+            [
+                0.2589131698054784,
+                -0.32936786718936134,
+                0.74562691697725547,
+            ],
+            [
+                0.74108683019452004,
+                0.32936786718936134,
+                0.74562691697725547,
+            ],
+        ],
+    },
+    LammpsCase {
+        name: "unequal, oblique, disk 1 spinning at 5, μ = 0.3",
+        d2: 1.4,
+        m2: 1.96,
+        x2: 1.3,
+        y2: 0.5,
+        v1x: 1.0,
+        w1: 5.0,
+        mu: 0.3,
+        gamma: 50.0,
+        dt: 4e-7,
+        steps: 875_000,
+        lammps: [
+            [
+                0.075243361093449534,
+                -0.82302723121864041,
+                3.5770766525500965,
+            ],
+            [
+                0.4718146116870201,
+                0.41991185266257947,
+                -0.51855807122805986,
+            ],
+        ],
+    },
+];
+
+/// Unequal and oblique collisions, with friction and spin, against LAMMPS, which runs the same
+/// model independently (issue 35, item 8: the damped restitution had been checked only against
+/// the code's own finest run). Undamped, the two agree to 2e-12 (tolerance 1e-9). Damped, both
+/// converged in dt (4e-7), they differ by up to 1.9e-5 in a speed or spin of order 1: a
+/// difference of model, not of integration. Head-on it is the end of the contact: as the disks
+/// separate, LAMMPS lets the damping term pull them together (F_n < 0), while the engine holds
+/// F_n ≥ 0 (no cohesion; `contact::law`), so it dissipates 0.07% less (e = 0.977112 against
+/// 0.977097; the engine's value moves by under 1e-7 from dt = 1e-5 to 4e-7); with friction the
+/// two slip rules add theirs (LAMMPS rescales spring plus damping to μ|F_n|). Tolerance 3e-5,
+/// far below what a wrong reduced mass, radius or torque arm would give (1e-2 and more).
+/// Noticed: in the frictional oblique case the engine at dt = 1e-5 is 6.4e-5 from its own
+/// converged outcome where LAMMPS is within 1e-6 of its own, so its stick–slip step has the
+/// larger dt error.
+#[test]
+fn unequal_and_oblique_collisions_agree_with_lammps() {
+    for case in &LAMMPS_CASES {
+        let friction = if case.mu > 0.0 {
+            format!(
+                "[[effect]]\nkind = \"friction\"\ncoefficient = {}\n[[effect]]\nkind = \"rotation\"",
+                case.mu
+            )
+        } else {
+            String::new()
+        };
+        let toml = format!(
+            r#"
+            cell = {{ width = 20.0, height = 20.0 }}
+            [grains]
+            kind = "list"
+            disks = [ {{ x = 8.0, y = 10.0, vx = {}, omega = {} }},
+                      {{ x = {}, y = {}, diameter = {}, mass = {} }} ]
+            {friction}
+            [contact]
+            gamma_n = {gamma}
+            gamma_t = {gamma}
+            [integration]
+            dt = {dt}
+            "#,
+            case.v1x,
+            case.w1,
+            8.0 + case.x2,
+            10.0 + case.y2,
+            case.d2,
+            case.m2,
+            gamma = case.gamma,
+            dt = case.dt
+        );
+        let mut w = common::world(&toml);
+        w.run_steps(case.steps).unwrap();
+        let p = &w.state().particles;
+        let tolerance = if case.gamma == 0.0 { 1e-9 } else { 3e-5 };
+        for (k, lammps) in case.lammps.iter().enumerate() {
+            let omega = p.omega.get(k).copied().unwrap_or(0.0);
+            let ours = [p.vx[k], p.vy[k], omega];
+            for (what, (a, b)) in ["v_x", "v_y", "ω"].iter().zip(ours.iter().zip(lammps)) {
+                assert!(
+                    (a - b).abs() < tolerance,
+                    "{}: disk {}'s {what} = {a}, LAMMPS {b}",
+                    case.name,
+                    k + 1
+                );
+            }
+        }
+    }
+}
