@@ -339,6 +339,67 @@ pub(crate) fn check_initial_overlaps(
         GrainsKind::List => format!("grains.disks[{k}]"),
         GrainsKind::Random => format!("grain {k}"),
     };
+    if spec.grains.kind == GrainsKind::Random {
+        // Random placement is overlap-free by construction.
+        return Ok(InitialOverlap::default());
+    }
+    // Only disks closer than the sum of their radii overlap: a grid of cells 2 R_max wide finds
+    // each grain's candidates among its 3 × 3 cells (an explicit list of 10⁵ disks had taken
+    // 26 s pairwise). Candidates are checked in index order, grains then walls, so the first
+    // refusal is the pairwise loop's (the unit test below compares them).
+    let wall_disks = wall_disks(walls);
+    let grid = Grid::new(grains, &wall_disks, width, periodic);
+    let found = first_overlap(grains, &wall_disks, width, periodic, &|a, p| {
+        grid.near(p, a)
+    });
+    match found.refused {
+        None => Ok(found.largest),
+        Some(Refusal::Grains { a, b, overlap }) => Err(c.err(
+            name(a),
+            format!(
+                "overlaps {} by {overlap:.4} d; at most {:.0}% of the smaller radius is accepted at the start",
+                name(b),
+                100.0 * MAX_INITIAL_OVERLAP
+            ),
+        )),
+        Some(Refusal::Wall { a, wall, overlap }) => {
+            let w = &wall_disks[wall];
+            Err(c.err(
+                name(a),
+                format!(
+                    "overlaps a wall particle at ({:.3}, {:.3}) by {overlap:.4} d",
+                    w.x, w.y
+                ),
+            ))
+        }
+    }
+}
+
+/// An initial overlap beyond [`MAX_INITIAL_OVERLAP`]: grain `a` and grain `b`, or a wall disk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Refusal {
+    Grains { a: usize, b: usize, overlap: f64 },
+    Wall { a: usize, wall: usize, overlap: f64 },
+}
+
+/// What the initial overlaps hold: the first refusal (grain by grain, each grain's candidate
+/// grains after it and then its candidate walls, in index order) and the largest force.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Overlaps {
+    refused: Option<Refusal>,
+    largest: InitialOverlap,
+}
+
+/// Candidate grains (after `a`) and wall disks that may overlap grain `a` at `p`, ascending.
+type Candidates<'a> = dyn Fn(usize, &Placed) -> (Vec<usize>, Vec<usize>) + 'a;
+
+fn first_overlap(
+    grains: &[GrainPlan],
+    walls: &[Placed],
+    width: f64,
+    periodic: bool,
+    candidates: &Candidates<'_>,
+) -> Overlaps {
     let overlap = |a: &Placed, b: &Placed| {
         let mut dx = a.x - b.x;
         if periodic {
@@ -347,46 +408,170 @@ pub(crate) fn check_initial_overlaps(
         let dy = a.y - b.y;
         a.radius + b.radius - (dx * dx + dy * dy).sqrt()
     };
-    let wall_disks = wall_disks(walls);
     let mut largest = InitialOverlap::default();
-    // Explicit lists are small; random placement is overlap-free by construction.
-    if spec.grains.kind == GrainsKind::Random {
-        return Ok(largest);
-    }
     for (a, ga) in grains.iter().enumerate() {
-        for (b, gb) in grains.iter().enumerate().skip(a + 1) {
-            let o = overlap(&ga.placed, &gb.placed);
-            largest.note(o, &ga.placed, &gb.placed);
-            if o > MAX_INITIAL_OVERLAP * ga.placed.radius.min(gb.placed.radius) {
-                return Err(c.err(
-                    name(a),
-                    format!(
-                        "overlaps {} by {o:.4} d; at most {:.0}% of the smaller radius is accepted at the start",
-                        name(b),
-                        100.0 * MAX_INITIAL_OVERLAP
-                    ),
-                ));
+        let (near, near_walls) = candidates(a, &ga.placed);
+        for b in near {
+            let gb = &grains[b].placed;
+            let o = overlap(&ga.placed, gb);
+            largest.note(o, &ga.placed, gb);
+            if o > MAX_INITIAL_OVERLAP * ga.placed.radius.min(gb.radius) {
+                let refused = Some(Refusal::Grains { a, b, overlap: o });
+                return Overlaps { refused, largest };
             }
         }
-        for w in &wall_disks {
+        for wall in near_walls {
+            let w = &walls[wall];
             let o = overlap(&ga.placed, w);
             largest.note(o, &ga.placed, w);
             if o > MAX_INITIAL_OVERLAP * ga.placed.radius.min(w.radius) {
-                return Err(c.err(
-                    name(a),
-                    format!(
-                        "overlaps a wall particle at ({:.3}, {:.3}) by {o:.4} d",
-                        w.x, w.y
-                    ),
-                ));
+                let refused = Some(Refusal::Wall {
+                    a,
+                    wall,
+                    overlap: o,
+                });
+                return Overlaps { refused, largest };
             }
         }
     }
-    Ok(largest)
+    Overlaps {
+        refused: None,
+        largest,
+    }
+}
+
+/// Grains and wall disks bucketed in square cells at least as wide as the largest diameter,
+/// for the initial-overlap check.
+struct Grid {
+    cell: f64,
+    /// The cells' width in x: `cell`, or in a periodic cell its width over a whole number of
+    /// columns (never narrower than `cell`, so that neighbours across the seam are adjacent).
+    cell_x: f64,
+    nx: i64,
+    ny: i64,
+    x0: f64,
+    y0: f64,
+    periodic: bool,
+    /// Per cell: grain indices, ascending.
+    grains: Vec<Vec<usize>>,
+    /// Per cell: wall-disk indices, ascending.
+    walls: Vec<Vec<usize>>,
+}
+
+impl Grid {
+    /// At most this many cells a side: an explicit list within a checked cell spans at most
+    /// [`limits::MAX_GRID_CELLS`] cells of its largest disk; wider cells only add candidates.
+    const MAX_SIDE: f64 = 4096.0;
+
+    fn new(grains: &[GrainPlan], walls: &[Placed], width: f64, periodic: bool) -> Grid {
+        let all = || grains.iter().map(|g| &g.placed).chain(walls.iter());
+        let r_max = all().map(|p| p.radius).fold(0.0, f64::max);
+        let range = |f: fn(&Placed) -> f64| {
+            all().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(f(p)), hi.max(f(p)))
+            })
+        };
+        let (x_lo, x_hi) = range(|p| p.x);
+        let (y_lo, y_hi) = range(|p| p.y);
+        let (x0, span_x) = if periodic {
+            (0.0, width)
+        } else {
+            (x_lo, x_hi - x_lo)
+        };
+        let span_y = y_hi - y_lo;
+        let finite = span_x.is_finite() && span_y.is_finite();
+        let cell = (2.0 * r_max)
+            .max(span_x / Self::MAX_SIDE)
+            .max(span_y / Self::MAX_SIDE)
+            .max(f64::MIN_POSITIVE);
+        let side = |span: f64| {
+            if finite {
+                ((span / cell).floor() as i64 + 1).max(1)
+            } else {
+                1
+            }
+        };
+        let (nx, ny) = if periodic && finite {
+            (((width / cell).floor() as i64).max(1), side(span_y))
+        } else {
+            (side(span_x), side(span_y))
+        };
+        let cell_x = if periodic && finite {
+            width / nx as f64
+        } else {
+            cell
+        };
+        let mut grid = Grid {
+            cell,
+            cell_x,
+            nx,
+            ny,
+            x0: if finite { x0 } else { 0.0 },
+            y0: if finite { y_lo } else { 0.0 },
+            periodic,
+            grains: vec![Vec::new(); (nx * ny) as usize],
+            walls: vec![Vec::new(); (nx * ny) as usize],
+        };
+        for (k, g) in grains.iter().enumerate() {
+            let at = grid.index(grid.ix(g.placed.x), grid.iy(g.placed.y));
+            grid.grains[at].push(k);
+        }
+        for (k, w) in walls.iter().enumerate() {
+            let at = grid.index(grid.ix(w.x), grid.iy(w.y));
+            grid.walls[at].push(k);
+        }
+        grid
+    }
+
+    fn ix(&self, x: f64) -> i64 {
+        let i = ((x - self.x0) / self.cell_x).floor() as i64;
+        if self.periodic {
+            i.rem_euclid(self.nx)
+        } else {
+            i.clamp(0, self.nx - 1)
+        }
+    }
+
+    fn iy(&self, y: f64) -> i64 {
+        (((y - self.y0) / self.cell).floor() as i64).clamp(0, self.ny - 1)
+    }
+
+    fn index(&self, ix: i64, iy: i64) -> usize {
+        (iy * self.nx + ix) as usize
+    }
+
+    /// The grains after grain `after` and the wall disks in the 3 × 3 cells around `p`, each in
+    /// ascending order (a periodic row narrower than 3 cells is visited once).
+    fn near(&self, p: &Placed, after: usize) -> (Vec<usize>, Vec<usize>) {
+        let (cx, cy) = (self.ix(p.x), self.iy(p.y));
+        let mut columns: Vec<i64> = (-1..=1)
+            .map(|d| cx + d)
+            .filter_map(|x| {
+                if self.periodic {
+                    Some(x.rem_euclid(self.nx))
+                } else {
+                    (0..self.nx).contains(&x).then_some(x)
+                }
+            })
+            .collect();
+        columns.sort_unstable();
+        columns.dedup();
+        let (mut grains, mut walls) = (Vec::new(), Vec::new());
+        for y in (cy - 1..=cy + 1).filter(|y| (0..self.ny).contains(y)) {
+            for &x in &columns {
+                let at = self.index(x, y);
+                grains.extend(self.grains[at].iter().copied().filter(|&b| b > after));
+                walls.extend(self.walls[at].iter().copied());
+            }
+        }
+        grains.sort_unstable();
+        walls.sort_unstable();
+        (grains, walls)
+    }
 }
 
 /// The initial overlap exerting the largest Hertz force: Δ^{3/2} √R_eff, the force over k_n′.
-#[derive(Debug, Default, Clone, Copy)]
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
 pub(crate) struct InitialOverlap {
     /// The largest Δ^{3/2} √R_eff of the initial overlaps.
     pub force_over_kn: f64,
@@ -442,4 +627,45 @@ pub(crate) fn check_run_length(c: &Checker<'_>, spec: &SceneSpec, dt: f64) -> Re
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn the_grid_finds_what_the_pairwise_loop_finds() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut refused = 0;
+        for round in 0..300 {
+            let width = rng.gen_range(3.0..30.0);
+            let periodic = round % 2 == 0;
+            let disk = |rng: &mut rand_chacha::ChaCha8Rng| Placed {
+                x: rng.gen_range(0.0..width),
+                y: rng.gen_range(0.0..120.0),
+                radius: rng.gen_range(0.05..1.2),
+            };
+            let grains: Vec<GrainPlan> = (0..rng.gen_range(1..60))
+                .map(|_| GrainPlan {
+                    placed: disk(&mut rng),
+                    mass: 1.0,
+                    velocity: [0.0; 3],
+                })
+                .collect();
+            let walls: Vec<Placed> = (0..rng.gen_range(0..20)).map(|_| disk(&mut rng)).collect();
+            let grid = Grid::new(&grains, &walls, width, periodic);
+            let every = |a: usize, _: &Placed| {
+                ((a + 1..grains.len()).collect(), (0..walls.len()).collect())
+            };
+            let gridded = first_overlap(&grains, &walls, width, periodic, &|a, p| grid.near(p, a));
+            let pairwise = first_overlap(&grains, &walls, width, periodic, &every);
+            assert_eq!(gridded, pairwise, "round {round}");
+            refused += usize::from(pairwise.refused.is_some());
+        }
+        assert!(
+            (50..250).contains(&refused),
+            "both outcomes tested: {refused} refused"
+        );
+    }
 }
