@@ -373,3 +373,92 @@ fn energy_is_conserved_over_a_long_undamped_run_at_second_order() {
     assert!(coarse < 1e-5, "{coarse}");
     assert!(fine < coarse / 2.5, "not second order: {coarse} → {fine}");
 }
+
+/// A pile whose disks span a size ratio of 1:10 (issue 35, item 8): 60 disks of d = 1 and 3 of
+/// d = 10 fall under gravity onto the bottom wall, with friction, rotation and damping. The
+/// neighbour grid is sized by the largest disk, so the small ones are found beside the large;
+/// once settled the bottom wall carries the whole weight: its pressure equals Σ m g / L_x (the
+/// reference), to 0.5% (measured at t = 65–80: within 4e-5, with the kinetic energy at 1e-9 of
+/// the weight; at t = 60 the pile is still settling its last contacts).
+#[test]
+fn a_pile_of_size_ratio_one_to_ten_settles_and_carries_its_weight() {
+    let toml = r#"
+        seed = 3
+        cell = { width = 40.0, height = 60.0 }
+        [grains]
+        kind = "random"
+        species = [ { diameter = 1.0, count = 60 }, { diameter = 10.0, count = 3, mass = 100.0 } ]
+        [[effect]]
+        kind = "gravity"
+        accel = 1.0
+        [[effect]]
+        kind = "friction"
+        coefficient = 0.5
+        [[effect]]
+        kind = "rotation"
+        [[effect]]
+        kind = "damping"
+        rate = 0.5
+        [[effect]]
+        kind = "periodic_x"
+        [[effect]]
+        kind = "bottom_wall"
+        "#;
+    let mut w = common::world(toml);
+    w.run_for(60.0).unwrap();
+    assert_finite(&w);
+    let o = w.observe();
+    let p = &w.state().particles;
+    let weight: f64 = p.grains().map(|i| p.mass[i]).sum();
+    let expected = weight / 40.0;
+    let bottom = o.bottom_pressure.unwrap();
+    assert!(
+        o.kinetic_energy < 1e-3 * weight,
+        "not settled: KE {}",
+        o.kinetic_energy
+    );
+    assert!(
+        (bottom / expected - 1.0).abs() < 0.005,
+        "bottom wall {bottom} m g/d, the weight over the width {expected}"
+    );
+    assert!(o.max_overlap < 0.1, "largest overlap {} d", o.max_overlap);
+}
+
+/// A pack jammed under P = 10⁴ m g/d (issue 35, item 8). At the paper's stiffness the load
+/// would overlap disks by about 0.2 d, and the scene check refuses it, naming the load; ten
+/// times stiffer (k_n′ = 2×10⁷, overlaps about 0.01 d) the pack holds it: at rest the piston
+/// carries P and the bottom wall P plus the grains' weight over the width, each to 1%.
+#[test]
+fn a_pack_under_ten_thousand_is_refused_at_the_papers_stiffness_and_holds_when_stiffer() {
+    let scene = |kn: f64| {
+        common::pile_toml(
+            50,
+            12.0,
+            20.0,
+            0.5,
+            &format!(
+                "[[effect]]\nkind = \"damping\"\nrate = 5.0\n[[effect]]\nkind = \"piston\"\nmass = 20.0\npressure = 1e4\n[contact]\nkn = {kn}\n[integration]\nmax_pressure = 1e4"
+            ),
+        )
+    };
+    let err = Scene::from_toml(&scene(2e5), "jammed.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("jammed.toml") && err.contains("pressure") && err.contains("contact.kn"),
+        "{err}"
+    );
+    let mut w = common::world(&scene(2e7));
+    w.run_for(10.0).unwrap();
+    assert_finite(&w);
+    let o = w.observe();
+    let p = &w.state().particles;
+    let weight: f64 = p.grains().map(|i| p.mass[i]).sum();
+    let (top, bottom) = (o.top_pressure.unwrap(), o.bottom_pressure.unwrap());
+    assert!((top / 1e4 - 1.0).abs() < 0.01, "piston carries {top}");
+    let expected = 1e4 + (weight + 20.0) / 12.0;
+    assert!(
+        (bottom / expected - 1.0).abs() < 0.01,
+        "bottom wall {bottom}, expected {expected}"
+    );
+}
