@@ -212,18 +212,22 @@ struct LammpsCase {
     w1: f64,
     mu: f64,
     gamma: f64,
+    kt_over_kn: f64,
     dt: f64,
     steps: u64,
     lammps: [[f64; 3]; 2],
+    /// How far the engine may be from LAMMPS (see the test's doc for where each comes from).
+    tolerance: f64,
 }
 
-/// From `lmp -in sim/tests/data/lammps-collide.in -var gn γ -var gt γ -var d2 … -var steps …
-/// -var out r.txt` (LAMMPS 7 Jan 2022, Debian's `lammps`: `pair_style gran/hertz/history 2e5
-/// 57142.857142857143 γ γ μ 1`, `fix nve/sphere disc`). The damped cases at dt = 4e-7, where
+/// From `lmp -in sim/tests/data/lammps-collide.in -var kt k_t -var gn γ -var gt γ -var d2 …
+/// -var steps … -var out r.txt` (LAMMPS 7 Jan 2022, Debian's `lammps`: `pair_style
+/// gran/hertz/history 2e5 k_t γ γ μ 1`, `fix nve/sphere disc`; k_t = 57142.857142857143, the
+/// paper's 2/7 of k_n, except in the last two cases: k_t = k_n and k_n/20). The damped cases at dt = 4e-7, where
 /// LAMMPS has converged (from 2e-6 its outcomes move by under 2e-7, from 1e-5 by under 1e-6).
 // LAMMPS's outcomes as it printed them (%.17g), not rounded to the nearest f64's shortest form.
 #[allow(clippy::excessive_precision)]
-const LAMMPS_CASES: [LammpsCase; 4] = [
+const LAMMPS_CASES: [LammpsCase; 6] = [
     LammpsCase {
         name: "unequal head-on, undamped, frictionless",
         d2: 1.4,
@@ -234,12 +238,14 @@ const LAMMPS_CASES: [LammpsCase; 4] = [
         w1: 0.0,
         mu: 0.0,
         gamma: 0.0,
+        kt_over_kn: 2.0 / 7.0,
         dt: 1e-5,
         steps: 15_000,
         lammps: [
             [-0.32432432425924251, 0.0, 0.0],
             [0.67567567564247188, 0.0, 0.0],
         ],
+        tolerance: 1e-9,
     },
     LammpsCase {
         name: "unequal head-on, frictionless",
@@ -251,12 +257,14 @@ const LAMMPS_CASES: [LammpsCase; 4] = [
         w1: 0.0,
         mu: 0.0,
         gamma: 50.0,
+        kt_over_kn: 2.0 / 7.0,
         dt: 4e-7,
         steps: 375_000,
         lammps: [
             [-0.30915882176916543, 0.0, 0.0],
             [0.66793817437200431, 0.0, 0.0],
         ],
+        tolerance: 3e-5,
     },
     LammpsCase {
         name: "equal, oblique (impact parameter 0.6), μ = 0.5",
@@ -268,6 +276,7 @@ const LAMMPS_CASES: [LammpsCase; 4] = [
         w1: 0.0,
         mu: 0.5,
         gamma: 50.0,
+        kt_over_kn: 2.0 / 7.0,
         dt: 4e-7,
         steps: 750_000,
         lammps: [
@@ -282,6 +291,7 @@ const LAMMPS_CASES: [LammpsCase; 4] = [
                 0.74562691697725547,
             ],
         ],
+        tolerance: 3e-5,
     },
     LammpsCase {
         name: "unequal, oblique, disk 1 spinning at 5, μ = 0.3",
@@ -293,6 +303,7 @@ const LAMMPS_CASES: [LammpsCase; 4] = [
         w1: 5.0,
         mu: 0.3,
         gamma: 50.0,
+        kt_over_kn: 2.0 / 7.0,
         dt: 4e-7,
         steps: 875_000,
         lammps: [
@@ -307,6 +318,61 @@ const LAMMPS_CASES: [LammpsCase; 4] = [
                 -0.51855807122805986,
             ],
         ],
+        tolerance: 3e-5,
+    },
+    LammpsCase {
+        name: "equal, oblique, μ = 0.5, k_t = k_n (the stiffest tangential spring)",
+        d2: 1.0,
+        m2: 1.0,
+        x2: 1.0,
+        y2: 0.6,
+        v1x: 1.0,
+        w1: 0.0,
+        mu: 0.5,
+        gamma: 50.0,
+        kt_over_kn: 1.0,
+        dt: 4e-7,
+        steps: 750_000,
+        lammps: [
+            [
+                0.28397131920996022,
+                -0.36265719003685631,
+                0.57623903477146909,
+            ],
+            [
+                0.71602868079001203,
+                0.36265719003685631,
+                0.57623903477146909,
+            ],
+        ],
+        tolerance: 3e-5,
+    },
+    LammpsCase {
+        name: "equal, oblique, μ = 0.5, k_t = k_n / 20 (a soft tangential spring)",
+        d2: 1.0,
+        m2: 1.0,
+        x2: 1.0,
+        y2: 0.6,
+        v1x: 1.0,
+        w1: 0.0,
+        mu: 0.5,
+        gamma: 50.0,
+        kt_over_kn: 0.05,
+        dt: 4e-7,
+        steps: 750_000,
+        lammps: [
+            [
+                0.3372227010683585,
+                -0.43122955701158405,
+                0.23409664451694101,
+            ],
+            [
+                0.66277729893167048,
+                0.43122955701158405,
+                0.23409664451694101,
+            ],
+        ],
+        tolerance: 1.5e-4,
     },
 ];
 
@@ -318,8 +384,12 @@ const LAMMPS_CASES: [LammpsCase; 4] = [
 /// separate, LAMMPS lets the damping term pull them together (F_n < 0), while the engine holds
 /// F_n ≥ 0 (no cohesion; `contact::law`), so it dissipates 0.07% less (e = 0.977112 against
 /// 0.977097; the engine's value moves by under 1e-7 from dt = 1e-5 to 4e-7); with friction the
-/// two slip rules add theirs (LAMMPS rescales spring plus damping to μ|F_n|). Tolerance 3e-5,
-/// far below what a wrong reduced mass, radius or torque arm would give (1e-2 and more).
+/// two slip rules add theirs (LAMMPS rescales spring plus damping to μ|F_n|). Largest
+/// differences: 1.7e-12 undamped, 9.8e-6 head-on, 1.9e-5, 8.3e-6 and 4.3e-6 oblique (the last
+/// at k_t = k_n), and 7.3e-5 with the soft tangential spring k_t = k_n/20, which sticks longest
+/// and so lets the slip rules differ longest. Tolerances 1e-9, 3e-5 and, for the soft spring,
+/// 1.5e-4: far below what a wrong reduced mass, radius, torque arm or spring would give (1e-2
+/// and more).
 /// Noticed: in the frictional oblique case the engine at dt = 1e-5 is 6.4e-5 from its own
 /// converged outcome where LAMMPS is within 1e-6 of its own, so its stick–slip step has the
 /// larger dt error.
@@ -345,6 +415,7 @@ fn unequal_and_oblique_collisions_agree_with_lammps() {
             [contact]
             gamma_n = {gamma}
             gamma_t = {gamma}
+            kt_over_kn = {kt}
             [integration]
             dt = {dt}
             "#,
@@ -355,12 +426,13 @@ fn unequal_and_oblique_collisions_agree_with_lammps() {
             case.d2,
             case.m2,
             gamma = case.gamma,
+            kt = case.kt_over_kn,
             dt = case.dt
         );
         let mut w = common::world(&toml);
         w.run_steps(case.steps).unwrap();
         let p = &w.state().particles;
-        let tolerance = if case.gamma == 0.0 { 1e-9 } else { 3e-5 };
+        let tolerance = case.tolerance;
         for (k, lammps) in case.lammps.iter().enumerate() {
             let omega = p.omega.get(k).copied().unwrap_or(0.0);
             let ours = [p.vx[k], p.vy[k], omega];
