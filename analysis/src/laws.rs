@@ -122,7 +122,7 @@ pub fn families(runs: &[RecordedRun]) -> Vec<Family> {
                 r.n(),
                 ShearValues {
                     phi_before: s.phi_before,
-                    dilatancy: s.phi_before / s.phi_sheared - 1.0,
+                    dilatancy: s.dilatancy(),
                 },
             );
         }

@@ -333,7 +333,7 @@ fn shear(runs: &[RecordedRun], notes: &mut Vec<String>) -> Vec<ShearGroup> {
             est(&|s| s.mean_dilation_m),
             est(&|s| s.phi_before),
             est(&|s| s.phi_sheared),
-            est(&|s| s.phi_before / s.phi_sheared - 1.0),
+            est(&|s| s.dilatancy()),
         )
         else {
             notes.push(format!(

@@ -114,6 +114,13 @@ pub struct RecordedRun {
     pub particles: Option<Particles>,
 }
 
+impl ShearRecord {
+    /// D_n = Φ_n(P_w)/Φ*_n − 1 ([`shearcell_format::phi::dilatancy`]).
+    pub fn dilatancy(&self) -> f64 {
+        shearcell_format::phi::dilatancy(self.phi_before, self.phi_sheared)
+    }
+}
+
 impl RecordedRun {
     /// The paper's n of its shear: the shear after n − 1 training cycles.
     pub fn n(&self) -> u32 {

@@ -61,7 +61,7 @@ pub fn write(runs: &[RecordedRun]) -> String {
                 s.phi_before,
                 s.phi_sheared,
                 s.mean_dilation_m,
-                s.phi_before / s.phi_sheared - 1.0,
+                s.dilatancy(),
                 s.sample_rate_hz,
                 r.source
             );

@@ -13,20 +13,31 @@ pub struct Estimate {
     pub count: usize,
 }
 
-/// The mean and standard error of `values`; None for none (or any non-finite value).
-pub(crate) fn estimate(values: &[f64]) -> Option<Estimate> {
+/// The mean and the sample variance (over k − 1; None below two values) of finite `values`.
+fn mean_and_variance(values: &[f64]) -> Option<(f64, Option<f64>)> {
     let k = values.len();
     if k == 0 || values.iter().any(|v| !v.is_finite()) {
         return None;
     }
     let mean = values.iter().sum::<f64>() / k as f64;
-    let se = if k > 1 {
-        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (k - 1) as f64;
-        (var / k as f64).sqrt()
-    } else {
-        0.0
-    };
+    let var =
+        (k > 1).then(|| values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (k - 1) as f64);
+    Some((mean, var))
+}
+
+/// The mean and standard error of `values`; None for none (or any non-finite value). The one
+/// standard error of the workspace (the analysis, the accuracy study's paired errors).
+pub fn estimate(values: &[f64]) -> Option<Estimate> {
+    let (mean, var) = mean_and_variance(values)?;
+    let k = values.len();
+    let se = var.map_or(0.0, |var| (var / k as f64).sqrt());
     Some(Estimate { mean, se, count: k })
+}
+
+/// The sample standard deviation of `values` (over k − 1): None below two values or with a
+/// non-finite one.
+pub fn sample_sd(values: &[f64]) -> Option<f64> {
+    mean_and_variance(values)?.1.map(f64::sqrt)
 }
 
 #[cfg(test)]

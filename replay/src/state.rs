@@ -73,7 +73,7 @@ impl State {
     pub fn dilatancy(&self) -> Option<f64> {
         self.shear_phi
             .filter(|s| s.2 > 0)
-            .map(|(before, sum, n)| before / (sum / n as f64) - 1.0)
+            .map(|(before, sum, n)| shearcell_format::phi::dilatancy(before, sum / n as f64))
     }
 
     fn last_gap(&self) -> Option<f64> {

@@ -489,7 +489,7 @@ fn run_protocol(
         cpu_s,
         phi_max: r.phi_at_max.iter().find(|(n, _)| *n == 1).map(|(_, p)| *p),
         mean_dilation_m: shear.map(|s| s.mean_dilation_m),
-        dilatancy: shear.map(|s| s.phi_before / s.phi_sheared - 1.0),
+        dilatancy: shear.map(|s| s.dilatancy()),
         refused: None,
     })
 }
@@ -525,12 +525,7 @@ fn restitution(dt_fraction: f64) -> Result<f64> {
 }
 
 fn spread(values: &[f64]) -> f64 {
-    let n = values.len() as f64;
-    if values.len() < 2 {
-        return f64::NAN;
-    }
-    let mean = values.iter().sum::<f64>() / n;
-    (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    shearcell_analysis::stats::sample_sd(values).unwrap_or(f64::NAN)
 }
 
 /// Run the study into `out` (runs/ holds each run's log and summary: a study run again only

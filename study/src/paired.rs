@@ -38,20 +38,11 @@ impl PairedError {
     /// From (setting, reference) pairs; None without a pair or with a non-finite value.
     pub fn from_pairs(pairs: &[(f64, f64)], scale: f64) -> Option<PairedError> {
         let d: Vec<f64> = pairs.iter().map(|(x, r)| (x - r) / scale).collect();
-        if d.is_empty() || d.iter().any(|v| !v.is_finite()) {
-            return None;
-        }
-        let k = d.len() as f64;
-        let mean = d.iter().sum::<f64>() / k;
-        let se = if d.len() > 1 {
-            (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (k - 1.0) / k).sqrt()
-        } else {
-            0.0
-        };
+        let e = shearcell_analysis::stats::estimate(&d)?;
         Some(PairedError {
-            mean,
-            se,
-            pairs: d.len(),
+            mean: e.mean,
+            se: e.se,
+            pairs: e.count,
         })
     }
 

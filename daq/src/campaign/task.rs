@@ -395,7 +395,7 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
         mean_packing_fraction_sheared,
         dilatancy: before
             .zip(mean_packing_fraction_sheared)
-            .map(|(phi_n, phi_star)| phi_n / phi_star - 1.0),
+            .map(|(phi_n, phi_star)| shearcell_format::phi::dilatancy(phi_n, phi_star)),
         steps: run.steps,
         unsettled_steps: run.unsettled_steps,
         wall_time_s: started.elapsed().as_secs_f64(),
