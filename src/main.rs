@@ -733,17 +733,27 @@ fn recover(broken: &Path, fixed: &Path, force: bool) -> anyhow::Result<()> {
         None => "an unknown total".to_string(),
     };
     let recovered = saved.log.messages.len();
-    say!(
-        "{}: {recovered} of {of} messages recovered into {}",
-        broken.display(),
-        fixed.display()
-    );
+    if recovered == 0 {
+        say!("{}: 0 of {of} messages recovered", broken.display());
+    } else {
+        say!(
+            "{}: {recovered} of {of} messages recovered into {}",
+            broken.display(),
+            fixed.display()
+        );
+    }
     for s in &saved.skipped {
         say!("  bytes {}..{} skipped: {}", s.start, s.end, s.why);
     }
     match &saved.log.truncated {
         Some(why) if saved.skipped.is_empty() => say!("  ({why})"),
         _ => {}
+    }
+    if recovered == 0 {
+        anyhow::bail!(
+            "{}: no message could be recovered; nothing was written",
+            broken.display()
+        );
     }
     Ok(())
 }

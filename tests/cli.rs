@@ -541,7 +541,7 @@ fn recover_writes_nothing_it_cannot_fill_and_never_replaces_a_device() {
     std::fs::write(&stub, &bytes[..60]).unwrap();
     let fixed = dir.join("fixed.mcap");
     let failed = shearcell(&["recover", stub.to_str().unwrap(), fixed.to_str().unwrap()]);
-    assert!(!failed.status.success());
+    assert_eq!(failed.status.code(), Some(1), "{}", text(&failed.stderr));
     assert!(
         text(&failed.stderr).contains("no message could be recovered"),
         "{}",

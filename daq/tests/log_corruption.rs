@@ -341,7 +341,15 @@ fn truncated_and_flipped_logs_never_panic_stay_bounded_and_recover_at_least_what
                 0
             }
         };
+        let _ = std::fs::remove_file(&fixed);
         let recovered = match recover(path, &fixed) {
+            Ok(saved) if saved.log.messages.is_empty() => {
+                assert!(
+                    !fixed.exists(),
+                    "{name}: nothing recovered, yet a file written"
+                );
+                0
+            }
             Ok(saved) => {
                 let unwritten: Vec<_> = saved
                     .log

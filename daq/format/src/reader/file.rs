@@ -210,16 +210,14 @@ pub fn salvage(path: &Path) -> Result<Salvage> {
 /// was saved, what the file claimed and what was skipped, for the report. The new file is
 /// written beside `fixed` and renamed into place only when finished, so `fixed` may even be
 /// `broken` itself (`shearcell recover` refuses that: it never replaces an input, nor a device
-/// or a FIFO). Where no message survives, nothing is written and the error says so.
+/// or a FIFO). Where no message survives, nothing is written (the salvage returned has no
+/// message).
 pub fn recover(broken: &Path, fixed: &Path) -> Result<Salvage> {
     let saved = salvage(broken)?;
     let log = &saved.log;
     if log.messages.is_empty() {
         // Nothing to keep: no output, so that a retry is not refused by an empty file.
-        return Err(LogError::NotALog {
-            path: broken.display().to_string(),
-            message: "no message could be recovered; nothing was written".to_string(),
-        });
+        return Ok(saved);
     }
     let partial = crate::partial_path(fixed);
     let mut out = LogWriter::create(&partial, LogOptions::default())?;
