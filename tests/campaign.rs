@@ -270,6 +270,7 @@ fn every_shipped_campaign_validates() {
         "campaigns/convergence/disks-200.toml",
         "campaigns/convergence/disks-400.toml",
         "campaigns/convergence/disks-800.toml",
+        "campaigns/paper-mu0.1/campaign.toml",
     ] {
         let out = shearcell(&["check", workspace(name).to_str().unwrap()]);
         assert!(out.status.success(), "{name}: {}", text(&out.stderr));
