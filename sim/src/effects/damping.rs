@@ -44,7 +44,7 @@ impl Effect for Damping {
 
 impl Damping {
     /// The angular rate, `rate` unless given.
-    fn angular_rate(&self) -> f64 {
+    pub(crate) fn angular_rate(&self) -> f64 {
         self.angular_rate.unwrap_or(self.rate)
     }
 }

@@ -196,7 +196,7 @@ fn check_against_dt(
     for (k, e) in spec.effects.iter().enumerate() {
         match e {
             EffectSpec::Damping(d) => {
-                let rate = d.rate.max(d.angular_rate.unwrap_or(d.rate));
+                let rate = d.rate.max(d.angular_rate());
                 if !limits::at_most(rate * dt, 1.0) {
                     let field = if d.rate >= rate {
                         "rate"
