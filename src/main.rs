@@ -11,11 +11,11 @@ use cli::{BenchCommand, Cli, Command, ExportFormat, KernelChoice, RigKind, Study
 use std::io::Write;
 
 use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
-use shearcell_daq::log::{export, read_log};
 use shearcell_daq::run::{protocol, session};
 use shearcell_daq::simulated::scene_run;
 use shearcell_daq::DaqError;
 use shearcell_format::LogError;
+use shearcell_format::{export, read_log};
 use shearcell_sim::contact::ContactKernel;
 use shearcell_sim::{bench_scene, SimError};
 use shearcell_study::StudyError;
@@ -720,14 +720,14 @@ fn replay(file: &Path, speed: f64) -> anyhow::Result<()> {
         return Err(UsageError(format!("--speed: expected a number > 0, got {speed}")).into());
     }
     // Read (and refuse a bad log) before the terminal is taken over.
-    shearcell_daq::log::read_log(file)?;
+    shearcell_format::read_log(file)?;
     shearcell_replay::require_terminal().map_err(|e| UsageError(e.to_string()))?;
     shearcell_replay::app::replay(file, speed).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 fn recover(broken: &Path, fixed: &Path, force: bool) -> anyhow::Result<()> {
     shearcell_daq::output::check_output(fixed, &[broken], force)?;
-    let saved = shearcell_daq::log::recover(broken, fixed)?;
+    let saved = shearcell_format::recover(broken, fixed)?;
     let of = match saved.claimed {
         Some(total) => total.to_string(),
         None => "an unknown total".to_string(),

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use shearcell_daq::log::read_log;
+use shearcell_format::read_log;
 
 mod common;
 
@@ -97,7 +97,7 @@ fn python_mcap_decodes_every_topic_schema_and_metadata_record_as_written() {
 /// Every message of `log` validates against the JSON Schema its channel records (the schemas
 /// generated from the message types; Foxglove's own for `/sim/particles/scene`): a struct whose
 /// fields drift from its schema fails here.
-fn every_message_validates_against_its_channels_schema(log: &shearcell_daq::log::Log) {
+fn every_message_validates_against_its_channels_schema(log: &shearcell_format::Log) {
     assert!(log.channels.contains_key("/sim/particles/scene"));
     for (topic, channel) in &log.channels {
         let schema: serde_json::Value = serde_json::from_slice(&channel.schema).unwrap();
@@ -116,7 +116,7 @@ fn every_message_validates_against_its_channels_schema(log: &shearcell_daq::log:
 /// Decode `run` with python `mcap` and check it holds exactly what the Rust reader read: same
 /// topics and channels, the same messages in the same order at the same log times, the same
 /// metadata. Returns what python saw.
-fn python_reads_what_rust_reads(run: &Path, log: &shearcell_daq::log::Log) -> serde_json::Value {
+fn python_reads_what_rust_reads(run: &Path, log: &shearcell_format::Log) -> serde_json::Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_log.py");
     let py = Command::new("python3")
         .arg(&script)
@@ -224,8 +224,8 @@ fn a_killed_recording_reads_back_and_recover_makes_it_whole() {
 
 #[test]
 fn recover_saves_the_chunks_around_a_corrupt_record_and_exits_1_when_nothing_is_left() {
-    use shearcell_daq::log::{LogOptions, LogWriter};
-    use shearcell_daq::schema::Pressure;
+    use shearcell_format::messages::Pressure;
+    use shearcell_format::{LogOptions, LogWriter};
     let dir = scratch("recover-corrupt");
     let run = dir.join("run.mcap");
     let options = LogOptions {
@@ -394,7 +394,7 @@ fn run_on_the_dem_rig_holds_each_pressure_step_at_equilibrium() {
     );
     let log = read_log(&out).unwrap();
     every_message_validates_against_its_channels_schema(&log);
-    let value = |m: &shearcell_daq::log::LogMessage| {
+    let value = |m: &shearcell_format::LogMessage| {
         serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()
     };
     let pressures: Vec<(f64, f64)> = log

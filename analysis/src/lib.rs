@@ -13,6 +13,7 @@ pub mod fit;
 pub mod laws;
 pub mod lsq;
 pub mod pipeline;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod report;
 pub mod resolution;

@@ -709,26 +709,13 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
     Ok(())
 }
 
-/// The radius between a bidisperse packing's small and large grains (kind 0; walls are 1): the
-/// midpoint of the grains' smallest and largest radius.
-pub fn size_split(radius_m: &[f64], kind: &[u8]) -> f64 {
-    let (lo, hi) = radius_m
-        .iter()
-        .zip(kind)
-        .filter(|(_, k)| **k == 0)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (r, _)| {
-            (lo.min(*r), hi.max(*r))
-        });
-    0.5 * (lo + hi)
-}
-
 /// A picture of a packing: small, large and wall disks in three colours.
 fn packing<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     run: &RecordedRun,
     p: &crate::run::Particles,
 ) -> PlotResult {
-    let r_split = size_split(&p.radius_m, &p.kind);
+    let r_split = p.size_split_m();
     let (x_lo, x_hi) = range(
         p.x_m
             .iter()

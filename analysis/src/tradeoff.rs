@@ -4,7 +4,7 @@
 /// The points of `points` (cost, error) that no other point beats on both (lower or equal cost
 /// and error, one strictly lower), ordered by cost. Points with a non-finite coordinate are
 /// left out.
-pub(crate) fn pareto_front(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+pub fn pareto_front(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let mut finite: Vec<(f64, f64)> = points
         .iter()
         .copied()

@@ -13,10 +13,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use shearcell_daq::log::{read_log, LogOptions, LogWriter};
 use shearcell_daq::run::executor::execute;
 use shearcell_daq::run::{protocol, timing};
 use shearcell_daq::simulated::dem::DemRig;
+use shearcell_format::{read_log, LogOptions, LogWriter};
 use shearcell_sim::scene::spec::DtFromLoadSpec;
 use shearcell_sim::Scene;
 

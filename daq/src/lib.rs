@@ -3,18 +3,16 @@
 //! process (kinematic, analytic and DEM fidelities; recording a simulation; `shearcell sim`).
 //! [`serial`]: the physical cell over its ports (frames, rig.toml, the tokio link, the station's
 //! rig) and its twin behind a pseudo-terminal (`shearcell simrig`). [`campaign`]: simulation
-//! campaigns (realizations × axes, resumable, Slurm). The log format is the `shearcell_format`
-//! crate, re-exported as [`schema`] and [`log`]; [`output`] is how every output file is written,
+//! campaigns (realizations × axes, resumable, Slurm). The log format is its own crate,
+//! `shearcell_format`, which the station writes and every reader reads; [`output`] is how every output file is written,
 //! [`inspect`] what `shearcell check` says of an input.
 
 pub mod campaign;
 pub mod clock;
 pub mod error;
 pub mod inspect;
-pub mod log;
 pub mod output;
 pub mod run;
-pub mod schema;
 pub mod serial;
 pub mod simulated;
 

@@ -5,13 +5,13 @@
 
 use std::path::Path;
 
-use shearcell_daq::log::{read_log, LogOptions, LogWriter};
 use shearcell_daq::run::executor::execute;
 use shearcell_daq::run::protocol::{self, PhaseKind};
-use shearcell_daq::schema::{StagePosition, STAGE_POSITION};
 use shearcell_daq::simulated::analytic::{
     AnalyticRig, BULK_MODULUS, C_TRAINING, D_SHEAR, PHI_LOOSE,
 };
+use shearcell_format::messages::{StagePosition, STAGE_POSITION};
+use shearcell_format::{read_log, LogOptions, LogWriter};
 
 #[test]
 fn the_analytic_pack_trains_as_one_over_n_with_open_loops_and_dilates_under_shear() {

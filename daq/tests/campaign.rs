@@ -12,12 +12,12 @@ use std::path::{Path, PathBuf};
 use shearcell_daq::campaign::layout::Layout;
 use shearcell_daq::campaign::schedule::{run_all, Progress};
 use shearcell_daq::campaign::Campaign;
-use shearcell_daq::log::{read_log, Log};
 use shearcell_daq::run::executor::execute;
-use shearcell_daq::schema::{ProtocolPhase, StagePosition, PROTOCOL_PHASE, STAGE_POSITION};
 use shearcell_daq::simulated::dem::DemRig;
 use shearcell_daq::simulated::record::{create_run_log, ProtocolSource};
 use shearcell_daq::DaqError;
+use shearcell_format::messages::{ProtocolPhase, StagePosition, PROTOCOL_PHASE, STAGE_POSITION};
+use shearcell_format::{read_log, Log};
 
 fn stage_samples(log: &Log) -> Vec<StagePosition> {
     log.topic(STAGE_POSITION)

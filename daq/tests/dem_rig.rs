@@ -10,14 +10,14 @@ use common::{data, decode};
 
 use std::path::Path;
 
-use shearcell_daq::log::Log;
 use shearcell_daq::run::protocol::{self, Protocol};
-use shearcell_daq::schema::{
+use shearcell_daq::simulated::dem::DemRig;
+use shearcell_daq::DaqError;
+use shearcell_format::messages::{
     Pressure, ProtocolPhase, RigState, StagePosition, PRESSURE, PROTOCOL_PHASE, RIG_STATE,
     STAGE_POSITION,
 };
-use shearcell_daq::simulated::dem::DemRig;
-use shearcell_daq::DaqError;
+use shearcell_format::Log;
 use shearcell_sim::Scene;
 
 fn run(scene: &str, protocol: &Protocol, dir: &Path) -> Log {

@@ -7,15 +7,15 @@ use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-use shearcell_daq::log::{read_log, LogOptions, LogWriter};
 use shearcell_daq::run::executor::{execute, execute_safely, COMPLETED};
 use shearcell_daq::run::protocol::parse;
 use shearcell_daq::run::rig::DISPLACEMENT_BATCH;
-use shearcell_daq::schema::{
-    DisplacementBatch, ProtocolPhase, RigState, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE, RIG_STATE,
-};
 use shearcell_daq::simulated::kinematic::KinematicRig;
 use shearcell_daq::DaqError;
+use shearcell_format::messages::{
+    DisplacementBatch, ProtocolPhase, RigState, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE, RIG_STATE,
+};
+use shearcell_format::{read_log, LogOptions, LogWriter};
 
 #[test]
 fn a_protocol_on_the_kinematic_rig_logs_exactly_its_phases_and_cycles() {

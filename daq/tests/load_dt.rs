@@ -9,7 +9,7 @@ mod common;
 use common::{data, decode};
 
 use shearcell_daq::run::{protocol, timing};
-use shearcell_daq::schema::{
+use shearcell_format::messages::{
     PhaseKind, ProtocolPhase, SimDiagnostics, PROTOCOL_PHASE, SIM_DIAGNOSTICS,
 };
 use shearcell_sim::Scene;
@@ -40,7 +40,7 @@ fn each_protocol_step_re_derives_dt_and_the_log_shows_it() {
     // The P_max step: from the compression's step before it to its own event.
     let steps: Vec<&ProtocolPhase> = events
         .iter()
-        .filter(|e| e.event == shearcell_daq::schema::PhaseEvent::Step)
+        .filter(|e| e.event == shearcell_format::messages::PhaseEvent::Step)
         .collect();
     let k = steps
         .iter()

@@ -16,20 +16,20 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use shearcell_daq::log::{read_log, Log};
 use shearcell_daq::run::executor::{execute_safely, Execution};
 use shearcell_daq::run::protocol::{self, Protocol, Sampling};
 use shearcell_daq::run::rig::Rig;
-use shearcell_daq::schema::{
-    DisplacementBatch, ProtocolPhase, RigState, ShearDrive, DISPLACEMENT, PROTOCOL_PHASE,
-    RIG_STATE, SHEAR_DRIVE,
-};
 use shearcell_daq::serial::config::{RigConfig, SampleConfig};
 use shearcell_daq::serial::simrig::{self, ServeOptions, ServeSummary};
 use shearcell_daq::serial::station::{create_cell_log, LinkReport, SensorTally, SerialRig};
 use shearcell_daq::simulated;
 use shearcell_daq::simulated::record::ProtocolSource;
 use shearcell_daq::{DaqError, Result};
+use shearcell_format::messages::{
+    DisplacementBatch, ProtocolPhase, RigState, ShearDrive, DISPLACEMENT, PROTOCOL_PHASE,
+    RIG_STATE, SHEAR_DRIVE,
+};
+use shearcell_format::{read_log, Log};
 
 /// The simulated rig of `scene`, served at `link` on a thread.
 struct Served {
@@ -131,7 +131,7 @@ fn run_over_serial(
 }
 
 /// The log of a run on the cell, in `dir`.
-fn cell_log(dir: &Path, config: &RigConfig) -> (PathBuf, shearcell_daq::log::LogWriter) {
+fn cell_log(dir: &Path, config: &RigConfig) -> (PathBuf, shearcell_format::LogWriter) {
     let path = dir.join("run.mcap");
     let source = ProtocolSource {
         source: "serial-protocol.toml",
@@ -176,9 +176,9 @@ fn the_kinematic_rig_runs_the_protocol_over_a_pty_like_in_process() {
     let run = o.result.unwrap();
     assert_eq!(run.unsettled_steps, 0);
     let mut in_process = simulated::kinematic::KinematicRig::new(protocol.spec.sampling);
-    let mut log = shearcell_daq::log::LogWriter::create(
+    let mut log = shearcell_format::LogWriter::create(
         &std::env::temp_dir().join(format!("serial-in-process-{}.mcap", std::process::id())),
-        shearcell_daq::log::LogOptions::default(),
+        shearcell_format::LogOptions::default(),
     )
     .unwrap();
     let reference =

@@ -11,7 +11,7 @@ use shearcell_daq::campaign::layout::Layout;
 use shearcell_daq::campaign::schedule::{run_one, Task};
 use shearcell_daq::campaign::task::{train_until, Start, StopAfter, TrainingSummary};
 use shearcell_daq::campaign::Campaign;
-use shearcell_daq::log::read_log;
+use shearcell_format::read_log;
 
 /// Each message's topic and payload (the payload carries t_s; MCAP log times differ by each
 /// run's start).

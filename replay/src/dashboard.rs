@@ -376,7 +376,7 @@ fn packing(frame: &mut Frame, area: Rect, state: &State, view: &View) {
     };
     let x = bounds(p.x_m.iter().copied());
     let y = bounds(p.y_m.iter().copied());
-    let split = shearcell_analysis::plot::size_split(&p.radius_m, &p.kind);
+    let split = p.size_split_m();
     let canvas = Canvas::default()
         .block(block)
         .x_bounds(x)

@@ -10,13 +10,13 @@ use std::time::Duration;
 
 use ratatui::backend::TestBackend;
 use ratatui::Terminal;
-use shearcell_daq::log::{read_log, LogWriter};
 use shearcell_daq::run::executor::execute;
 use shearcell_daq::run::protocol;
 use shearcell_daq::run::rig::Rig;
 use shearcell_daq::simulated::dem::DemRig;
 use shearcell_daq::simulated::kinematic::KinematicRig;
 use shearcell_daq::simulated::record::{create_run_log, ProtocolSource};
+use shearcell_format::{read_log, LogWriter};
 use shearcell_replay::app::{perform, Action};
 use shearcell_replay::clock::{Clock, TimeSource};
 use shearcell_replay::dashboard::{draw, View};
@@ -213,8 +213,8 @@ fn tiny_and_colourless_terminals_draw_without_a_panic() {
 
 #[test]
 fn a_lagging_live_view_drops_its_messages_never_the_recordings() {
-    use shearcell_daq::log::LogOptions;
-    use shearcell_daq::schema::StagePosition;
+    use shearcell_format::messages::StagePosition;
+    use shearcell_format::LogOptions;
     use shearcell_replay::live::{feed, Shared};
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("live.mcap");

@@ -110,7 +110,7 @@ fn timed(
     phase: &Phase,
     rig: &mut DemRig,
     until_s: f64,
-    log: &mut crate::log::LogWriter,
+    log: &mut shearcell_format::LogWriter,
 ) -> Result<Timed> {
     let time_unit_s = c.scene_spec.units.time_s();
     let mut run = Execution::default();

@@ -18,11 +18,11 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DaqError, Result};
-use crate::log::{LogOptions, LogWriter};
 use crate::run::executor::Execution;
 use crate::simulated::dem::RigCheckpoint;
 use shearcell_format::reader::{stream_log, ChannelInfo, Visitor};
 use shearcell_format::LogError;
+use shearcell_format::{LogOptions, LogWriter};
 
 /// File magic of a checkpoint; the last byte is the layout's version (an older file is refused
 /// and the training starts over, never misread).

@@ -11,14 +11,14 @@ use super::checkpoint::{continue_log, Checkpoint};
 use super::layout::{self, Layout};
 use super::{Campaign, Measurement, Trajectory};
 use crate::error::{DaqError, Result};
-use crate::log::{read_log, LogWriter};
 use crate::run::executor::{execute_phases, Execution};
 use crate::run::protocol::{PhaseKind, Protocol};
 use crate::run::rig::Rig;
-use crate::schema::{SimDiagnostics, StagePosition, SIM_DIAGNOSTICS, STAGE_POSITION};
 use crate::simulated::dem::DemRig;
 use crate::simulated::record::{create_run_log, ProtocolSource};
+use shearcell_format::messages::{SimDiagnostics, StagePosition, SIM_DIAGNOSTICS, STAGE_POSITION};
 use shearcell_format::metadata::{CampaignMeta, CampaignTask};
+use shearcell_format::{read_log, LogWriter};
 
 /// One training cycle at its two turning points.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -3,10 +3,10 @@
 //! end with its reason: `completed`, or whatever ended the run there).
 
 use crate::error::Result;
-use crate::log::LogWriter;
 use crate::run::protocol::{Phase, PhaseKind, Protocol};
 use crate::run::rig::{Rig, Sample};
-use crate::schema::{PhaseEvent, ProtocolPhase, RigState, ShearDrive};
+use shearcell_format::messages::{PhaseEvent, ProtocolPhase, RigState, ShearDrive};
+use shearcell_format::LogWriter;
 
 /// One pressure step as it ended: what the boundary held and where it was.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

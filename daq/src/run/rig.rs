@@ -5,7 +5,7 @@
 
 use crate::error::Result;
 use crate::run::protocol::Criterion;
-use crate::schema::{
+use shearcell_format::messages::{
     DisplacementBatch, Pressure, RigState, SimDiagnostics, SimParticles, StagePosition,
 };
 

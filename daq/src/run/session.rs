@@ -7,8 +7,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::error::{DaqError, Result};
-use crate::log::writer::LogSummary;
-use crate::log::{LogWriter, Tap};
 use crate::output::check_output;
 use crate::run::executor::{self, Execution};
 use crate::run::protocol::{self, Protocol};
@@ -17,6 +15,8 @@ use crate::serial::config::RigConfig;
 use crate::serial::station::{self, SensorTally, SerialRig};
 use crate::simulated;
 use crate::simulated::record::{self, PhiGeometry, ProtocolSource};
+use shearcell_format::writer::LogSummary;
+use shearcell_format::{LogWriter, Tap};
 
 /// Which rig a run drives.
 #[derive(Debug, Clone, Copy)]

@@ -6,12 +6,12 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use crate::log::Log;
 use crate::run::executor::StepRecord;
-use crate::schema::{
+use crate::Result;
+use shearcell_format::messages::{
     decode, PhaseEvent, PhaseKind, ProtocolPhase, SimDiagnostics, PROTOCOL_PHASE, SIM_DIAGNOSTICS,
 };
-use crate::Result;
+use shearcell_format::Log;
 
 /// One pressure step's time.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -17,7 +17,7 @@ use crate::error::{DaqError, Result};
 use crate::run::interlock::{digits_for, Interlocks};
 use crate::run::protocol::{Control, Criterion, Protocol};
 use crate::run::rig::{GaugeHistory, Rig, Sample, STAGE_BAND};
-use crate::schema::{DisplacementBatch, Pressure, RigState, StagePosition};
+use shearcell_format::messages::{DisplacementBatch, Pressure, RigState, StagePosition};
 
 /// How often `/rig/state` is recorded with the link's counters, s of the rig's clock.
 const STATE_INTERVAL_S: f64 = 1.0;
@@ -794,7 +794,7 @@ pub fn create_cell_log(
     config: &RigConfig,
     config_text: &str,
     protocol: &crate::simulated::record::ProtocolSource<'_>,
-) -> Result<crate::log::LogWriter> {
+) -> Result<shearcell_format::LogWriter> {
     use shearcell_format::metadata::{RunMeta, SampleMeta, SourceText, RIG};
     crate::simulated::record::create_log_with(path, Some(protocol), |log, run_id, start| {
         log.write_record(&RunMeta {

@@ -28,7 +28,7 @@ use shearcell_sim::Scene;
 use crate::error::Result;
 use crate::run::protocol::{Criterion, Sampling};
 use crate::run::rig::{DisplacementBatcher, Rig, Sample};
-use crate::schema::{Pressure, StagePosition};
+use shearcell_format::messages::{Pressure, StagePosition};
 
 /// Response time of the boundary, √(d/g).
 pub const RELAX_T: f64 = 2.0;

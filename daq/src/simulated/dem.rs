@@ -18,7 +18,7 @@ use shearcell_sim::{Scene, Snapshot, WallRole, World};
 use crate::error::{DaqError, Result};
 use crate::run::protocol::{Control, Criterion, Sampling};
 use crate::run::rig::{DisplacementBatcher, GaugeHistory, Rig, Sample, STAGE_BAND};
-use crate::schema::{Pressure, SimParticles, StagePosition};
+use shearcell_format::messages::{Pressure, SimParticles, StagePosition};
 
 /// Diagnostics rate, Hz of simulated time.
 const DIAGNOSTICS_HZ: f64 = 10.0;

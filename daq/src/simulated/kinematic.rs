@@ -5,7 +5,7 @@
 use crate::error::Result;
 use crate::run::protocol::{Criterion, Sampling};
 use crate::run::rig::{DisplacementBatcher, Rig, Sample};
-use crate::schema::{Pressure, StagePosition};
+use shearcell_format::messages::{Pressure, StagePosition};
 
 /// The kinematic rig's state.
 #[derive(Debug, Clone)]

@@ -10,8 +10,8 @@ use shearcell_sim::{Observables, Scene, WallRole};
 use crate::error::{DaqError, Result};
 use shearcell_format::metadata::{RunMeta, SampleMeta, SourceText, PROTOCOL, SCENE};
 
-use crate::log::LogWriter;
-use crate::schema::SimDiagnostics;
+use shearcell_format::messages::SimDiagnostics;
+use shearcell_format::LogWriter;
 
 /// The engine's observables as `/sim/diagnostics`, in SI, with the timestep `dt` in use (a
 /// `dt_from_load` scene's changes; the scene's own is the one it started with).
@@ -152,9 +152,9 @@ pub fn create_log_with(
     let start_unix_nanos = unix_nanos_now();
     let mut log = LogWriter::create(
         path,
-        crate::log::LogOptions {
+        shearcell_format::LogOptions {
             start_unix_nanos,
-            ..crate::log::LogOptions::default()
+            ..shearcell_format::LogOptions::default()
         },
     )?;
     let name = path

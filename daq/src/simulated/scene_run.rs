@@ -9,13 +9,13 @@ use shearcell_sim::{Observables, Scene};
 use super::SimulatedCell;
 
 use crate::error::{DaqError, Result};
-use crate::log::LogWriter;
 use crate::output::check_output;
 use crate::run::executor;
 use crate::run::protocol::Sampling;
 use crate::run::rig::{Rig, Sample};
 use crate::simulated::dem::DemRig;
 use crate::simulated::record::{self, CsvSink};
+use shearcell_format::LogWriter;
 
 /// Where a scene run writes.
 #[derive(Debug, Clone, Copy, Default)]

@@ -3,10 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use shearcell_daq::log::{read_log, Log, LogOptions, LogWriter};
 use shearcell_daq::run::executor::{execute, Execution};
 use shearcell_daq::run::protocol::Protocol;
 use shearcell_daq::simulated::dem::DemRig;
+use shearcell_format::{read_log, Log, LogOptions, LogWriter};
 use shearcell_sim::Scene;
 
 /// A file of the workspace's tests/data.

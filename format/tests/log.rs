@@ -5,11 +5,11 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use shearcell_daq::log::export::{export, Format};
-use shearcell_daq::log::{read_log, recover, LogOptions, LogWriter};
-use shearcell_daq::schema::{
+use shearcell_format::export::{export, Format};
+use shearcell_format::messages::{
     DisplacementBatch, Pressure, SimDiagnostics, StagePosition, PRESSURE, STAGE_POSITION,
 };
+use shearcell_format::{read_log, recover, LogOptions, LogWriter};
 
 fn options(flush: Duration) -> LogOptions {
     LogOptions {

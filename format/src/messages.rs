@@ -240,6 +240,23 @@ pub struct SimParticles {
     pub kind: Vec<u8>,
 }
 
+impl SimParticles {
+    /// The radius between a bidisperse packing's small and large grains (kind 0; walls are 1):
+    /// the midpoint of the grains' smallest and largest radius, m. The plots and the dashboard
+    /// colour the two sizes by it.
+    pub fn size_split_m(&self) -> f64 {
+        let (lo, hi) = self
+            .radius_m
+            .iter()
+            .zip(&self.kind)
+            .filter(|(_, k)| **k == 0)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (r, _)| {
+                (lo.min(*r), hi.max(*r))
+            });
+        0.5 * (lo + hi)
+    }
+}
+
 /// A message type that can be logged on its topic.
 pub trait Topic: Serialize {
     /// The topic it goes on.

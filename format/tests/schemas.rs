@@ -103,7 +103,7 @@ fn every_message() -> Vec<u8> {
 /// skipped and how to run them.
 fn foxglove_scene_update_schema() -> Option<Vec<u8>> {
     let dir = std::env::var_os("FOXGLOVE_SCHEMAS").map_or_else(
-        || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/foxglove-schemas"),
+        || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/foxglove-schemas"),
         std::path::PathBuf::from,
     );
     let file = dir.join("SceneUpdate.json");
@@ -221,7 +221,7 @@ fn the_scene_draws_each_particle_as_a_disk_of_its_diameter() {
 
 #[test]
 fn the_foxglove_layout_names_only_topics_and_fields_that_are_written() {
-    let text = include_str!("../../../docs/foxglove-layout.json");
+    let text = include_str!("../../docs/foxglove-layout.json");
     let layout: serde_json::Value = serde_json::from_str(text).unwrap();
     let topics = [
         DISPLACEMENT,

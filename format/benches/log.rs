@@ -7,8 +7,8 @@
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use shearcell_daq::log::{read_log, LogOptions, LogWriter};
-use shearcell_daq::schema::DisplacementBatch;
+use shearcell_format::messages::DisplacementBatch;
+use shearcell_format::{read_log, LogOptions, LogWriter};
 
 const RATE_HZ: f64 = 10_000.0;
 /// Seconds of device time per written file (shorter under `cargo test`).

@@ -16,9 +16,9 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
-use shearcell_daq::log::{read_log, recover, stream_log, LogMessage, LogOptions, LogWriter};
-use shearcell_daq::schema::{DisplacementBatch, Pressure, SimDiagnostics, StagePosition};
+use shearcell_format::messages::{DisplacementBatch, Pressure, SimDiagnostics, StagePosition};
 use shearcell_format::Result;
+use shearcell_format::{read_log, recover, stream_log, LogMessage, LogOptions, LogWriter};
 
 /// Counts the bytes allocated on each thread, to measure a read's peak.
 struct Counting;
@@ -83,7 +83,7 @@ fn peak<T>(f: impl FnOnce() -> T) -> (T, usize) {
 /// Counts messages and keeps nothing: what streaming itself allocates.
 struct CountOnly(usize);
 
-impl shearcell_daq::log::Visitor for CountOnly {
+impl shearcell_format::Visitor for CountOnly {
     fn metadata(&mut self, _: &str, _: &BTreeMap<String, String>) -> Result<()> {
         Ok(())
     }
@@ -144,7 +144,7 @@ fn written_messages() -> Vec<(String, serde_json::Value)> {
         .collect()
 }
 
-fn write_log(path: &Path) -> shearcell_daq::log::writer::LogSummary {
+fn write_log(path: &Path) -> shearcell_format::writer::LogSummary {
     let options = LogOptions {
         start_unix_nanos: 1_700_000_000_000_000_000,
         flush_interval: Duration::from_secs(3600),
