@@ -19,5 +19,17 @@ pub enum ReplayError {
     Terminal(#[from] std::io::Error),
 }
 
+impl ReplayError {
+    /// True when the input is at fault (exit status 2): a log that cannot be read, or no
+    /// terminal to show the dashboard on; false when the terminal failed while playing.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            ReplayError::Log(e) => e.is_bad_input(),
+            ReplayError::NotATerminal { .. } => true,
+            ReplayError::Terminal(_) => false,
+        }
+    }
+}
+
 /// Result alias of replay.
 pub type Result<T> = std::result::Result<T, ReplayError>;
