@@ -28,43 +28,27 @@ fn status(bad_input: bool) -> u8 {
     }
 }
 
-impl ExitStatus for SimError {
-    fn exit_status(&self) -> u8 {
-        status(self.is_bad_input())
-    }
+/// The error types that say themselves whether the input is at fault (`is_bad_input`). A
+/// study reads only its output folder from the user: its other errors, a DAQ error among them,
+/// are failures while running.
+macro_rules! status_from_is_bad_input {
+    ($($error:ty),* $(,)?) => {$(
+        impl ExitStatus for $error {
+            fn exit_status(&self) -> u8 {
+                status(self.is_bad_input())
+            }
+        }
+    )*};
 }
 
-impl ExitStatus for DaqError {
-    fn exit_status(&self) -> u8 {
-        status(self.is_bad_input())
-    }
-}
-
-impl ExitStatus for LogError {
-    fn exit_status(&self) -> u8 {
-        status(self.is_bad_input())
-    }
-}
-
-impl ExitStatus for shearcell_analysis::LoadError {
-    fn exit_status(&self) -> u8 {
-        status(self.is_bad_input())
-    }
-}
-
-/// A study reads only its output folder from the user: its other errors, a DAQ error among
-/// them, are failures while running, not the user's input.
-impl ExitStatus for StudyError {
-    fn exit_status(&self) -> u8 {
-        status(self.is_bad_input())
-    }
-}
-
-impl ExitStatus for shearcell_replay::ReplayError {
-    fn exit_status(&self) -> u8 {
-        status(self.is_bad_input())
-    }
-}
+status_from_is_bad_input!(
+    SimError,
+    DaqError,
+    LogError,
+    shearcell_analysis::LoadError,
+    StudyError,
+    shearcell_replay::ReplayError,
+);
 
 /// Standard output, the executable's own path: the machine, not the input.
 impl ExitStatus for std::io::Error {
