@@ -261,7 +261,7 @@ fn every_shipped_trajectory_is_the_blessed_one_bit_for_bit() {
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; bless it with SHEARCELL_BLESS=1"));
     let blessed = parse_golden(&text);
-    let kernel = shearcell_sim::contact::kernel::ContactKernel::fastest();
+    let kernel = shearcell_sim::contact::ContactKernel::fastest();
     let mut report = Vec::new();
     for (key, g) in &now {
         match blessed.get(key) {

@@ -11,6 +11,8 @@
 //! [`World::restore`] to branch runs.
 
 pub mod bench_scene;
+pub mod cell;
+pub(crate) mod check;
 pub mod config;
 pub mod contact;
 pub mod effects;

@@ -18,14 +18,13 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::contact::kernel::{
-    entry_forces_through, sum_into_disks, ContactKernel, DiskSums, EntryForces, KernelInput,
-};
+use crate::contact::dispatch::{entry_forces_through, ContactKernel};
+use crate::contact::kernel::{sum_into_disks, DiskSums, EntryForces, KernelInput};
 use crate::contact::neighbor::{Disks, EntryArrays, ListGeometry, Rebuild};
 use crate::contact::{ContactStats, NeighborList};
 use crate::error::{Result, SimError};
-use crate::integrate::{take, GrainChunk};
 use crate::state::Particles;
+use crate::state::{take, GrainChunk};
 
 /// Run `f` inside `pool` (so that the serial stages of a step loop run on a worker and no
 /// thread hand-off happens per step), or right here without one.
@@ -33,8 +32,8 @@ use crate::state::Particles;
 /// While `f` runs, the pool's other workers stay awake, polling for the stages' jobs
 /// ([`keep_awake`]). A step's parallel stages last tens of microseconds with serial work
 /// between them; an idle rayon worker falls asleep in that gap, and waking it again costs a
-/// futex call and a scheduler round trip each stage (on 2 threads this made a settling scene
-/// 2.4× slower than on 1, a third of it system time).
+/// futex call and a scheduler round trip each stage (on 2 threads a settling scene ran slower
+/// than on 1; docs/engine.md, "Measurements behind the code").
 pub(crate) fn install<R: Send>(
     pool: Option<&rayon::ThreadPool>,
     f: impl FnOnce() -> R + Send,
@@ -236,9 +235,8 @@ pub(crate) struct Threads {
     /// the same for every grain. Each grain's arithmetic is
     /// the same whatever the split, so the split changes no result. Balanced by list entries
     /// instead, the worker with the pack's sparse top got more grains, and the 2-thread step
-    /// was 13% slower (paired median of 15 interleaved runs on the peer pack). With the contact
-    /// sums in this stage, a split weighted by each grain's entries (as owner and neighbour)
-    /// made no difference in 6 interleaved pairs (2026-12-21, AMD EPYC).
+    /// was slower; a split weighted by each grain's entries (as owner and neighbour) made no
+    /// difference (docs/engine.md, "Measurements behind the code").
     grain_ranges: Vec<Range<usize>>,
     /// The workers' shares of the contact stage (entries) and of the grain stage (grains).
     contact_shares: Shares,
@@ -522,8 +520,8 @@ impl Threads {
 /// Which wall particles (of `walls`, the disks after the grains) each of the grain stage's
 /// `workers` sums: a wall particle goes to the worker whose contact range (`contact_ranges`)
 /// holds the owner of its first entry as a neighbour, the worker that computed its rows.
-/// Summed on the other thread, the peer pack's floor and lid rows took 5–7× as long as on one
-/// (2026-12-24, Zen 5 EPYC), since each row had to come from the other core. The cuts, offsets
+/// Summed on the other thread, the walls' rows took several times as long, since each row had
+/// to come from the other core. The cuts, offsets
 /// into `walls`, never go back, so a wall out of that order goes to a later worker; any cut
 /// gives the same sums bit for bit, since no disk's sum depends on who takes it.
 fn wall_cuts(

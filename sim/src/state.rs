@@ -4,6 +4,10 @@
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
+mod chunk;
+pub(crate) use chunk::take;
+pub use chunk::GrainChunk;
+
 /// Index of a wall body in [`State::bodies`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct BodyHandle(pub u16);

@@ -5,14 +5,16 @@
 use std::time::{Duration, Instant};
 
 use crate::config::EngineConfig;
-use crate::contact::kernel::{ContactKernel, KernelInput};
+use crate::contact::dispatch::ContactKernel;
+use crate::contact::kernel::KernelInput;
 use crate::contact::neighbor::{Disks, ListGeometry};
 use crate::contact::{ContactStats, NeighborList};
 use crate::effects;
 use crate::error::{Result, SimError};
-use crate::integrate::{self, GrainChunk};
+use crate::integrate;
 use crate::parallel::{self, Threads, Workers};
 use crate::scene::Scene;
+use crate::state::GrainChunk;
 use crate::state::{State, WallRole};
 use crate::walls;
 
@@ -463,8 +465,8 @@ impl World {
     }
 
     /// From now on, count each stage's wall-clock time in [`World::timers`] (for benchmarks).
-    /// Off by default: a step reads the clock a dozen times when timed, about 20 ns a read on
-    /// the Zen 5 EPYC of 2026-12-24, which was 14% of `shearcell demo`'s CPU time at 100 disks.
+    /// Off by default: a step reads the clock a dozen times when timed, a measurable share of a
+    /// small scene's step (docs/engine.md, "Measurements behind the code").
     pub fn time_stages(&mut self) {
         self.timing_stages = true;
     }

@@ -206,7 +206,7 @@ pub(crate) fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
 
 /// The loop itself, its outputs separate `&mut` arguments: as fields of one struct, the
 /// compiler cannot tell that they do not alias the inputs and keeps every load after the
-/// stores before it (the contact stage took 1.03–1.05× as long so).
+/// stores before it.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn chunks<const FRICTION: bool, const ROTATION: bool>(
@@ -317,7 +317,7 @@ fn chunks<const FRICTION: bool, const ROTATION: bool>(
                 zero
             };
             let vt = v.sub(v.sub(v.mul(dvy, nx), v.mul(dvx, ny)), wsum);
-            // friction::tangential_force, operation for operation.
+            // ContactLaw::tangential_force, operation for operation.
             let spring = v.load(&history[c..c + 8]);
             let xi_t = v.add(spring, v.mul(vt, dt));
             let kt = v.mul(kt_law, sq);

@@ -1,6 +1,6 @@
 //! The contact force loop over the Verlet list. It is generic over which effects exist, so a
 //! frictionless scene compiles to a loop with no tangential code and no history (the tangential
-//! force is the friction effect's hook, `effects/friction.rs`), and a scene without rotation has
+//! force, [`ContactLaw::tangential_force`], runs only with the friction effect), and a scene without rotation has
 //! no torque code.
 //!
 //! The loops compute each list entry's force from the disks' state alone into per-entry arrays
@@ -22,7 +22,6 @@ use multiversion::multiversion;
 
 use super::law::ContactLaw;
 use super::neighbor::{EntryArrays, SumStep};
-use crate::effects::friction;
 
 /// Read-only inputs of the force loop: positions, velocities and properties of all disks.
 pub struct KernelInput<'a> {
@@ -66,88 +65,6 @@ impl<'a> KernelInput<'a> {
             radius: &self.radius[..n],
             ..*self
         }
-    }
-}
-
-/// Which loop computes the contact forces. All give the same forces bit for bit; they differ
-/// only in speed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ContactKernel {
-    /// [`accumulate`]: one entry at a time.
-    Scalar,
-    /// `entry_forces_on_widest_lanes`: all entries on the widest SIMD lanes the CPU has (8 f64
-    /// with AVX-512, 4 with AVX2).
-    Lanes,
-    /// The same on at most 4 lanes (AVX2), also where AVX-512 is present.
-    Lanes4,
-    /// The loop written out on AVX-512's 8 lanes (`contact::avx512`): the owner's values by a
-    /// load and a permute, j's by scalar loads, in place of the gathers. Where the CPU lacks
-    /// AVX-512 it runs as [`ContactKernel::Lanes`].
-    Avx512,
-}
-
-impl ContactKernel {
-    /// The fastest loop on this CPU, as measured on the peer pack (one thread, interleaved
-    /// pairs): the lanes where AVX2 is present, else the scalar loop (on an Intel Xeon with
-    /// AVX-512: 0.66× the scalar loop's step time on 8 lanes, 0.78× on 4; built for SSE2 alone
-    /// the lanes were 1.07× slower). 8 lanes only where the CPU's 512-bit gathers are known to
-    /// be fast ([`wide_lanes_pay`]): on a Zen 4 EPYC the contact stage took 0.85× as long on 4
-    /// lanes as on 8, on a Zen 5 EPYC 8 lanes took 0.95× the step time of 4. No feature flag
-    /// tells those apart, so the vendor and family decide. Where 8 lanes pay, the loop written
-    /// out on them ([`ContactKernel::Avx512`]): 0.80× the step time of the compiler's 8 lanes on
-    /// the Zen 5 EPYC (4 interleaved pairs, 2026-12-24; measured on no other CPU).
-    pub fn fastest() -> ContactKernel {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512dq")
-                && wide_lanes_pay_here()
-            {
-                ContactKernel::Avx512
-            } else {
-                ContactKernel::Lanes4
-            };
-        }
-        ContactKernel::Scalar
-    }
-
-    /// Whether this loop runs on lanes (and so needs the list's scratch for its passes).
-    pub fn on_lanes(self) -> bool {
-        self != ContactKernel::Scalar
-    }
-}
-
-/// [`wide_lanes_pay`] on this machine's `/proc/cpuinfo` (read once; false where it cannot be
-/// read). The standard library offers `cpuid` safely only from Rust 1.9x on, later than the
-/// workspace's `rust-version`, and the workspace has no `unsafe`.
-fn wide_lanes_pay_here() -> bool {
-    static WIDE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *WIDE.get_or_init(|| {
-        std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|info| wide_lanes_pay(&info))
-    })
-}
-
-/// Whether, by the first CPU of `cpuinfo` (the text of `/proc/cpuinfo`), 8 f64 lanes with
-/// 512-bit gathers beat AVX2's 4 on an AVX-512 CPU: on Intel's (a Sapphire Rapids-class
-/// Xeon: 0.66× against 0.78× the scalar loop's step time) and on AMD's from Zen 5 on (family
-/// 26; an EPYC of family 26 model 2: 0.95× the step time of 4 lanes, 2026-12-23), not on Zen 4
-/// (family 25, whose 512-bit operations run on 256-bit units: 4 lanes took 0.85× the contact
-/// stage of 8). Any other or unreadable vendor gets 4 lanes, which were never slower than the
-/// scalar loop.
-fn wide_lanes_pay(cpuinfo: &str) -> bool {
-    let field = |name: &str| {
-        cpuinfo
-            .lines()
-            .filter_map(|l| l.split_once(':'))
-            .find(|(key, _)| key.trim() == name)
-            .map(|(_, value)| value.trim())
-    };
-    match field("vendor_id") {
-        Some("GenuineIntel") => true,
-        Some("AuthenticAMD") => field("cpu family")
-            .and_then(|f| f.parse::<u32>().ok())
-            .is_some_and(|family| family >= 26),
-        _ => false,
     }
 }
 
@@ -265,7 +182,7 @@ fn pair_force<const FRICTION: bool, const ROTATION: bool>(
         // Tangential velocity of the contact point along t̂ = (−n_y, n_x).
         let wsum = if ROTATION { ri * wi + rj * wj } else { 0.0 };
         let vt = dvy * nx - dvx * ny - wsum;
-        let ft = friction::tangential_force(law, &mut force.spring, vt, dt, sq, damp_t, fn_per_sq);
+        let ft = law.tangential_force(&mut force.spring, vt, dt, sq, damp_t, fn_per_sq);
         force.fx -= ft * ny;
         force.fy += ft * nx;
         force.ft = ft;
@@ -384,56 +301,6 @@ pub(crate) fn accumulate<const FRICTION: bool, const ROTATION: bool>(
     stats
 }
 
-/// The forces of the list entries of grains `grains` into `entry` (and their springs into
-/// `history`, both counted from the range's first entry) through the loop `kernel`; every loop
-/// writes the same values bit for bit. `owner[k]` is entry k's grain, `owner_radius[k]` its
-/// radius.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn entry_forces_through<const FRICTION: bool, const ROTATION: bool>(
-    kernel: ContactKernel,
-    input: &KernelInput<'_>,
-    start: &[u32],
-    neighbors: &[u32],
-    (owner, owner_radius): (&[u32], &[f64]),
-    pair: &[[f64; 4]],
-    grains: std::ops::Range<usize>,
-    n_grains: usize,
-    history: &mut [f64],
-    entry: &mut EntryForces<'_>,
-) -> ContactStats {
-    let (k0, k1) = (start[grains.start] as usize, start[grains.end] as usize);
-    let (nb, own, own_r, pr) = (
-        &neighbors[k0..k1],
-        &owner[k0..k1],
-        &owner_radius[k0..k1],
-        &pair[k0..k1],
-    );
-    let on_lanes = match kernel {
-        ContactKernel::Scalar => {
-            return accumulate::<FRICTION, ROTATION>(
-                input, start, neighbors, pair, grains, n_grains, history, entry,
-            )
-        }
-        ContactKernel::Lanes4 => entry_forces_on_4_lanes::<FRICTION, ROTATION>,
-        ContactKernel::Lanes => entry_forces_on_widest_lanes::<FRICTION, ROTATION>,
-        #[cfg(target_arch = "x86_64")]
-        ContactKernel::Avx512 => super::avx512::entry_forces::<FRICTION, ROTATION>,
-        #[cfg(not(target_arch = "x86_64"))]
-        ContactKernel::Avx512 => entry_forces_on_widest_lanes::<FRICTION, ROTATION>,
-    };
-    on_lanes(
-        input,
-        nb,
-        own,
-        own_r,
-        pr,
-        n_grains,
-        history,
-        entry.rows,
-        entry.force_rows,
-    )
-}
-
 /// Where [`sum_into_disks`] adds: the force arrays of a range of disks, and scratch for their
 /// running sums (+0.0 for each disk no sum step names, and left so; the steps overwrite the
 /// rest, so the scratch is zeroed only when the steps change, not every step).
@@ -529,7 +396,7 @@ pub(crate) fn sum_into_disks<const ROTATION: bool>(
 
 /// How many disks' running sums [`running_sums`] keeps going at once. Its side-by-side loop is
 /// written out for four (four zipped slices: a version indexing an array of runs kept them on
-/// the stack, and its grain stage took 1.7× as long), so this is the count it reads, not a knob.
+/// the stack, and was slower), so this is the count it reads, not a knob.
 const SUM_STREAMS: usize = 4;
 
 /// The running sums of `steps` (see [`SumStep`]) into the first `W` lanes of
@@ -627,7 +494,7 @@ entry_forces_compiled_for!(
 );
 entry_forces_compiled_for!(
     /// [`entry_forces`] on AVX2's 4 lanes at most.
-    entry_forces_on_4_lanes,
+    pub(crate) entry_forces_on_4_lanes,
     "x86_64+avx2+fma"
 );
 
@@ -710,7 +577,7 @@ pub(crate) fn entry_forces<const FRICTION: bool, const ROTATION: bool>(
             hs[k] = if contact { f.spring } else { 0.0 };
         }
         // The row `EntryForces::set` writes, written out here: through a shared helper taking
-        // the two slices the loop ran 1.4–1.5× slower (5 interleaved pairs, 2026-12-22).
+        // the two slices the loop ran slower (docs/engine.md, "Measurements behind the code").
         let (fx, fy) = (
             if contact { f.fx } else { 0.0 },
             if contact { f.fy } else { 0.0 },
@@ -740,21 +607,6 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-
-    /// The lane width follows the vendor and family of `/proc/cpuinfo`'s first CPU.
-    #[test]
-    fn wide_lanes_only_where_512_bit_gathers_are_fast() {
-        let cpu = |vendor: &str, family: &str| {
-            format!("processor\t: 0\nvendor_id\t: {vendor}\ncpu family\t: {family}\nmodel\t\t: 2\n")
-        };
-        assert!(wide_lanes_pay(&cpu("GenuineIntel", "6")));
-        assert!(wide_lanes_pay(&cpu("AuthenticAMD", "26")));
-        assert!(!wide_lanes_pay(&cpu("AuthenticAMD", "25")));
-        assert!(!wide_lanes_pay(&cpu("AuthenticAMD", "x")));
-        assert!(!wide_lanes_pay(&cpu("HygonGenuine", "24")));
-        assert!(!wide_lanes_pay("vendor_id : AuthenticAMD\n"));
-        assert!(!wide_lanes_pay(""));
-    }
 
     /// A random list of 300 grains (0 to 7 entries each, so that runs have tails of every
     /// length) and 40 wall particles, with random rows: `start`, `neighbors`, the arrays.

@@ -2,10 +2,12 @@
 
 #[cfg(target_arch = "x86_64")]
 mod avx512;
+pub mod dispatch;
 pub mod kernel;
 pub mod law;
 pub mod neighbor;
 
-pub use kernel::{ContactKernel, ContactStats};
+pub use dispatch::ContactKernel;
+pub use kernel::ContactStats;
 pub use law::ContactLaw;
 pub use neighbor::NeighborList;

@@ -49,7 +49,7 @@ pub(crate) struct EntryArrays {
     /// The grain owning each entry.
     pub(crate) owner: Vec<u32>,
     /// The radius of each entry's owner, so that the lanes loop streams it rather than
-    /// gathering it (a gather of 8 lanes cost about 1.4 ns on the Zen 5 EPYC, 2026-12-24).
+    /// gathering it (a gather costs more than a streamed load).
     pub(crate) owner_radius: Vec<f64>,
     /// The grain stage's sum over the entries as neighbours: for disk d, the entries naming it
     /// as the neighbour j are `as_neighbor[incoming_start[d]..incoming_start[d + 1]]`, in the

@@ -3,9 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan};
+use crate::cell::{CellSpec, RowSpec};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::scene::check::Checker;
-use crate::scene::spec::{CellSpec, RowSpec};
 
 /// `kind = "bottom_wall"`: the fixed bottom wall of glued particles, centre line y = 0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -18,7 +18,7 @@ pub struct BottomWall {
 
 impl Effect for BottomWall {
     fn check(&self, c: &Checker<'_>, field: &str) -> Result<()> {
-        c.row(field, &self.row)
+        self.row.check(c, field)
     }
     fn build(&self, plan: &mut Plan) {
         plan.bottom = Some(self.row);

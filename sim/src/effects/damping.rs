@@ -5,9 +5,9 @@ use multiversion::multiversion;
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::integrate::GrainChunk;
-use crate::scene::check::Checker;
+use crate::state::GrainChunk;
 
 /// `kind = "damping"`: linear velocity damping, a = −rate·v (and dω/dt = −angular_rate·ω).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -5,9 +5,9 @@ use multiversion::multiversion;
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::integrate::GrainChunk;
-use crate::scene::check::Checker;
+use crate::state::GrainChunk;
 
 /// `kind = "gravity"`: uniform gravity, `accel` in g (1 for the paper), pointing down; `tilt_deg`
 /// rotates it.

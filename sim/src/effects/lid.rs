@@ -3,9 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan, TopWall};
+use crate::cell::{CellSpec, RowSpec};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::scene::check::Checker;
-use crate::scene::spec::{CellSpec, RowSpec};
 use crate::state::BodyMotion;
 
 /// `kind = "lid"`: the top wall as a fixed lid of glued particles at `cell.height`.
@@ -19,7 +19,7 @@ pub struct Lid {
 
 impl Effect for Lid {
     fn check(&self, c: &Checker<'_>, field: &str) -> Result<()> {
-        c.row(field, &self.row)
+        self.row.check(c, field)
     }
     fn build(&self, plan: &mut Plan) {
         plan.top = Some(TopWall {

@@ -8,11 +8,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::cell::{CellSpec, RowSpec};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::integrate::GrainChunk;
-use crate::scene::check::Checker;
-use crate::scene::spec::{CellSpec, RowSpec};
 use crate::state::BodyMotion;
+use crate::state::GrainChunk;
 
 pub mod bottom_wall;
 pub mod damping;

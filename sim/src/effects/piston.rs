@@ -4,9 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan, TopWall};
+use crate::cell::{CellSpec, RowSpec};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::scene::check::Checker;
-use crate::scene::spec::{CellSpec, RowSpec};
 use crate::state::{Body, BodyMotion};
 
 /// `kind = "piston"`: the top wall as a rigid piston of glued particles: free vertically, mass
@@ -27,7 +27,7 @@ impl Effect for Piston {
     fn check(&self, c: &Checker<'_>, field: &str) -> Result<()> {
         c.positive(&format!("{field}.mass"), self.mass)?;
         c.non_negative(&format!("{field}.pressure"), self.pressure)?;
-        c.row(field, &self.row)
+        self.row.check(c, field)
     }
     fn build(&self, plan: &mut Plan) {
         plan.top = Some(TopWall {

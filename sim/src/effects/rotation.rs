@@ -4,8 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::scene::check::Checker;
 
 /// `kind = "rotation"`: disk rotation (angular velocity and torques). Needs friction.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -3,8 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::scene::check::Checker;
 use crate::state::Body;
 
 /// Which wall a shear drive moves.

@@ -3,9 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan};
+use crate::cell::{CellSpec, RowSpec};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::scene::check::Checker;
-use crate::scene::spec::{CellSpec, RowSpec};
 
 /// `kind = "side_walls"`: fixed columns of glued particles at x = 0 and x = width.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -18,7 +18,7 @@ pub struct SideWalls {
 
 impl Effect for SideWalls {
     fn check(&self, c: &Checker<'_>, field: &str) -> Result<()> {
-        c.row(field, &self.row)
+        self.row.check(c, field)
     }
     fn build(&self, plan: &mut Plan) {
         plan.sides = Some(self.row);

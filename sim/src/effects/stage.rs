@@ -4,9 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Effect, Plan, TopWall};
+use crate::cell::{CellSpec, RowSpec};
+use crate::check::Checker;
 use crate::error::Result;
-use crate::scene::check::Checker;
-use crate::scene::spec::{CellSpec, RowSpec};
 use crate::state::{Body, BodyMotion};
 
 /// `kind = "stage"`: the top wall as a stage that moves at `speed` to prescribed positions.
@@ -24,7 +24,7 @@ pub struct Stage {
 impl Effect for Stage {
     fn check(&self, c: &Checker<'_>, field: &str) -> Result<()> {
         c.positive(&format!("{field}.speed"), self.speed)?;
-        c.row(field, &self.row)
+        self.row.check(c, field)
     }
     fn build(&self, plan: &mut Plan) {
         plan.top = Some(TopWall {

@@ -5,12 +5,13 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::check::Checker;
 use super::dt;
 use super::placement::{horizontal_row, random_sequential_addition, vertical_column, Placed};
+use super::plan::{wall_disks, GrainPlan, WallPlan};
 use super::spec::{RowSpec, SceneSpec};
 use super::validate::{self, CheckedGrains};
 use super::Scene;
+use crate::check::Checker;
 use crate::config::EngineConfig;
 use crate::contact::ContactLaw;
 use crate::effects::{rotation, Plan, TopWall, WallSide};
@@ -88,20 +89,6 @@ pub fn build(spec: SceneSpec, file: &str) -> Result<Scene> {
     })
 }
 
-/// A wall before it becomes a body.
-pub(crate) struct WallPlan {
-    /// Which wall.
-    pub role: WallRole,
-    /// How it moves.
-    pub motion: BodyMotion,
-    /// Its reference point.
-    pub origin: [f64; 2],
-    /// Its shear speed.
-    pub vx: f64,
-    /// Its particles, relative to the reference point.
-    pub particles: Vec<Placed>,
-}
-
 /// The walls the effects asked for, in a fixed order (bottom, top, sides) whatever the list order.
 fn build_walls(spec: &SceneSpec, plan: &Plan, rng: &mut ChaCha8Rng) -> Vec<WallPlan> {
     let (width, height) = (spec.cell.width, spec.cell.height);
@@ -151,30 +138,6 @@ fn build_walls(spec: &SceneSpec, plan: &Plan, rng: &mut ChaCha8Rng) -> Vec<WallP
         }
     }
     plans
-}
-
-/// Every wall particle, in cell coordinates.
-pub(crate) fn wall_disks(walls: &[WallPlan]) -> Vec<Placed> {
-    walls
-        .iter()
-        .flat_map(|w| {
-            w.particles.iter().map(move |p| Placed {
-                x: p.x + w.origin[0],
-                y: p.y + w.origin[1],
-                radius: p.radius,
-            })
-        })
-        .collect()
-}
-
-/// A grain before it becomes state.
-pub(crate) struct GrainPlan {
-    /// Position and radius.
-    pub placed: Placed,
-    /// Mass.
-    pub mass: f64,
-    /// Initial (v_x, v_y, ω).
-    pub velocity: [f64; 3],
 }
 
 /// The grains: the listed disks, or the species placed by random sequential addition.

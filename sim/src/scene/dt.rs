@@ -1,11 +1,11 @@
 //! The scene's timestep: the largest expected contact force, what it would do to the disks, and
 //! the dt chosen from it (the formulas are in [`crate::timestep`]).
 
-use super::build::GrainPlan;
-use super::check::Checker;
 use super::limits;
+use super::plan::GrainPlan;
 use super::spec::SceneSpec;
 use super::validate::InitialOverlap;
+use crate::check::Checker;
 use crate::contact::ContactLaw;
 use crate::effects::{EffectSpec, Plan};
 use crate::error::Result;

@@ -1,13 +1,13 @@
 //! Scenes: the TOML file ([`spec`]; each effect's table is in `effects/`), the scene-wide checks
-//! ([`validate`], on the shared [`check`]s), the timestep ([`dt`]), the build into a [`Scene`]
+//! ([`validate`], on the shared `crate::check`s), the timestep ([`dt`]), the build into a [`Scene`]
 //! ([`build`]), the initial geometry ([`placement`]) and what a scene may ask of the machine
 //! ([`limits`]).
 
 pub mod build;
-pub(crate) mod check;
 pub mod dt;
 pub mod limits;
 pub mod placement;
+pub(crate) mod plan;
 pub mod spec;
 pub mod validate;
 

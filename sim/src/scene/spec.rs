@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::units::Scales;
 
 /// The effects' specs live with their effects (`effects/`), one file each.
+pub use crate::cell::{CellSpec, RowSpec};
 pub use crate::effects::{EffectSpec, WallSide};
 
 /// A scene: the cell, the grains, the contact law, the effects and the run.
@@ -42,16 +43,6 @@ pub struct SceneSpec {
 
 fn default_seed() -> u64 {
     1
-}
-
-/// The cell: x ∈ [0, width), y from the bottom wall's centre line (y = 0) to `height`.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CellSpec {
-    /// Horizontal extent L_x, in d (periodic length, or distance between side walls).
-    pub width: f64,
-    /// Height of the region grains are placed in, and the top wall's initial centre line, in d.
-    pub height: f64,
 }
 
 /// How the grains are made: `kind = "random"` with `species`, or `kind = "list"` with `disks`.
@@ -176,37 +167,6 @@ impl Default for ContactSpec {
             kt_over_kn: default_kt_ratio(),
             gamma_n: default_gamma(),
             gamma_t: default_gamma(),
-        }
-    }
-}
-
-/// A row of glued particles (a wall): diameters uniform in [diameter_min, diameter_max], centres on
-/// a line, neighbours `spacing` × the touching distance apart (1 = touching, < 1 overlapping and
-/// smoother).
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct RowSpec {
-    /// Smallest wall-particle diameter, in d. Default 1 (the paper).
-    #[serde(default = "one")]
-    pub diameter_min: f64,
-    /// Largest wall-particle diameter, in d. Default 2 (the paper).
-    #[serde(default = "two")]
-    pub diameter_max: f64,
-    /// Centre spacing as a fraction of the touching distance. Default 1.
-    #[serde(default = "one")]
-    pub spacing: f64,
-}
-
-fn two() -> f64 {
-    2.0
-}
-
-impl Default for RowSpec {
-    fn default() -> Self {
-        RowSpec {
-            diameter_min: 1.0,
-            diameter_max: 2.0,
-            spacing: 1.0,
         }
     }
 }

@@ -3,11 +3,11 @@
 //! The effects check their own fields and the rules between them (`effects/`); [`super::build`]
 //! calls these once, in order, and builds nothing it has not checked.
 
-use super::build::{wall_disks, GrainPlan, WallPlan};
-use super::check::Checker;
 use super::limits;
 use super::placement::Placed;
+use super::plan::{wall_disks, GrainPlan, WallPlan};
 use super::spec::{DiskSpec, GrainsKind, RowSpec, SceneSpec, SpeciesSpec};
+use crate::check::Checker;
 use crate::effects::Plan;
 use crate::error::Result;
 use crate::toml_input::number;

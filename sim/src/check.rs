@@ -1,7 +1,6 @@
-//! The checks every part of a scene uses: a number is finite, positive, a row of glued particles
-//! is well formed. Each error names the file and the field.
+//! The checks every part of an input uses: a number is finite, positive, non-negative. Each error
+//! names the file and the field.
 
-use super::spec::RowSpec;
 use crate::error::{Result, SimError};
 use crate::toml_input::number;
 
@@ -48,29 +47,5 @@ impl Checker<'_> {
                 format!("expected a finite number, got {}", number(value)),
             ))
         }
-    }
-    /// A row of glued particles: positive diameters in order, a spacing in (0, 1].
-    pub fn row(&self, field: &str, row: &RowSpec) -> Result<()> {
-        self.positive(&format!("{field}.row.diameter_min"), row.diameter_min)?;
-        self.positive(&format!("{field}.row.diameter_max"), row.diameter_max)?;
-        if row.diameter_max < row.diameter_min {
-            return Err(self.err(
-                format!("{field}.row.diameter_max"),
-                format!(
-                    "expected ≥ diameter_min = {}, got {}",
-                    row.diameter_min, row.diameter_max
-                ),
-            ));
-        }
-        if !(row.spacing > 0.0 && row.spacing <= 1.0) {
-            return Err(self.err(
-                format!("{field}.row.spacing"),
-                format!(
-                    "expected a fraction of the touching distance in (0, 1], got {}",
-                    row.spacing
-                ),
-            ));
-        }
-        Ok(())
     }
 }
