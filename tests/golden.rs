@@ -21,8 +21,8 @@ use std::path::{Path, PathBuf};
 use sha2::{Digest, Sha256};
 
 use common::{run_protocol, scratch, workspace};
-use shearcell_daq::campaign::layout::Layout;
-use shearcell_daq::campaign::Campaign;
+use shearcell_campaign::layout::Layout;
+use shearcell_campaign::Campaign;
 use shearcell_daq::simulated::cell::{self, SimulatedCell};
 use shearcell_format::reader::read_log;
 use shearcell_sim::World;
@@ -183,7 +183,7 @@ fn campaign_golden() -> Golden {
     let dir = scratch("golden-campaign");
     let c = Campaign::load(&workspace(CAMPAIGN)).unwrap();
     let out = Layout::new(&dir.join("out"));
-    shearcell_daq::campaign::schedule::run_all(&c, &out, 1, &|_| ()).unwrap();
+    shearcell_campaign::schedule::run_all(&c, &out, 1, &|_| ()).unwrap();
     let mut logs: Vec<PathBuf> = c.trajectories.iter().map(|t| out.training_log(t)).collect();
     logs.extend(c.measurements.iter().map(|m| out.run_log(m)));
     let golden = Golden {

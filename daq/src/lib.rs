@@ -2,15 +2,12 @@
 //! protocol, the executor, the interlocks, `shearcell run`'s session). [`simulated`]: the cell in
 //! process (kinematic, analytic and DEM fidelities; recording a simulation; `shearcell sim`).
 //! [`serial`]: the physical cell over its ports (frames, rig.toml, the tokio link, the station's
-//! rig) and its twin behind a pseudo-terminal (`shearcell simrig`). [`campaign`]: simulation
-//! campaigns (realizations × axes, resumable, Slurm). The log format is its own crate,
-//! `shearcell_format`, which the station writes and every reader reads; [`output`] is how every output file is written,
-//! [`inspect`] what `shearcell check` says of an input.
+//! rig) and its twin behind a pseudo-terminal (`shearcell simrig`). [`output`] is how every
+//! output file is written. The log format is its own crate, `shearcell_format`, which the station
+//! writes and every reader reads; campaigns of simulated runs are `shearcell_campaign`'s.
 
-pub mod campaign;
 pub mod clock;
 pub mod error;
-pub mod inspect;
 pub mod output;
 pub mod run;
 pub mod serial;

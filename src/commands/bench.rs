@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use shearcell_daq::campaign::{self, cost::CostFile, Campaign};
+use shearcell_campaign::{self as campaign, cost::CostFile, Campaign};
 use shearcell_sim::bench_scene;
 use shearcell_sim::contact::ContactKernel;
 

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use shearcell_daq::campaign::{self, layout::Layout, schedule, Campaign};
+use shearcell_campaign::{self as campaign, layout::Layout, schedule, Campaign};
 use shearcell_daq::DaqError;
 
 use crate::exit::Outcome;

@@ -12,7 +12,7 @@ pub(crate) struct Args {
 }
 
 pub(crate) fn run(args: Args) -> Outcome {
-    let checked = shearcell_daq::inspect::check_file(&args.file)?;
+    let checked = shearcell_campaign::inspect::check_file(&args.file)?;
     say!("{}: ok — {checked}", args.file.display());
     Ok(())
 }

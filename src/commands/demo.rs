@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use shearcell_daq::campaign::{self, layout::Layout, Campaign};
+use shearcell_campaign::{self as campaign, layout::Layout, Campaign};
 
 use crate::exit::Outcome;
 

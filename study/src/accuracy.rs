@@ -545,7 +545,7 @@ pub fn run(out: &Path, options: StudyOptions) -> Result<Study> {
             distinct.push(s.clone());
         }
     }
-    let results = shearcell_daq::campaign::pool::run_each(&distinct, options.jobs, |s| {
+    let results = shearcell_campaign::pool::run_each(&distinct, options.jobs, |s| {
         eprintln!("study: {} = {} ({})", s.knob.name(), s.label, s.id());
         measure(s, &runs, options.quick)
     });

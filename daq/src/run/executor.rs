@@ -125,7 +125,7 @@ pub fn execute_safely(
 
 /// Run some of a protocol's phases (campaigns run the training and each measurement apart,
 /// branching from snapshots in between), adding to `run`.
-pub(crate) fn execute_phases(
+pub fn execute_phases(
     protocol: &Protocol,
     phases: &[Phase],
     rig: &mut dyn Rig,

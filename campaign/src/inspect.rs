@@ -7,10 +7,10 @@ use std::path::Path;
 
 use shearcell_sim::Scene;
 
-use crate::campaign::Campaign;
-use crate::error::{DaqError, Result};
-use crate::run::protocol;
-use crate::serial::config::RigConfig;
+use crate::Campaign;
+use shearcell_daq::error::{DaqError, Result};
+use shearcell_daq::run::protocol;
+use shearcell_daq::serial::config::RigConfig;
 
 /// The table that marks each kind of file, in the order they are told apart (a campaign names
 /// a scene's tables too).
@@ -61,7 +61,7 @@ pub enum Checked {
     /// A simulated rig's file: its fidelity, and its scene where it has one.
     SimulatedRig {
         /// The fidelity its `[rig]` table names.
-        fidelity: crate::simulated::Fidelity,
+        fidelity: shearcell_daq::simulated::Fidelity,
         /// The scene it runs (none for the kinematic rig).
         scene: Option<Box<Checked>>,
     },
@@ -83,8 +83,8 @@ pub enum Checked {
 /// Read `file`, tell its kind and validate it as that kind.
 pub fn check_file(file: &Path) -> Result<Checked> {
     let name = file.display().to_string();
-    let text = crate::simulated::cell::read_input(file)?;
-    let table = crate::simulated::cell::parse_table(&text, &name)?;
+    let text = shearcell_daq::simulated::cell::read_input(file)?;
+    let table = shearcell_daq::simulated::cell::parse_table(&text, &name)?;
     let Some(key) = KINDS.iter().find(|key| table.contains_key(**key)) else {
         let found = if table.is_empty() {
             "no table at all".to_string()
@@ -133,7 +133,7 @@ pub fn check_file(file: &Path) -> Result<Checked> {
             }
         }
         "rig" => {
-            let cell = crate::simulated::cell::parse(&text, &name)?;
+            let cell = shearcell_daq::simulated::cell::parse(&text, &name)?;
             Checked::SimulatedRig {
                 fidelity: cell.fidelity(),
                 scene: cell.scene().map(|s| Box::new(scene_summary(s))),

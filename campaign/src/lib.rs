@@ -7,11 +7,15 @@
 //! cycles: compression to P_w and shear, recorded in its own log. Tasks run in parallel
 //! ([`schedule`]), locally or as a Slurm job array ([`slurm`]); every output is written beside its
 //! final name and renamed when complete, so a rerun skips what is finished and redoes the rest.
+//!
+//! [`inspect`] is `shearcell check`: it knows every kind of input (scene, protocol, rig.toml,
+//! campaign), so it sits in the crate above all of them.
 
 pub mod bench;
 pub mod checkpoint;
 pub mod cost;
 pub mod demo;
+pub mod inspect;
 pub mod layout;
 pub mod pool;
 pub mod schedule;
@@ -21,12 +25,12 @@ pub mod task;
 
 use std::path::{Path, PathBuf};
 
-use crate::simulated::Fidelity;
+use shearcell_daq::simulated::Fidelity;
 use shearcell_sim::scene::spec::EffectSpec;
 use shearcell_sim::{Scene, SceneSpec};
 
-use crate::error::{DaqError, Result};
-use crate::run::protocol::{self, Protocol, ProtocolSpec};
+use shearcell_daq::error::{DaqError, Result};
+use shearcell_daq::run::protocol::{self, Protocol, ProtocolSpec};
 pub use spec::CampaignSpec;
 
 /// A training trajectory: one realization at one μ.
@@ -120,8 +124,9 @@ impl Campaign {
         let protocol_text = read(&protocol_file, "protocol")?;
         let scene_source = scene_file.display().to_string();
         // A scene file may name its simulated rig's fidelity ([rig]): campaigns run the DEM rig.
-        let (fidelity, scene_text) = crate::simulated::cell::split_rig(&scene_text, &scene_source)
-            .map_err(|e| DaqError::invalid(&name, "scene", e.to_string()))?;
+        let (fidelity, scene_text) =
+            shearcell_daq::simulated::cell::split_rig(&scene_text, &scene_source)
+                .map_err(|e| DaqError::invalid(&name, "scene", e.to_string()))?;
         if fidelity != Fidelity::Dem {
             return Err(DaqError::invalid(
                 &name,
@@ -153,7 +158,7 @@ impl Campaign {
             slurm::check_sbatch_option(o)
                 .map_err(|m| DaqError::invalid(&name, "slurm.sbatch_options", m))?;
         }
-        crate::simulated::check_protocol_pressure(
+        shearcell_daq::simulated::check_protocol_pressure(
             &campaign.scene_spec,
             &campaign.protocol,
             &protocol_source,

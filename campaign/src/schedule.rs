@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::layout::Layout;
 use super::task::{self, MeasurementSummary, Start, TrainingSummary};
 use super::Campaign;
-use crate::error::{DaqError, Result};
+use shearcell_daq::error::{DaqError, Result};
 
 /// A task of a campaign.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -13,7 +13,7 @@ use std::path::Path;
 use super::cost::{slurm_time, TaskLimits, SLURM_MARGIN};
 use super::layout::Layout;
 use super::Campaign;
-use crate::error::{DaqError, Result};
+use shearcell_daq::error::{DaqError, Result};
 
 /// Largest array block submitted at once.
 pub const MAX_ARRAY: usize = 1000;

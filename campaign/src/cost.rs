@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::Campaign;
-use crate::error::{DaqError, Result};
+use shearcell_daq::error::{DaqError, Result};
 
 /// Version of the cost file's layout.
 const COST_FORMAT: u32 = 1;
@@ -205,7 +205,7 @@ impl CostFile {
     pub fn save(&self, path: &Path) -> Result<()> {
         let text = toml::to_string(self)
             .map_err(|e| DaqError::invalid(&path.display().to_string(), "cost", e.to_string()))?;
-        crate::output::write_atomically(path, text.as_bytes())
+        shearcell_daq::output::write_atomically(path, text.as_bytes())
     }
 
     /// Read a cost file.

@@ -9,9 +9,9 @@ use common::data;
 
 use std::path::{Path, PathBuf};
 
-use shearcell_daq::campaign::layout::Layout;
-use shearcell_daq::campaign::schedule::{run_all, Progress};
-use shearcell_daq::campaign::Campaign;
+use shearcell_campaign::layout::Layout;
+use shearcell_campaign::schedule::{run_all, Progress};
+use shearcell_campaign::Campaign;
 use shearcell_daq::run::executor::execute;
 use shearcell_daq::simulated::dem::DemRig;
 use shearcell_daq::simulated::record::{create_run_log, ProtocolSource};
@@ -249,22 +249,16 @@ fn sbatch_options_from_the_campaign_file_are_checked_and_written() {
     let c = Campaign::load(&path).unwrap();
     let out = Layout::new(&dir.path().join("out"));
     let bin = std::path::Path::new("/usr/bin/true");
-    let s = shearcell_daq::campaign::slurm::write_scripts(
-        &c,
-        &out,
-        bin,
-        &["--qos=low".to_string()],
-        None,
-    )
-    .unwrap();
+    let s =
+        shearcell_campaign::slurm::write_scripts(&c, &out, bin, &["--qos=low".to_string()], None)
+            .unwrap();
     let train = std::fs::read_to_string(s.submit.with_file_name("train.sbatch")).unwrap();
     assert!(
         train.contains("#SBATCH --partition=short\n#SBATCH --qos=low\n"),
         "{train}"
     );
-    let err =
-        shearcell_daq::campaign::slurm::write_scripts(&c, &out, bin, &["--a\nrm x".into()], None)
-            .unwrap_err();
+    let err = shearcell_campaign::slurm::write_scripts(&c, &out, bin, &["--a\nrm x".into()], None)
+        .unwrap_err();
     assert!(err.to_string().contains("a line break is refused"), "{err}");
     let bad = body.replace("--partition=short", "partition short");
     match Campaign::load(&campaign_file(dir.path(), &scene, &bad)) {
@@ -282,8 +276,8 @@ fn sbatch_options_from_the_campaign_file_are_checked_and_written() {
 /// measurements × the other. Timings are not asserted, only the arithmetic over the counts.
 #[test]
 fn the_cost_projection_is_trainings_times_a_training_plus_measurements_times_a_measurement() {
-    use shearcell_daq::campaign::bench::{self, BenchOptions};
-    use shearcell_daq::campaign::cost::{self, CostFile, TaskLimits};
+    use shearcell_campaign::bench::{self, BenchOptions};
+    use shearcell_campaign::cost::{self, CostFile, TaskLimits};
     let c = Campaign::load(&data("campaign-small/campaign.toml")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let options = BenchOptions {
@@ -373,8 +367,8 @@ fn the_cost_projection_is_trainings_times_a_training_plus_measurements_times_a_m
 /// wins (never two); without a cost file the scripts say so and the caller is warned.
 #[test]
 fn slurm_limits_come_from_the_cost_file_unless_the_user_set_them() {
-    use shearcell_daq::campaign::cost::{CostFile, UnitCosts};
-    use shearcell_daq::campaign::slurm::write_scripts;
+    use shearcell_campaign::cost::{CostFile, UnitCosts};
+    use shearcell_campaign::slurm::write_scripts;
     let c = Campaign::load(&data("campaign-small/campaign.toml")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let particles = c.scene(&c.trajectories[0]).unwrap().state.particles.len();

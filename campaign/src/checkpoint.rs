@@ -17,9 +17,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{DaqError, Result};
-use crate::run::executor::Execution;
-use crate::simulated::dem::RigCheckpoint;
+use shearcell_daq::error::{DaqError, Result};
+use shearcell_daq::run::executor::Execution;
+use shearcell_daq::simulated::dem::RigCheckpoint;
 use shearcell_format::reader::{stream_log, ChannelInfo, Visitor};
 use shearcell_format::LogError;
 use shearcell_format::{LogOptions, LogWriter};
@@ -52,7 +52,7 @@ impl Checkpoint {
         bincode::serialize_into(&mut bytes, self).map_err(|e| {
             DaqError::invalid(&path.display().to_string(), "checkpoint", e.to_string())
         })?;
-        crate::output::write_atomically(path, &bytes)
+        shearcell_daq::output::write_atomically(path, &bytes)
     }
 
     /// Read `path`; why not, as text, if it cannot be used (the training then starts over).

@@ -3,21 +3,21 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::{DaqError, Result};
+use shearcell_daq::error::{DaqError, Result};
 
 /// The demo's files, as committed under campaigns/demo/.
 const FILES: [(&str, &str); 3] = [
     (
         "campaign.toml",
-        include_str!("../../../campaigns/demo/campaign.toml"),
+        include_str!("../../campaigns/demo/campaign.toml"),
     ),
     (
         "scene.toml",
-        include_str!("../../../campaigns/demo/scene.toml"),
+        include_str!("../../campaigns/demo/scene.toml"),
     ),
     (
         "protocol.toml",
-        include_str!("../../../campaigns/demo/protocol.toml"),
+        include_str!("../../campaigns/demo/protocol.toml"),
     ),
 ];
 

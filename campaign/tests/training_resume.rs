@@ -7,10 +7,10 @@
 mod common;
 use common::data;
 
-use shearcell_daq::campaign::layout::Layout;
-use shearcell_daq::campaign::schedule::{run_one, Task};
-use shearcell_daq::campaign::task::{train_until, Start, StopAfter, TrainingSummary};
-use shearcell_daq::campaign::Campaign;
+use shearcell_campaign::layout::Layout;
+use shearcell_campaign::schedule::{run_one, Task};
+use shearcell_campaign::task::{train_until, Start, StopAfter, TrainingSummary};
+use shearcell_campaign::Campaign;
 use shearcell_format::read_log;
 
 /// Each message's topic and payload (the payload carries t_s; MCAP log times differ by each
@@ -102,10 +102,7 @@ fn a_checkpoint_whose_log_is_gone_restarts_the_training_from_the_start() {
     let out = Layout::new(dir.path());
     out.create().unwrap();
     train_until(&c, t, &out, Some(StopAfter(0))).unwrap();
-    std::fs::remove_file(shearcell_daq::campaign::layout::partial(
-        &out.training_log(t),
-    ))
-    .unwrap();
+    std::fs::remove_file(shearcell_campaign::layout::partial(&out.training_log(t))).unwrap();
     match run_one(&c, &out, Task::Train(0)).unwrap() {
         Some(Start::Restarted { why }) => assert!(why.contains("missing"), "{why}"),
         other => panic!("expected a restart, got {other:?}"),

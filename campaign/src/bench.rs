@@ -3,16 +3,16 @@
 //! training cycle 1, the compression to P_w and a fraction of the shear, on the calling thread,
 //! each timed on the thread's CPU clock. [`super::cost`] projects the campaign from them.
 
-use crate::clock::Clock;
+use shearcell_daq::clock::Clock;
 use std::path::Path;
 
 use super::cost::UnitCosts;
 use super::{task, Campaign};
-use crate::error::{DaqError, Result};
-use crate::run::executor::{execute_phases, Execution};
-use crate::run::protocol::{Criterion, Phase, PhaseKind, Protocol};
-use crate::run::rig::{Rig, Sample};
-use crate::simulated::dem::DemRig;
+use shearcell_daq::error::{DaqError, Result};
+use shearcell_daq::run::executor::{execute_phases, Execution};
+use shearcell_daq::run::protocol::{Criterion, Phase, PhaseKind, Protocol};
+use shearcell_daq::run::rig::{Rig, Sample};
+use shearcell_daq::simulated::dem::DemRig;
 /// How much of the campaign the bench runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BenchOptions {
@@ -282,7 +282,7 @@ pub fn measure(
         })
     })();
     let finished = log.finish();
-    let _ = std::fs::remove_file(crate::output::partial(&log_path));
+    let _ = std::fs::remove_file(shearcell_daq::output::partial(&log_path));
     let units = result?;
     finished?;
     Ok(units)

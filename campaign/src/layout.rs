@@ -16,7 +16,7 @@
 use std::path::{Path, PathBuf};
 
 use super::{Campaign, Measurement, Trajectory};
-use crate::error::{DaqError, Result};
+use shearcell_daq::error::{DaqError, Result};
 
 /// The output folder of a campaign.
 #[derive(Debug, Clone)]
@@ -25,7 +25,7 @@ pub struct Layout {
     pub dir: PathBuf,
 }
 
-pub use crate::output::{commit, partial, write_atomically};
+pub use shearcell_daq::output::{commit, partial, write_atomically};
 
 /// A lock on a campaign folder, released when dropped (or when its process dies: the kernel
 /// releases it, so a killed campaign never leaves the folder locked).
