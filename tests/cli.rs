@@ -484,7 +484,8 @@ fn outputs_never_replace_inputs_or_existing_files_unless_forced() {
 
 /// A run its rig refuses (the scene's top wall is a piston, the protocol drives a stage) exits 2
 /// and leaves `--out` as it was: a log `--force` was told to replace stays whole, and no stub
-/// is left where there was nothing, so the corrected run is not refused as "exists" (issue 35).
+/// is left where there was nothing, so the corrected run is not refused as "exists"; the same
+/// for a shear too fast for the scene's dt (issue 35).
 #[test]
 fn a_refused_run_leaves_its_output_as_it_was() {
     let dir = scratch("refused-run");
@@ -518,6 +519,24 @@ fn a_refused_run_leaves_its_output_as_it_was() {
     let fresh = dir.join("fresh.mcap");
     let refused = common::run_protocol(&piston, &stage_protocol, &fresh);
     assert_eq!(refused.status.code(), Some(2), "{}", text(&refused.stderr));
+    assert!(!fresh.exists(), "a refused run left a file");
+
+    // A shear rate the scene's dt cannot resolve (the wall would jump 10⁸ d a step) is refused
+    // before anything runs, at its field (it used to run and fail mid-shear, "escaped the cell").
+    let fast = dir.join("fast.toml");
+    let short_text = std::fs::read_to_string(&short).unwrap();
+    std::fs::write(
+        &fast,
+        short_text.replace("rate_per_s = 0.2", "rate_per_s = 1e12"),
+    )
+    .unwrap();
+    let refused = common::run_protocol(&piston, &fast, &fresh);
+    assert_eq!(refused.status.code(), Some(2), "{}", text(&refused.stderr));
+    assert!(
+        text(&refused.stderr).contains("fast.toml: shear.rate_per_s: "),
+        "{}",
+        text(&refused.stderr)
+    );
     assert!(!fresh.exists(), "a refused run left a file");
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -126,6 +126,61 @@ fn a_top_wall_that_does_not_fit_the_protocols_control_is_refused() {
     }
 }
 
+/// A shear so fast that the top wall would jump more than 0.01 d a time step
+/// (`dem::MAX_WALL_STEP_D`) is refused at its field, `shear.rate_per_s`: before the run, on the
+/// scene's initial gap and dt, and by the rig at the shear's start, on the gap and dt it has then
+/// (the run's training recorded before it is kept). The test scene's 0.2 /s moves the wall about
+/// 10⁻⁵ d a step; 10¹² /s and 10³⁰⁰ /s are refused.
+#[test]
+fn a_shear_too_fast_for_the_scenes_dt_is_refused_at_its_field() {
+    use shearcell_daq::run::executor::execute;
+    use shearcell_daq::simulated::check_protocol_fits;
+    let text = std::fs::read_to_string(data("short-protocol.toml")).unwrap();
+    let at = |rate: &str| {
+        protocol::parse(
+            &text.replace("rate_per_s = 0.2", &format!("rate_per_s = {rate}")),
+            "p.toml",
+        )
+        .unwrap()
+    };
+    let scene = Scene::load(&data("dem-rig-small.toml")).unwrap();
+    check_protocol_fits(&scene, &at("0.2"), "p.toml").unwrap();
+    for rate in ["1e12", "1e300"] {
+        let err = check_protocol_fits(&scene, &at(rate), "p.toml").unwrap_err();
+        let message = err.to_string();
+        assert!(
+            message.starts_with("p.toml: shear.rate_per_s: the shear drive's speed"),
+            "{message}"
+        );
+        assert!(err.is_bad_input());
+    }
+    // The rig's own check, when the run was started without the pre-check.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let protocol = at("1e12");
+    let mut log =
+        shearcell_format::LogWriter::create(&path, shearcell_format::LogOptions::default())
+            .unwrap();
+    let mut rig = DemRig::new(
+        scene,
+        protocol.spec.sampling,
+        protocol.spec.training.control,
+    )
+    .unwrap();
+    let err = execute(&protocol, &mut rig, &mut log).unwrap_err();
+    assert!(
+        matches!(&err, DaqError::Invalid { field, .. } if field == "shear.rate_per_s"),
+        "{err}"
+    );
+    log.finish().unwrap();
+    let recorded = shearcell_format::read_log(&path).unwrap();
+    let phases: Vec<ProtocolPhase> = decode(&recorded, PROTOCOL_PHASE);
+    assert!(
+        phases.iter().any(|p| p.phase == "decompress"),
+        "the training before the shear is in the log"
+    );
+}
+
 /// P_max is written twice, in the protocol (N/m) and in the scene (m g/d, for its dt); the rig
 /// refuses a protocol that presses harder than the scene's dt is chosen for, and a DEM scene that
 /// says nothing of its pressure. On the test scene's units (d = 1 cm, m = 1 g, g = 9.81 m/s²)

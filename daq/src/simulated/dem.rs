@@ -20,6 +20,36 @@ use crate::run::protocol::{Control, Criterion, Sampling};
 use crate::run::rig::{DisplacementBatcher, GaugeHistory, Rig, Sample, STAGE_BAND};
 use shearcell_format::messages::{Pressure, SimParticles, StagePosition};
 
+/// The most the shear drive may move the top wall in one time step, in small-grain diameters d.
+/// Beyond it a wall particle crosses a sizeable part of a contact's overlap range (≈ 10⁻³ d at
+/// the paper's pressures) in a step or two, so the contacts are not resolved and the run blows
+/// up mid-shear ("escaped the cell"). The paper's shear moves the wall about 10⁻⁵ d a step, a
+/// thousand times less.
+pub const MAX_WALL_STEP_D: f64 = 0.01;
+
+/// Refuse a shear whose wall would move `step_d` d a time step (more than [`MAX_WALL_STEP_D`],
+/// or not a number) at `speed_m_per_s` on the scene `scene`, naming the field of the protocol
+/// `protocol_file`.
+pub(crate) fn check_wall_step(
+    step_d: f64,
+    speed_m_per_s: f64,
+    protocol_file: &str,
+    scene: &str,
+) -> Result<()> {
+    if step_d <= MAX_WALL_STEP_D {
+        return Ok(());
+    }
+    Err(DaqError::invalid(
+        protocol_file,
+        "shear.rate_per_s",
+        format!(
+            "the shear drive's speed V = γ̇ L_y = {speed_m_per_s:.3e} m/s would move the top wall \
+             {step_d:.3e} d a time step on {scene}, more than the {MAX_WALL_STEP_D} d a step its \
+             contacts are resolved at; lower the rate"
+        ),
+    ))
+}
+
 /// Diagnostics rate, Hz of simulated time.
 const DIAGNOSTICS_HZ: f64 = 10.0;
 
@@ -505,6 +535,12 @@ impl Rig for DemRig {
     fn set_shear_speed(&mut self, speed_m_per_s: f64) -> Result<()> {
         let u = self.scene.spec.units;
         let v = speed_m_per_s / u.velocity_m_per_s(1.0);
+        check_wall_step(
+            v.abs() * self.world.dt(),
+            speed_m_per_s,
+            "the protocol",
+            &self.scene.source,
+        )?;
         if v != 0.0 {
             // The shear starts (a protocol step): a `dt_from_load` scene re-derives its dt.
             self.world
