@@ -39,8 +39,8 @@ pub const SLURM_MARGIN: f64 = 2.0;
 pub struct UnitCosts {
     /// Particles of the scene (grains and wall particles): a cost holds for this size only.
     pub particles: usize,
-    /// Which clock timed it: `thread-cpu` (/proc/thread-self/schedstat), or `wall` where there
-    /// is no such file or the scene runs more than one thread.
+    /// Which clock timed it: `thread-cpu` (the thread's CPU clock), or `wall` where there is
+    /// none or the scene runs more than one thread.
     pub clock: String,
     /// CPU s per simulated time unit of the preparation.
     pub preparation_cpu_s_per_time_unit: f64,
@@ -187,7 +187,7 @@ impl CostFile {
     /// The cost file of campaign `c` measured as `units`.
     pub fn new(c: &Campaign, units: UnitCosts) -> Result<CostFile> {
         let projection = project(c, &units, &c.file.display().to_string())?;
-        let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+        let host = gethostname::gethostname().to_string_lossy().into_owned();
         Ok(CostFile {
             format: COST_FORMAT,
             campaign: c.file.display().to_string(),

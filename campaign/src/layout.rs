@@ -79,7 +79,7 @@ impl Layout {
             Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
         }
         if exclusive {
-            let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+            let host = gethostname::gethostname().to_string_lossy().into_owned();
             let since = std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_secs());

@@ -2,6 +2,11 @@
 //! returned in the items' order (so the first failure reported is the first in the list, not the
 //! first a thread met). For a list without dependencies (a study's settings); a campaign's
 //! trainings and measurements, which have them, go through [`super::schedule`].
+//!
+//! Not rayon, though the engine uses it: each item here owns its OS thread from start to end, so
+//! the thread's CPU clock measures that item alone (the accuracy study times every run so). A
+//! rayon worker may run another item while one waits (`join`, `yield_local`), and the engine's
+//! own joins would then steal study items, mixing their CPU times.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;

@@ -1,20 +1,20 @@
-//! A clock for what a computation costs on a shared machine: the calling thread's CPU time
-//! (Linux's per-thread scheduler statistics), which other processes do not inflate, or the
-//! wall clock where that is missing or the engine runs on several threads.
+//! A clock for what a computation costs on a shared machine: the calling thread's CPU time (the
+//! `cpu-time` crate: the thread's CPU clock of the operating system), which other processes do
+//! not inflate, or the wall clock where that is missing or the engine runs on several threads.
 
 use std::time::Instant;
 
-/// CPU time of the calling thread, s, and the clock's name; the wall clock where Linux's
-/// per-thread scheduler statistics are missing.
+/// CPU time of the calling thread, s, and the clock's name; the wall clock where the thread's
+/// CPU clock is missing.
 pub struct Clock {
     wall: Instant,
     thread_cpu: Option<f64>,
 }
 
 fn thread_cpu_s() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
+    cpu_time::ThreadTime::try_now()
+        .ok()
+        .map(|t| t.as_duration().as_secs_f64())
 }
 
 impl Clock {
@@ -42,5 +42,33 @@ impl Clock {
         } else {
             "wall"
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Clock;
+
+    /// The thread's CPU clock counts this thread's work and not its sleep: 100 ms of spinning
+    /// reads at least 10 ms (a loaded CI machine may run other tests' threads for most of the
+    /// wall time), and 50 ms of sleep adds at most 10 ms (the wall clock would add 50).
+    #[test]
+    fn the_thread_clock_counts_work_not_sleep() {
+        assert_eq!(
+            Clock::name(1),
+            "thread-cpu",
+            "no thread CPU clock on this machine"
+        );
+        let clock = Clock::start(1);
+        let spin = std::time::Instant::now();
+        let mut x = 0u64;
+        while spin.elapsed().as_millis() < 100 {
+            x = std::hint::black_box(x.wrapping_add(1));
+        }
+        let worked = clock.elapsed_s();
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let slept = clock.elapsed_s() - worked;
+        assert!(worked >= 0.01, "100 ms of spinning read {worked} s");
+        assert!(slept <= 0.01, "50 ms of sleep read {slept} s");
     }
 }
