@@ -193,14 +193,24 @@ pub struct Analysis {
     pub notes: Vec<String>,
 }
 
-/// Order-preserving key of an optional μ.
-fn mu_key(mu: Option<f64>) -> String {
-    mu.map_or_else(|| "-".to_string(), value_key)
+/// A parameter (μ, γ̇, P_w) as a group key: its exact value, ordered by value. The values come
+/// from the logs' metadata, written and read back without rounding, so runs of one setting
+/// share it exactly (as [`laws::families`] groups them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Exact(f64);
+
+impl Eq for Exact {}
+
+impl PartialOrd for Exact {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
 }
 
-/// Order-preserving key of a non-negative parameter (γ̇, P_w, μ).
-fn value_key(v: f64) -> String {
-    format!("{v:030.15}")
+impl Ord for Exact {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
 }
 
 fn mu_text(mu: Option<f64>) -> String {
@@ -298,7 +308,8 @@ fn tail_sum(f: &PowerLaw, n_last: u32) -> f64 {
     direct + f.a * m.powf(1.0 - f.b) / (f.b - 1.0) + 0.5 * f.at(m)
 }
 
-type ShearKey = (String, String, String, u32);
+/// μ (None, unrecorded, first), γ̇, P_w and n.
+type ShearKey = (Option<Exact>, Exact, Exact, u32);
 
 fn shear(runs: &[RecordedRun], notes: &mut Vec<String>) -> Vec<ShearGroup> {
     let mut groups: BTreeMap<ShearKey, Vec<&RecordedRun>> = BTreeMap::new();
@@ -306,9 +317,9 @@ fn shear(runs: &[RecordedRun], notes: &mut Vec<String>) -> Vec<ShearGroup> {
         let p = &r.protocol;
         groups
             .entry((
-                mu_key(r.friction),
-                value_key(p.shear_rate_per_s),
-                value_key(p.working_pressure_n_per_m),
+                r.friction.map(Exact),
+                Exact(p.shear_rate_per_s),
+                Exact(p.working_pressure_n_per_m),
                 r.n(),
             ))
             .or_default()

@@ -128,9 +128,17 @@ pub(crate) fn open_log(
     m: Option<&Measurement>,
 ) -> Result<LogWriter> {
     let scene = c.scene(t)?;
-    // The scene and protocol as run (seed, μ, cycles, γ̇ and P_w are the campaign's).
-    let scene_text = toml::to_string(&c.scene_spec(t)).unwrap_or_else(|_| c.scene_text.clone());
-    let protocol_text = toml::to_string(&protocol.spec).unwrap_or_default();
+    // The scene and protocol as run (seed, μ, cycles, γ̇ and P_w are the campaign's). A spec
+    // that cannot be written back as TOML is an error: the log would not say what was run.
+    let as_toml = |record: &str, text: std::result::Result<String, toml::ser::Error>| {
+        text.map_err(|e| DaqError::Message {
+            path: path.display().to_string(),
+            topic: format!("the {record} metadata record"),
+            message: format!("the {record} as run cannot be written as TOML: {e}"),
+        })
+    };
+    let scene_text = as_toml("scene", toml::to_string(&c.scene_spec(t)))?;
+    let protocol_text = as_toml("protocol", toml::to_string(&protocol.spec))?;
     let mut log = create_run_log(
         &layout::partial(path),
         &scene,
