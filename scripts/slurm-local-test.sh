@@ -27,11 +27,13 @@ if [ -z "$bin" ]; then
 fi
 rm -rf "$scratch"; mkdir -p "$scratch"/{state,spool,log}
 conf="$scratch/slurm.conf"
+# The node is this host on the loopback address, so that a machine whose name does not resolve
+# (a fresh container or chroot, without its name in /etc/hosts) still reaches its own daemons.
 host=$(hostname -s)
 cpus=$(nproc)
 cat > "$conf" <<CONF
 ClusterName=shearcell-test
-SlurmctldHost=$host
+SlurmctldHost=$host(127.0.0.1)
 SlurmUser=$(id -un)
 AuthType=auth/munge
 StateSaveLocation=$scratch/state
@@ -47,7 +49,7 @@ SelectTypeParameters=CR_Core
 ReturnToService=2
 MpiDefault=none
 JobAcctGatherType=jobacct_gather/none
-NodeName=$host CPUs=$cpus RealMemory=$(awk '/^MemTotal/ { print int($2 / 1024) }' /proc/meminfo) State=UNKNOWN
+NodeName=$host NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=$(awk '/^MemTotal/ { print int($2 / 1024) }' /proc/meminfo) State=UNKNOWN
 PartitionName=test Nodes=$host Default=YES MaxTime=INFINITE State=UP
 CONF
 export SLURM_CONF="$conf"
@@ -79,7 +81,8 @@ $sudo env SLURM_CONF="$conf" slurmd
 sleep 1
 started+=("$(cat "$scratch/slurmctld.pid")" "$(cat "$scratch/slurmd.pid")")
 for _ in $(seq 60); do
-  state=$(sinfo -h -N -o %T 2> /dev/null | head -1)
+  # Until slurmctld answers, sinfo fails: under `set -e -o pipefail` that must not end the script.
+  state=$(sinfo -h -N -o %T 2> /dev/null | head -1 || true)
   [ "$state" = idle ] && break
   sleep 1
 done

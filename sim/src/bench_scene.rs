@@ -382,3 +382,29 @@ pub fn thread_speedup(
         })
         .collect())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_switchable_effect_is_timed_against_the_same_pack() {
+        // The peer scene at 20 + 20 disks: friction, rotation and gravity on, damping off.
+        let world = settled_world(20, 1, None).unwrap();
+        let costs = effect_costs(&world, 20, 3).unwrap();
+        let names: Vec<(&str, bool)> = costs.iter().map(|c| (c.effect, c.present)).collect();
+        assert_eq!(
+            names,
+            [
+                ("friction and rotation", true),
+                ("rotation", true),
+                ("gravity", true),
+                ("damping", false)
+            ]
+        );
+        for c in &costs {
+            assert!(c.as_is_ns > 0.0 && c.switched_ns > 0.0, "{c:?}");
+            assert!(c.cost_fraction().is_finite(), "{c:?}");
+        }
+    }
+}

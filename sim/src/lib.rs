@@ -10,6 +10,7 @@
 //! [`World::run_for`] to advance it, [`World::observe`] for observables and [`World::snapshot`] /
 //! [`World::restore`] to branch runs.
 
+#[cfg(any(test, feature = "peer-bench"))]
 pub mod bench_scene;
 pub mod cell;
 pub(crate) mod check;

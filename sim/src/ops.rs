@@ -163,7 +163,9 @@ impl World {
     }
 
     /// Re-evaluate forces after the state was edited in place (tests, protocol surgery); the
-    /// neighbour list is rebuilt, tangential history carried.
+    /// neighbour list is rebuilt, tangential history carried. Only the peer benchmark's scene
+    /// edits a world so.
+    #[cfg(any(test, feature = "peer-bench"))]
     pub(crate) fn recompute_forces(&mut self) -> Result<()> {
         if let Some(l) = self.config.period_x() {
             let p = &mut self.state.particles;

@@ -360,6 +360,7 @@ impl NeighborList {
     }
 
     /// Force a rebuild at the next check (history is still carried).
+    #[cfg(any(test, feature = "peer-bench"))]
     pub(crate) fn invalidate(&mut self) {
         self.ref_x.clear();
         self.ref_y.clear();
