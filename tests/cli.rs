@@ -776,3 +776,53 @@ fn a_study_into_a_file_exits_2_and_names_it() {
         "{err}"
     );
 }
+
+/// The eight values `check` used to accept and the run then refused (issue 35): a damping rate
+/// of 1e300 or 1e12, a piston of 5e-324, a shear rate of 1e300 or 1e12. Each is refused before
+/// anything runs, at its field, exit 2, and its message writes its numbers compactly (one of them
+/// used to print a 200-digit number): no run of more than 17 digits.
+#[test]
+fn values_the_run_cannot_hold_are_refused_at_their_field_in_compact_numbers() {
+    let dir = scratch("extreme-values");
+    let demo = std::fs::read_to_string(common::workspace("scenes/demo.toml")).unwrap();
+    let short =
+        std::fs::read_to_string(common::workspace("tests/data/short-protocol.toml")).unwrap();
+    let small = common::workspace("tests/data/dem-rig-small.toml");
+    let longest_digit_run = |s: &str| {
+        s.split(|c: char| !c.is_ascii_digit())
+            .map(str::len)
+            .max()
+            .unwrap_or(0)
+    };
+    let mut cases = Vec::new();
+    for (name, from, to, field) in [
+        ("damping-1e300", "rate = 0.5", "rate = 1e300", "rate"),
+        ("damping-1e12", "rate = 0.5", "rate = 1e12", "rate"),
+        ("piston-5e-324", "mass = 33.0 ", "mass = 5e-324 ", "mass"),
+    ] {
+        assert!(demo.contains(from), "scenes/demo.toml changed: {from}");
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, demo.replacen(from, to, 1)).unwrap();
+        cases.push((shearcell(&["check", path.to_str().unwrap()]), field));
+    }
+    for rate in ["1e300", "1e12"] {
+        let path = dir.join(format!("rate-{rate}.toml"));
+        std::fs::write(
+            &path,
+            short.replace("rate_per_s = 0.2", &format!("rate_per_s = {rate}")),
+        )
+        .unwrap();
+        let out = dir.join(format!("rate-{rate}.mcap"));
+        cases.push((
+            common::run_protocol(&small, &path, &out),
+            "shear.rate_per_s",
+        ));
+    }
+    for (out, field) in cases {
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(&format!("{field}: ")), "{stderr}");
+        assert!(longest_digit_run(&stderr) <= 17, "{stderr}");
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
