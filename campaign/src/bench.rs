@@ -196,11 +196,7 @@ pub fn measure(
     let mut log = task::open_log(c, t, &training, &log_path, None)?;
     let scene = c.scene(t)?;
     let particles = scene.state.particles.len();
-    let mut rig = DemRig::new(
-        scene,
-        training.spec.sampling,
-        training.spec.training.control,
-    )?;
+    let mut rig = DemRig::for_protocol(scene, &training)?;
     let budget_s = options.time_units * c.scene_spec.units.time_s();
     let result = (|| -> Result<UnitCosts> {
         let [prepare, ..] = training.plan.as_slice() else {

@@ -60,12 +60,7 @@ fn a_branched_measurement_is_the_uninterrupted_protocols_shear_sample_for_sample
         }),
     )
     .unwrap();
-    let mut rig = DemRig::new(
-        scene,
-        protocol.spec.sampling,
-        protocol.spec.training.control,
-    )
-    .unwrap();
+    let mut rig = DemRig::for_protocol(scene, &protocol).unwrap();
     execute(&protocol, &mut rig, &mut log).unwrap();
     log.finish().unwrap();
 

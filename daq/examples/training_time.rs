@@ -53,11 +53,7 @@ fn main() -> Result<()> {
     );
     let unit = scene.spec.units.time_s();
     let mut log = LogWriter::create(&out, LogOptions::default())?;
-    let mut rig = DemRig::new(
-        scene,
-        protocol.spec.sampling,
-        protocol.spec.training.control,
-    )?;
+    let mut rig = DemRig::for_protocol(scene, &protocol)?;
     let started = std::time::Instant::now();
     let run = execute(&protocol, &mut rig, &mut log)?;
     let wall_s = started.elapsed().as_secs_f64();

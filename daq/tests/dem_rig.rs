@@ -111,11 +111,7 @@ fn a_top_wall_that_does_not_fit_the_protocols_control_is_refused() {
         ("dem-stage-small.toml", &piston, "a stage"),
     ] {
         let scene = Scene::load(&data(scene)).unwrap();
-        match DemRig::new(
-            scene,
-            protocol.spec.sampling,
-            protocol.spec.training.control,
-        ) {
+        match DemRig::for_protocol(scene, protocol) {
             Err(DaqError::Invalid { message, .. }) => {
                 assert!(message.contains(wall), "{message}");
                 assert!(message.contains("training.control"), "{message}");
@@ -161,12 +157,7 @@ fn a_shear_too_fast_for_the_scenes_dt_is_refused_at_its_field() {
     let mut log =
         shearcell_format::LogWriter::create(&path, shearcell_format::LogOptions::default())
             .unwrap();
-    let mut rig = DemRig::new(
-        scene,
-        protocol.spec.sampling,
-        protocol.spec.training.control,
-    )
-    .unwrap();
+    let mut rig = DemRig::for_protocol(scene, &protocol).unwrap();
     let err = execute(&protocol, &mut rig, &mut log).unwrap_err();
     assert!(
         matches!(&err, DaqError::Invalid { field, .. } if field == "shear.rate_per_s"),

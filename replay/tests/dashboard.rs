@@ -95,7 +95,7 @@ fn kinematic_recording(dir: &Path) -> Timeline {
 /// The small DEM pack, with /sim/particles.
 fn dem_recording(dir: &Path) -> Timeline {
     recording(dir, "tests/data/dem-rig-small.toml", |scene, p| {
-        Box::new(DemRig::new(scene, p.spec.sampling, p.spec.training.control).unwrap())
+        Box::new(DemRig::for_protocol(scene, p).unwrap())
     })
 }
 

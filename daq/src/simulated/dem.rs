@@ -131,6 +131,17 @@ impl DemRig {
         DemRig::over(scene, world, sampling, Some(control))
     }
 
+    /// The rig a protocol runs on: [`DemRig::new`] with the protocol's sampling and training
+    /// control (what every recorded run on the DEM rig builds: a session, a campaign's task,
+    /// `bench campaign`, the accuracy study).
+    pub fn for_protocol(scene: Scene, protocol: &crate::run::protocol::Protocol) -> Result<DemRig> {
+        DemRig::new(
+            scene,
+            protocol.spec.sampling,
+            protocol.spec.training.control,
+        )
+    }
+
     /// A rig that only runs and samples (`shearcell sim`): no protocol drives it, so any scene
     /// will do; without a top wall it has no gauge, stage or displacement sensor to read.
     pub fn free(scene: Scene, sampling: Sampling) -> Result<DemRig> {

@@ -26,12 +26,7 @@ pub fn decode<T: serde::de::DeserializeOwned>(log: &Log, topic: &str) -> Vec<T> 
 /// Run `protocol` on the DEM rig of `scene`, logging to `path`: how it went, and the log read back.
 pub fn run_dem(scene: Scene, protocol: &Protocol, path: &Path) -> (Execution, Log) {
     let mut log = LogWriter::create(path, LogOptions::default()).unwrap();
-    let mut rig = DemRig::new(
-        scene,
-        protocol.spec.sampling,
-        protocol.spec.training.control,
-    )
-    .unwrap();
+    let mut rig = DemRig::for_protocol(scene, protocol).unwrap();
     let run = execute(protocol, &mut rig, &mut log).unwrap();
     log.finish().unwrap();
     (run, read_log(path).unwrap())

@@ -40,12 +40,7 @@ pub(super) fn run_protocol(
     };
     let mut log =
         create_run_log(&partial, &scene, scene_text, Some(&source)).map_err(daq_error(id))?;
-    let mut rig = DemRig::new(
-        scene,
-        protocol.spec.sampling,
-        protocol.spec.training.control,
-    )
-    .map_err(daq_error(id))?;
+    let mut rig = DemRig::for_protocol(scene, &protocol).map_err(daq_error(id))?;
     // The thread's CPU time: what the run costs, whatever else the machine runs (`--jobs`, other
     // work); the engine runs on one thread here.
     let clock = shearcell_daq::clock::Clock::start(1);
