@@ -777,8 +777,8 @@ fn a_study_into_a_file_exits_2_and_names_it() {
     );
 }
 
-/// The eight values `check` used to accept and the run then refused (issue 35): a damping rate
-/// of 1e300 or 1e12, a piston of 5e-324, a shear rate of 1e300 or 1e12. Each is refused before
+/// The values issue 35 found `check` accepting and the run then refusing: a damping rate of
+/// 1e300 or 1e12, a piston of 5e-324, a shear rate of 1e300 or 1e12. Each is refused before
 /// anything runs, at its field, exit 2, and its message writes its numbers compactly (one of them
 /// used to print a 200-digit number): no run of more than 17 digits.
 #[test]
