@@ -81,8 +81,11 @@ fn tree(package: &str) -> BTreeSet<String> {
 
 #[test]
 fn readers_of_logs_compile_neither_the_engine_nor_tokio_and_replay_no_plotting() {
-    for package in ["shearcell-analysis", "shearcell-replay"] {
-        let crates = tree(package);
+    let (analysis, replay) = (tree("shearcell-analysis"), tree("shearcell-replay"));
+    for (package, crates) in [
+        ("shearcell-analysis", &analysis),
+        ("shearcell-replay", &replay),
+    ] {
         for forbidden in ["shearcell-sim", "tokio"] {
             assert!(
                 !crates.contains(forbidden),
@@ -90,10 +93,7 @@ fn readers_of_logs_compile_neither_the_engine_nor_tokio_and_replay_no_plotting()
             );
         }
     }
-    assert!(
-        !tree("shearcell-replay").contains("plotters"),
-        "replay pulls in plotters"
-    );
+    assert!(!replay.contains("plotters"), "replay pulls in plotters");
     let format = tree("shearcell-format");
     let ours: Vec<&String> = format
         .iter()

@@ -27,15 +27,17 @@ use shearcell_format::messages::{Pressure, SimParticles, StagePosition};
 /// thousand times less.
 pub const MAX_WALL_STEP_D: f64 = 0.01;
 
-/// Refuse a shear whose wall would move `step_d` d a time step (more than [`MAX_WALL_STEP_D`],
-/// or not a number) at `speed_m_per_s` on the scene `scene`, naming the field of the protocol
-/// `protocol_file`.
+/// Refuse a shear whose wall, driven at `speed_m_per_s`, would move more than
+/// [`MAX_WALL_STEP_D`] (or not a number) in a time step `dt` (engine units) of the scene
+/// `scene` on its `units`, naming the field of the protocol `protocol_file`.
 pub(crate) fn check_wall_step(
-    step_d: f64,
     speed_m_per_s: f64,
+    units: &shearcell_sim::units::Scales,
+    dt: f64,
     protocol_file: &str,
     scene: &str,
 ) -> Result<()> {
+    let step_d = speed_m_per_s.abs() / units.velocity_m_per_s(1.0) * dt;
     if step_d <= MAX_WALL_STEP_D {
         return Ok(());
     }
@@ -547,8 +549,9 @@ impl Rig for DemRig {
         let u = self.scene.spec.units;
         let v = speed_m_per_s / u.velocity_m_per_s(1.0);
         check_wall_step(
-            v.abs() * self.world.dt(),
             speed_m_per_s,
+            &u,
+            self.world.dt(),
             "the protocol",
             &self.scene.source,
         )?;

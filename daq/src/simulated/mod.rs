@@ -69,8 +69,13 @@ pub fn check_protocol_fits(
     // scene's dt; the rig checks it again at the shear's start, on the gap and dt it has then.
     let u = &scene.spec.units;
     let speed_m_per_s = protocol.spec.shear.rate_per_s * u.length_m(scene.spec.cell.height);
-    let step_d = speed_m_per_s / u.velocity_m_per_s(1.0) * scene.config.dt();
-    dem::check_wall_step(step_d, speed_m_per_s, protocol_file, &scene.source)?;
+    dem::check_wall_step(
+        speed_m_per_s,
+        u,
+        scene.config.dt(),
+        protocol_file,
+        &scene.source,
+    )?;
     // With dt from the load, dt may tighten during the run: count at the smallest it can take.
     let dt_s = scene.spec.units.t_s(scene.smallest_dt());
     let steps = protocol.bounds.rig_time_s / dt_s;
