@@ -9,11 +9,12 @@ mod common;
 /// A unit disk resting on a floor of glued unit disks spaced 0.1 apart (a nearly flat surface:
 /// bumps of 0.0025 d), in a periodic cell tilted by `tilt_deg`.
 fn incline(tilt_deg: f64, mu: f64, rotation: bool, omega: f64, y: f64) -> shearcell_sim::World {
-    floor(tilt_deg, mu, rotation, omega, y, 0.1)
+    floor(30.0, tilt_deg, mu, rotation, omega, y, 0.1)
 }
 
-/// As [`incline`], with the floor's spacing given.
+/// As [`incline`], in a periodic cell `width` wide, with the floor's spacing given.
 fn floor(
+    width: f64,
     tilt_deg: f64,
     mu: f64,
     rotation: bool,
@@ -23,10 +24,10 @@ fn floor(
 ) -> shearcell_sim::World {
     common::world(&format!(
         r#"
-        cell = {{ width = 30.0, height = 10.0 }}
+        cell = {{ width = {width}, height = 10.0 }}
         [grains]
         kind = "list"
-        disks = [ {{ x = 15.0, y = {y}, omega = {omega} }} ]
+        disks = [ {{ x = {x}, y = {y}, omega = {omega} }} ]
         [[effect]]
         kind = "gravity"
         accel = 1.0
@@ -41,6 +42,7 @@ fn floor(
         kind = "bottom_wall"
         row = {{ diameter_min = 1.0, diameter_max = 1.0, spacing = {spacing} }}
         "#,
+        x = width / 2.0,
         rotation = if rotation {
             "[[effect]]\nkind = \"rotation\""
         } else {
@@ -49,23 +51,26 @@ fn floor(
     ))
 }
 
-/// Distance travelled along the incline (unwrapped across the period).
+/// Distance travelled along the incline (unwrapped across the period), sampled every 0.05 time
+/// units (the disk moves far less than half the period between samples).
 fn travel(w: &mut shearcell_sim::World, duration: f64) -> Vec<(f64, f64)> {
+    let width = w.config().width;
     let mut out = Vec::new();
     let mut x_prev = w.state().particles.x[0];
     let mut s = 0.0;
     let every = (0.05 / w.dt()).round() as u64;
     let steps = (duration / w.dt()).round() as u64;
-    for k in 0..steps {
-        w.step().unwrap();
+    let mut done = 0;
+    while done < steps {
+        let chunk = every.min(steps - done);
+        w.run_steps(chunk).unwrap();
+        done += chunk;
         let x = w.state().particles.x[0];
         let mut dx = x - x_prev;
-        dx -= 30.0 * (dx / 30.0).round();
+        dx -= width * (dx / width).round();
         s += dx;
         x_prev = x;
-        if k % every == 0 {
-            out.push((w.time(), s));
-        }
+        out.push((w.time(), s));
     }
     out
 }
@@ -141,7 +146,7 @@ fn spinning_disk_dropped_on_a_floor_ends_rolling_at_a_third_of_its_rim_speed() {
     let omega0 = 6.0;
     let r = 0.5;
     // Dropped from 0.02 d above the floor; the floor's spacing 0.02 d makes bumps 1e-4 d high.
-    let mut w = floor(0.0, 0.5, true, omega0, 1.02, 0.02);
+    let mut w = floor(30.0, 0.0, 0.5, true, omega0, 1.02, 0.02);
     w.run_for(6.0).unwrap();
     // Average over t ∈ [6, 10]: the disk still hops a little on the bumps.
     let (mut v, mut rim, mut n) = (0.0, 0.0, 0.0);
@@ -162,4 +167,55 @@ fn spinning_disk_dropped_on_a_floor_ends_rolling_at_a_third_of_its_rim_speed() {
     );
     // And it rolls without slipping: v = −ω R to 1%.
     assert!((v + rim).abs() / v.abs() < 0.01, "v = {v}, ωR = {rim}");
+}
+
+/// Slow frictional creep over 10⁶ steps (issue 35, item 8; the tests above run 10⁴–10⁵): a
+/// block (no rotation) on a nearly flat floor (bumps of 1e-4 d, tilting the normal by ±0.57°),
+/// in a cell 6 d wide so that a million steps stay cheap.
+/// - Below the friction angle (20° against 26.6°) the contact holds for the million steps: after
+///   landing, no creep, though the spring carries m g sin θ the whole time. A spring that leaked,
+///   or whose rotation shortened it (LAMMPS's projection does, by cos θ per step), would creep.
+///   Measured: 2e-10 d between t = 20 and t = 263; accepted 1e-6.
+/// - Just above (28°) it slides at a = g (sin θ − μ cos θ) = 0.028, a sixth of the slide at 33°,
+///   for the whole million steps, about 900 d: the fitted acceleration is within 5% of Coulomb's
+///   in each half of the run (measured 1.2% below in the first, 3.5% in the second: the bumps,
+///   met faster as the block speeds up, tilt its normal force, as they do at 33°).
+#[test]
+fn a_block_neither_creeps_below_the_friction_angle_nor_strays_from_coulomb_above_it_over_a_million_steps(
+) {
+    let steps = 1_000_000u64;
+    let probe = |tilt_deg: f64| {
+        let mut w = floor(6.0, tilt_deg, 0.5, false, 0.0, 1.0, 0.02);
+        let t_end = steps as f64 * w.dt();
+        let path = travel(&mut w, t_end);
+        assert!(w.state().step >= steps, "{} steps", w.state().step);
+        (path, t_end)
+    };
+    let at = |path: &[(f64, f64)], t: f64| path.iter().find(|(ti, _)| *ti >= t).unwrap().1;
+
+    let (stuck, _) = probe(20.0);
+    let (settled, end) = (at(&stuck, 20.0), stuck.last().unwrap().1);
+    eprintln!("stuck: s(20) = {settled:.3e}, then {:.3e}", end - settled);
+    assert!(settled.abs() < 0.05, "slipped {settled} while landing");
+    assert!((end - settled).abs() < 1e-6, "creeping: {settled} -> {end}");
+
+    let theta = 28.0_f64.to_radians();
+    let coulomb = theta.sin() - 0.5 * theta.cos();
+    let (slid, t_end) = probe(28.0);
+    let half = |from: f64, to: f64| {
+        let pts: Vec<(f64, f64)> = slid
+            .iter()
+            .copied()
+            .filter(|(t, _)| *t >= from && *t < to)
+            .collect();
+        quadratic_coefficient(&pts) * 2.0
+    };
+    let (first, second) = (half(1.0, t_end / 2.0), half(t_end / 2.0, t_end));
+    eprintln!("slid: a = {first:.5} then {second:.5}, Coulomb {coulomb:.5}");
+    for a in [first, second] {
+        assert!(
+            (a - coulomb).abs() / coulomb < 0.05,
+            "a = {a}, Coulomb {coulomb}"
+        );
+    }
 }

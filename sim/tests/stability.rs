@@ -319,22 +319,12 @@ fn momentum_is_conserved_to_round_off_through_frictional_damped_collisions() {
     let extra =
         "[[effect]]\nkind = \"friction\"\ncoefficient = 0.5\n[[effect]]\nkind = \"rotation\"";
     let mut w = common::world(&gas(extra, 3));
-    let momentum = |w: &World| {
-        let p = &w.state().particles;
-        let (mut px, mut py, mut scale) = (0.0, 0.0, 0.0);
-        for i in p.grains() {
-            px += p.mass[i] * p.vx[i];
-            py += p.mass[i] * p.vy[i];
-            scale += p.mass[i] * p.vx[i].hypot(p.vy[i]);
-        }
-        (px, py, scale)
-    };
-    let (px0, py0, scale) = momentum(&w);
+    let (px0, py0, scale) = common::momentum(&w);
     let mut collided = 0;
     for _ in 0..200 {
         w.run_for(0.01).unwrap();
         collided += w.observe().contacts;
-        let (px, py, _) = momentum(&w);
+        let (px, py, _) = common::momentum(&w);
         assert!(
             (px - px0).abs() < 1e-12 * scale && (py - py0).abs() < 1e-12 * scale,
             "t = {}: Σ m v = ({px}, {py}), initially ({px0}, {py0})",

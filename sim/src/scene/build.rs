@@ -6,6 +6,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::dt;
+use super::pairs::pair_kinds;
 use super::placement::{horizontal_row, random_sequential_addition, vertical_column, Placed};
 use super::plan::{wall_disks, GrainPlan, WallPlan};
 use super::spec::{RowSpec, SceneSpec};
@@ -17,7 +18,7 @@ use crate::contact::ContactLaw;
 use crate::effects::{rotation, Plan, TopWall, WallSide};
 use crate::error::Result;
 use crate::state::{Body, BodyHandle, BodyMotion, Particles, State, WallRole};
-use crate::timestep::{LoadTimestep, PairKind};
+use crate::timestep::LoadTimestep;
 use crate::walls;
 
 /// Attempts per disk of random sequential addition before giving up.
@@ -226,45 +227,6 @@ fn build_grains(
             Ok(grains)
         }
     }
-}
-
-/// The kinds of contact the grains and walls can make (for the timestep).
-fn pair_kinds(grains: &[GrainPlan], walls: &[WallPlan]) -> Vec<PairKind> {
-    let mut species: Vec<(f64, f64)> = grains.iter().map(|g| (g.placed.radius, g.mass)).collect();
-    species.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    species.dedup();
-    let mut wall_radii: Vec<f64> = Vec::new();
-    for w in walls {
-        let (lo, hi) = w
-            .particles
-            .iter()
-            .fold((f64::INFINITY, 0.0_f64), |(lo, hi), p| {
-                (lo.min(p.radius), hi.max(p.radius))
-            });
-        wall_radii.extend([lo, hi]);
-    }
-    wall_radii.sort_by(f64::total_cmp);
-    wall_radii.dedup();
-    let mut kinds = Vec::new();
-    for (a, &(ra, ma)) in species.iter().enumerate() {
-        for &(rb, mb) in &species[a..] {
-            kinds.push(PairKind {
-                reff: ra * rb / (ra + rb),
-                meff: ma * mb / (ma + mb),
-                r_min: ra.min(rb),
-                with_wall: false,
-            });
-        }
-        for &rw in &wall_radii {
-            kinds.push(PairKind {
-                reff: ra * rw / (ra + rw),
-                meff: ma,
-                r_min: ra.min(rw),
-                with_wall: true,
-            });
-        }
-    }
-    kinds
 }
 
 /// The initial state: grains first, then each wall's glued particles.

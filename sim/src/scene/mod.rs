@@ -6,6 +6,7 @@
 pub mod build;
 pub mod dt;
 pub mod limits;
+pub mod pairs;
 pub mod placement;
 pub(crate) mod plan;
 pub mod spec;

@@ -66,6 +66,18 @@ pub fn positions(w: &World) -> Vec<(f64, f64)> {
     p.grains().map(|i| (p.x[i], p.y[i])).collect()
 }
 
+/// The grains' linear momentum Σ m v, and Σ m |v| (the scale its round-off is judged on).
+pub fn momentum(w: &World) -> (f64, f64, f64) {
+    let p = &w.state().particles;
+    let (mut px, mut py, mut scale) = (0.0, 0.0, 0.0);
+    for i in p.grains() {
+        px += p.mass[i] * p.vx[i];
+        py += p.mass[i] * p.vy[i];
+        scale += p.mass[i] * p.vx[i].hypot(p.vy[i]);
+    }
+    (px, py, scale)
+}
+
 /// Every disk's position, velocity and spin, bit for bit, the walls' loads and dt.
 pub fn exact_state(w: &World) -> Vec<u64> {
     let p = &w.state().particles;
