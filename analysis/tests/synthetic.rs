@@ -372,10 +372,10 @@ fn degenerate_input_is_a_clear_error_or_a_note() {
 /// runs.csv carries everything the laws need (issue 32, item 1): noisy constructed runs, written
 /// and read back, give the same C, X_n, A, every point, the collapse and every bootstrap interval
 /// to the last bit; a malformed file names its line and field.
-#[test]
-fn runs_csv_redoes_the_reports_laws_and_intervals_to_the_last_bit() {
-    use shearcell_analysis::runs_table;
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
+/// Five trajectories trained 6 cycles to X_n = 1/(C n) (C = 50) and measured at n = 1 … 5, Φ*
+/// drawn with an SD of `phi_star_sd` per measurement.
+fn noisy_campaign(seed: u64, phi_star_sd: f64) -> Vec<RecordedRun> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let c = 50.0;
     let phi_star = 0.79;
     let mut runs = Vec::new();
@@ -394,10 +394,17 @@ fn runs_csv_redoes_the_reports_laws_and_intervals_to_the_last_bit() {
             let mut m = Recorder::new(&format!("m-{r}-{n}"), n - 1, &trajectory);
             let before = phi_n(0.80, c, n) + offset;
             m.step("compress_to_working", 0, 5.0, before);
-            m.shear(before, phi_star + 2e-3 * normal(&mut rng));
+            m.shear(before, phi_star + phi_star_sd * normal(&mut rng));
             runs.push(m.finish());
         }
     }
+    runs
+}
+
+#[test]
+fn runs_csv_redoes_the_reports_laws_and_intervals_to_the_last_bit() {
+    use shearcell_analysis::runs_table;
+    let runs = noisy_campaign(11, 2e-3);
     let a = analyze(&runs);
     let text = runs_table::write(&runs);
     assert_eq!(text.lines().count(), 1 + 5 * 6 + 5 * 5, "{text}");
@@ -435,4 +442,26 @@ fn runs_csv_redoes_the_reports_laws_and_intervals_to_the_last_bit() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("is not a number"), "{e}");
+}
+
+/// The figures quote a law only where it is resolved (issue 32, item 5): the scaling figure's
+/// legend gives the collapse's a n^−b for a quiet campaign, and says "not resolved" instead for
+/// one whose Φ* scatter hides the steps of D_n.
+#[test]
+fn the_scaling_figure_quotes_the_collapse_only_where_it_is_resolved() {
+    let dir = std::env::temp_dir().join(format!("shearcell-figure-{}", std::process::id()));
+    for (phi_star_sd, resolved) in [(2e-5, true), (2e-2, false)] {
+        let runs = noisy_campaign(11, phi_star_sd);
+        let a = analyze(&runs);
+        let c = a.collapse.as_ref().expect("a collapse");
+        assert_eq!(c.resolution.is_resolved(), resolved, "{:?}", c.resolution);
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        shearcell_analysis::plot::write_plots(&a, &runs, &dir).unwrap();
+        let svg = std::fs::read_to_string(dir.join("scaling.svg")).unwrap();
+        let quoted = format!("all: {:.2} n^−{:.2}", c.fit.a, c.fit.b);
+        assert_eq!(svg.contains(&quoted), resolved, "{quoted}");
+        assert_eq!(svg.contains("all: not resolved"), !resolved);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -193,13 +193,19 @@ fn x_n<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> PlotR
                 .filter(|&n| n + r.n0 > 0.0)
                 .map(|n| (n, r.at(n)))
                 .collect();
+            // An unresolved C is not quoted (issue 32): the curve is the fit, its label says so.
+            let label = if t.c_resolution.is_resolved() {
+                format!(
+                    "1/(C (n + n₀)), C = {:.0} ± {:.0}, n₀ = {:.2}",
+                    r.c, r.c_se, r.n0
+                )
+            } else {
+                "1/(C (n + n₀)): C not resolved (see the summary)".to_string()
+            };
             chart
                 .draw_series(LineSeries::new(curve, thick))
                 .map_err(err)?
-                .label(format!(
-                    "1/(C (n + n₀)), C = {:.0} ± {:.0}, n₀ = {:.2}",
-                    r.c, r.c_se, r.n0
-                ))
+                .label(label)
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], thick));
         }
     }
@@ -470,12 +476,24 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
                 .map_err(err)?;
         }
     }
-    if let Some(f) = a.collapse.as_ref().map(|c| &c.fit) {
+    if let Some(c) = &a.collapse {
+        // An unresolved collapse is drawn faint and not quoted beside the paper's (issue 32).
+        let (line, label) = if c.resolution.is_resolved() {
+            (
+                BLACK.stroke_width(3),
+                format!("all: {:.2} n^−{:.2}", c.fit.a, c.fit.b),
+            )
+        } else {
+            (
+                BLACK.mix(0.3).stroke_width(2),
+                "all: not resolved (see the summary)".to_string(),
+            )
+        };
         chart
-            .draw_series(LineSeries::new(law_points(f, n_max), BLACK.stroke_width(3)))
+            .draw_series(LineSeries::new(law_points(&c.fit, n_max), line))
             .map_err(err)?
-            .label(format!("all: {:.2} n^−{:.2}", f.a, f.b))
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
+            .label(label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], line));
     }
     let paper = PowerLaw {
         a: 1.18,
