@@ -12,8 +12,16 @@
 //! (it reads n₀ as a smaller slope); the bootstrap's nominal 90% intervals of C, A, the points
 //! and the collapse cover the truth in 85–95% of 200 seeds (binomial spread at 200 seeds: 2.1%).
 //! Measured on three sets of 200 seeds (this test's, and bases 5000 and 9000): C 92–93%, A
-//! 92–93%, the points 88–90%, the collapse's amplitude 90–94% and exponent 82.5–92.5% (88% over
-//! the 600: its interval undercovers slightly). The finite-n form a/(n + n₀) (issue 32, item 2;
+//! 92–93%, the points 88–90%, the collapse's amplitude 90–94% and exponent 82.5–92.5%. The
+//! exponent's interval undercovers slightly: over six bases (1000, 5000, 9000, 13000, 17000,
+//! 21000; `SEEDBASE=… cargo test -p shearcell-analysis --test laws bootstrap_intervals_cover`)
+//! it covered 92.5, 90.0, 82.5, 85.5, 90.0 and 87.0%, 87.9% of 1 200 seeds (binomial s.e. 0.9%),
+//! so base 9000 fails this test's 85%. Other intervals tried on the same seeds do no better:
+//! Efron's bias-corrected 91.5, 88.5, 82.5% (bases 1000–9000); BCa with the jackknife over
+//! trajectories 92.0, 88.5, 82.5, 85.5, 90.0, 85.0% (87.25%); a bootstrap-t pivoted on the fit's
+//! own standard error 79.0, 74.5, 69.5% (that error ignores the points' correlations, so it is
+//! no pivot). Left as it is, and said here: the shortfall is two points of coverage at this
+//! low noise; at the data's noise the exponent covers 86–91% (below). The finite-n form a/(n + n₀) (issue 32, item 2;
 //! truth a = 1): its amplitude's interval covered 87.5% and 90.5% (bases 1000, 5000), and AIC
 //! preferred it to the free power law in 89.5% and 90.5% of seeds.
 
