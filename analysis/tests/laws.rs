@@ -21,9 +21,10 @@
 //! trajectories 92.0, 88.5, 82.5, 85.5, 90.0, 85.0% (87.25%); a bootstrap-t pivoted on the fit's
 //! own standard error 79.0, 74.5, 69.5% (that error ignores the points' correlations, so it is
 //! no pivot). Left as it is, and said here: the shortfall is two points of coverage at this
-//! low noise; at the data's noise the exponent covers 86–91% (below). The finite-n form a/(n + n₀) (issue 32, item 2;
-//! truth a = 1): its amplitude's interval covered 87.5% and 90.5% (bases 1000, 5000), and AIC
-//! preferred it to the free power law in 89.5% and 90.5% of seeds.
+//! low noise; at the data's noise the exponent covers 86–91.5% (below).
+//! The finite-n form a/(n + n₀) (issue 32, item 2; truth a = 1): its amplitude's interval
+//! covered 87.5% and 90.5% (bases 1000, 5000), and AIC preferred it to the free power law in
+//! 89.5% and 90.5% of seeds.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
