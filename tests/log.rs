@@ -165,31 +165,28 @@ fn python_reads_what_rust_reads(run: &Path, log: &shearcell_format::Log) -> serd
     seen
 }
 
-#[test]
-fn a_killed_recording_reads_back_and_recover_makes_it_whole() {
-    let dir = scratch("killed");
-    let run = dir.join("killed.mcap");
+/// `shearcell ARGS` killed with SIGKILL after `ms` milliseconds (the writer closes a chunk at
+/// least every second, so after a few seconds some are on disk).
+fn killed_after(args: &[&str], ms: u64) {
     let mut child = bin()
-        .args([
-            "sim",
-            scene("paper-preparation.toml").to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-            "--quiet",
-        ])
+        .args(args)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    // The writer closes a chunk at least every second: after 3.5 s some are on disk.
-    std::thread::sleep(std::time::Duration::from_millis(3500));
+    std::thread::sleep(std::time::Duration::from_millis(ms));
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
-    let log = read_log(&run).unwrap();
+}
+
+/// A killed log as read, and as `recover` rewrites it into `fixed`: the same messages and the
+/// same metadata records (issue 35 saw a recovery that kept every message and dropped the run,
+/// scene and protocol records; not reproduced here, and held by this).
+fn read_and_recover(run: &Path, fixed: &Path) -> shearcell_format::Log {
+    let log = read_log(run).unwrap();
     assert!(log.truncated.is_some(), "a killed recording has no footer");
     assert!(!log.messages.is_empty(), "flushed chunks must be readable");
-    assert!(log.metadata("run").is_some());
-    let fixed = dir.join("fixed.mcap");
+    assert!(log.metadata("run").is_some() && log.metadata("scene").is_some());
     let out = bin()
         .args(["recover", run.to_str().unwrap(), fixed.to_str().unwrap()])
         .output()
@@ -200,9 +197,28 @@ fn a_killed_recording_reads_back_and_recover_makes_it_whole() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("recovered"));
-    let whole = read_log(&fixed).unwrap();
+    let whole = read_log(fixed).unwrap();
     assert!(whole.truncated.is_none());
     assert_eq!(whole.messages, log.messages);
+    assert_eq!(whole.metadata, log.metadata);
+    log
+}
+
+#[test]
+fn a_killed_recording_reads_back_and_recover_makes_it_whole() {
+    let dir = scratch("killed");
+    let run = dir.join("killed.mcap");
+    let preparation = scene("paper-preparation.toml");
+    let args = [
+        "sim",
+        preparation.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+    ];
+    killed_after(&args, 3500);
+    let fixed = dir.join("fixed.mcap");
+    let log = read_and_recover(&run, &fixed);
     let csv = bin()
         .args([
             "export",
@@ -219,6 +235,33 @@ fn a_killed_recording_reads_back_and_recover_makes_it_whole() {
         text.lines().count(),
         1 + log.topic("/sim/diagnostics").count()
     );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A protocol run killed mid-training keeps its protocol record through `recover` as well.
+#[test]
+fn a_killed_protocol_run_recovers_with_its_protocol_record() {
+    let dir = scratch("killed-protocol");
+    let run = dir.join("killed.mcap");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (scene, protocol) = (
+        root.join("campaigns/reproduction/scene.toml"),
+        root.join("campaigns/reproduction/protocol.toml"),
+    );
+    let args = [
+        "run",
+        "--rig",
+        "sim",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--protocol",
+        protocol.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ];
+    killed_after(&args, 2500);
+    let log = read_and_recover(&run, &dir.join("fixed.mcap"));
+    assert!(log.metadata("protocol").is_some());
     let _ = std::fs::remove_dir_all(dir);
 }
 
