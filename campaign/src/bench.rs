@@ -13,6 +13,7 @@ use shearcell_daq::run::executor::{execute_phases, Execution};
 use shearcell_daq::run::protocol::{Criterion, Phase, PhaseKind, Protocol};
 use shearcell_daq::run::rig::{Rig, Sample};
 use shearcell_daq::simulated::dem::DemRig;
+use shearcell_daq::simulated::recording::{Recording, RigStart};
 /// How much of the campaign the bench runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BenchOptions {
@@ -193,10 +194,10 @@ pub fn measure(
         source,
     })?;
     let log_path = work.join(format!("bench-{}.mcap", std::process::id()));
-    let mut log = task::open_log(c, t, &training, &log_path, None)?;
-    let scene = c.scene(t)?;
-    let particles = scene.state.particles.len();
-    let mut rig = DemRig::for_protocol(scene, &training)?;
+    let particles = c.scene(t)?.state.particles.len();
+    let Recording {
+        mut rig, mut log, ..
+    } = task::open_recording(c, t, training.clone(), &log_path, None, RigStart::Fresh)?;
     let budget_s = options.time_units * c.scene_spec.units.time_s();
     let result = (|| -> Result<UnitCosts> {
         let [prepare, ..] = training.plan.as_slice() else {

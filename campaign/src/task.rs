@@ -11,11 +11,11 @@ use super::checkpoint::{continue_log, Checkpoint};
 use super::layout::{self, Layout};
 use super::{Campaign, Measurement, Trajectory};
 use shearcell_daq::error::{DaqError, Result};
-use shearcell_daq::run::executor::{execute_phases, Execution};
+use shearcell_daq::run::executor::Execution;
 use shearcell_daq::run::protocol::{PhaseKind, Protocol};
 use shearcell_daq::run::rig::Rig;
 use shearcell_daq::simulated::dem::DemRig;
-use shearcell_daq::simulated::record::{create_run_log, ProtocolSource};
+use shearcell_daq::simulated::recording::{Recording, RigStart};
 use shearcell_format::messages::{SimDiagnostics, StagePosition, SIM_DIAGNOSTICS, STAGE_POSITION};
 use shearcell_format::metadata::{CampaignMeta, CampaignTask};
 use shearcell_format::{read_log, LogWriter};
@@ -119,38 +119,24 @@ fn campaign_metadata(c: &Campaign, t: &Trajectory, m: Option<&Measurement>) -> C
     }
 }
 
-/// Open a task's log (at its `.partial`) with the scene and protocol as this task runs them.
-pub(crate) fn open_log(
+/// Start a task's recording (its log at the `.partial`, with the scene and protocol as this task
+/// runs them and the campaign's record) on the rig from `start`.
+pub(crate) fn open_recording(
     c: &Campaign,
     t: &Trajectory,
-    protocol: &Protocol,
+    protocol: Protocol,
     path: &std::path::Path,
     m: Option<&Measurement>,
-) -> Result<LogWriter> {
-    let scene = c.scene(t)?;
-    // The scene and protocol as run (seed, μ, cycles, γ̇ and P_w are the campaign's). A spec
-    // that cannot be written back as TOML is an error: the log would not say what was run.
-    let as_toml = |record: &str, text: std::result::Result<String, toml::ser::Error>| {
-        text.map_err(|e| DaqError::Message {
-            path: path.display().to_string(),
-            topic: format!("the {record} metadata record"),
-            message: format!("the {record} as run cannot be written as TOML: {e}"),
-        })
-    };
-    let scene_text = as_toml("scene", toml::to_string(&c.scene_spec(t)))?;
-    let protocol_text = as_toml("protocol", toml::to_string(&protocol.spec))?;
-    let mut log = create_run_log(
-        &layout::partial(path),
-        &scene,
-        &scene_text,
-        Some(&ProtocolSource {
-            source: &c.protocol_file.display().to_string(),
-            text: &protocol_text,
-        }),
-    )?;
-    log.write_record(&campaign_metadata(c, t, m))?;
-    log.flush()?;
-    Ok(log)
+    start: RigStart,
+) -> Result<Recording> {
+    Recording::create(
+        path,
+        c.scene(t)?,
+        protocol,
+        &c.protocol_file.display().to_string(),
+        start,
+        |log| Ok(log.write_record(&campaign_metadata(c, t, m))?),
+    )
 }
 
 /// How a training task began.
@@ -200,29 +186,25 @@ pub fn train_until(
     let protocol = c.training_protocol(t)?;
     let path = out.training_log(t);
     let checkpoint_file = out.checkpoint(t);
-    let control = protocol.spec.training.control;
-    let (mut log, mut rig, mut run, done, wall_before, start) =
-        match resume(c, t, &path, &checkpoint_file)? {
-            Ok((log, k)) => {
-                let rig =
-                    DemRig::continue_from(c.scene(t)?, k.rig, protocol.spec.sampling, control)?;
-                let after_cycles = k.cycles;
-                (
-                    log,
-                    rig,
-                    k.run,
-                    Some(k.cycles),
-                    k.wall_time_s,
-                    Start::Resumed { after_cycles },
-                )
-            }
-            Err(why) => {
-                let log = open_log(c, t, &protocol, &path, None)?;
-                let rig = DemRig::new(c.scene(t)?, protocol.spec.sampling, control)?;
-                let start = why.map_or(Start::Fresh, |why| Start::Restarted { why });
-                (log, rig, Execution::default(), None, 0.0, start)
-            }
-        };
+    let (mut rec, mut run, done, wall_before, start) = match resume(c, t, &path, &checkpoint_file)?
+    {
+        Ok((log, k)) => {
+            let after_cycles = k.cycles;
+            let rec = Recording::continued(&path, log, c.scene(t)?, protocol, k.rig)?;
+            (
+                rec,
+                k.run,
+                Some(k.cycles),
+                k.wall_time_s,
+                Start::Resumed { after_cycles },
+            )
+        }
+        Err(why) => {
+            let rec = open_recording(c, t, protocol, &path, None, RigStart::Fresh)?;
+            let start = why.map_or(Start::Fresh, |why| Start::Restarted { why });
+            (rec, Execution::default(), None, 0.0, start)
+        }
+    };
     let snapshot = |rig: &DemRig, cycles: u32| -> Result<()> {
         if !t.snapshot_cycles.contains(&cycles) {
             return Ok(());
@@ -235,30 +217,25 @@ pub fn train_until(
     };
     let end = Campaign::branch_phase(t.cycles);
     let first = done.map_or(0, Campaign::branch_phase);
+    let plan = rec.protocol.plan.clone();
     let result = (|| -> Result<bool> {
-        for phase in &protocol.plan[first..end] {
-            execute_phases(
-                &protocol,
-                std::slice::from_ref(phase),
-                &mut rig,
-                &mut log,
-                &mut run,
-            )?;
+        for phase in &plan[first..end] {
+            rec.execute(std::slice::from_ref(phase), &mut run)?;
             let cycles = match phase.kind {
                 PhaseKind::Prepare => 0,
                 PhaseKind::Decompress => phase.cycle,
                 _ => continue,
             };
-            snapshot(&rig, cycles)?;
+            snapshot(&rec.rig, cycles)?;
             // What the checkpoint counts must be in the file before the checkpoint exists.
-            log.flush()?;
+            rec.log.flush()?;
             Checkpoint {
                 cycles,
-                log_written: log.written(),
-                log_start_unix_nanos: log.start_unix_nanos(),
+                log_written: rec.log.written(),
+                log_start_unix_nanos: rec.log.start_unix_nanos(),
                 wall_time_s: wall_before + started.elapsed().as_secs_f64(),
                 run: run.clone(),
-                rig: rig.checkpoint()?,
+                rig: rec.rig.checkpoint()?,
             }
             .save(&checkpoint_file)?;
             if stop == Some(StopAfter(cycles)) {
@@ -269,17 +246,18 @@ pub fn train_until(
     })();
     match result {
         Ok(false) => {
-            log.abandon();
+            rec.abandon();
             return Ok((None, start));
         }
         Ok(true) => {}
         Err(e) => {
             // What was recorded stays readable (as .partial).
-            let _ = log.finish();
+            let _ = rec.finish();
             return Err(e);
         }
     }
-    log.finish()?;
+    let (rig, finished) = rec.finish();
+    finished?;
     let summary = TrainingSummary {
         cycles: cycle_summaries(&run),
         steps: run.steps,
@@ -366,22 +344,12 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
     }
     let snapshot = Snapshot::load(&snapshot_file).map_err(DaqError::engine(&m.id))?;
     let path = out.run_log(m);
-    let mut log = open_log(c, t, &protocol, &path, Some(m))?;
-    let mut rig = DemRig::resume(
-        c.scene(t)?,
-        snapshot,
-        protocol.spec.sampling,
-        protocol.spec.training.control,
-    )?;
+    let plan = protocol.plan[Campaign::branch_phase(m.n - 1)..].to_vec();
+    let mut rec = open_recording(c, t, protocol, &path, Some(m), RigStart::Snapshot(snapshot))?;
     let mut run = Execution::default();
-    let result = execute_phases(
-        &protocol,
-        &protocol.plan[Campaign::branch_phase(m.n - 1)..],
-        &mut rig,
-        &mut log,
-        &mut run,
-    );
-    let finished = log.finish();
+    let result = rec.execute(&plan, &mut run);
+    let window = rec.protocol.spec.shear.averaging_window_s;
+    let (_, finished) = rec.finish();
     result?;
     finished?;
     let before = run
@@ -389,7 +357,6 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
         .iter()
         .rfind(|r| r.kind == PhaseKind::CompressToWorking)
         .and_then(|r| r.packing_fraction);
-    let window = protocol.spec.shear.averaging_window_s;
     let (mean_gap_m, mean_phi) = window_means(
         &layout::partial(&path),
         run.shear_start_t_s + window[0],

@@ -41,16 +41,6 @@ pub enum StudyError {
         /// What was wrong.
         message: String,
     },
-    /// A run's scene or protocol could not be written as TOML (for its log's metadata).
-    #[error("{run}: the {what} cannot be written as TOML")]
-    Toml {
-        /// The run's id.
-        run: String,
-        /// "scene" or "protocol".
-        what: &'static str,
-        /// What the serialiser said.
-        source: toml::ser::Error,
-    },
     /// A summary (a run's, the study's) could not be written as JSON.
     #[error("{path}: cannot be written as JSON", path = path.display())]
     Json {

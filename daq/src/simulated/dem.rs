@@ -134,8 +134,7 @@ impl DemRig {
     }
 
     /// The rig a protocol runs on: [`DemRig::new`] with the protocol's sampling and training
-    /// control (what every recorded run on the DEM rig builds: a session, a campaign's task,
-    /// `bench campaign`, the accuracy study).
+    /// control (a recorded run starts it through [`super::recording::rig_for`]).
     pub fn for_protocol(scene: Scene, protocol: &crate::run::protocol::Protocol) -> Result<DemRig> {
         DemRig::new(
             scene,

@@ -9,6 +9,7 @@ pub mod cell;
 pub mod dem;
 pub mod kinematic;
 pub mod record;
+pub mod recording;
 pub mod scene_run;
 
 use crate::error::Result;

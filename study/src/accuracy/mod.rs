@@ -22,8 +22,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use shearcell_analysis::plot::{write_tradeoff_plot, TradeoffPoint, TradeoffSeries};
 use shearcell_daq::run::protocol::{self, Criterion, ProtocolSpec};
-use shearcell_daq::simulated::dem::DemRig;
-use shearcell_daq::simulated::record::{create_run_log, ProtocolSource};
+use shearcell_daq::simulated::recording::{Recording, RigStart};
 use shearcell_sim::scene::spec::{EffectSpec, SceneSpec};
 use shearcell_sim::{Scene, World};
 
@@ -295,17 +294,6 @@ fn daq_error(run: &str) -> impl FnOnce(shearcell_daq::DaqError) -> StudyError + 
     move |source| StudyError::Daq {
         run: run.to_string(),
         source: Box::new(source),
-    }
-}
-
-fn toml_ser_error<'a>(
-    run: &'a str,
-    what: &'static str,
-) -> impl FnOnce(toml::ser::Error) -> StudyError + 'a {
-    move |source| StudyError::Toml {
-        run: run.to_string(),
-        what,
-        source,
     }
 }
 

@@ -12,11 +12,9 @@ pub(super) fn measure(s: &Setting, runs: &Path, quick: bool) -> Result<Measured>
             return Ok(m);
         }
     }
-    let scene_spec = s.scene()?;
-    let scene_text = toml::to_string(&scene_spec).map_err(toml_ser_error(&id, "scene"))?;
-    let measured = match shearcell_sim::scene::build::build(scene_spec, &id) {
+    let measured = match shearcell_sim::scene::build::build(s.scene()?, &id) {
         Err(e) => Measured::refused(&id, 0.0, e.to_string()),
-        Ok(scene) => run_protocol(&id, scene, &scene_text, &s.protocol(quick)?, runs)?,
+        Ok(scene) => run_protocol(&id, scene, &s.protocol(quick)?, runs)?,
     };
     let text = serde_json::to_string_pretty(&measured).map_err(json_error(&summary))?;
     std::fs::write(&summary, text).map_err(write_error(&summary))?;
@@ -26,28 +24,21 @@ pub(super) fn measure(s: &Setting, runs: &Path, quick: bool) -> Result<Measured>
 pub(super) fn run_protocol(
     id: &str,
     scene: Scene,
-    scene_text: &str,
     spec: &ProtocolSpec,
     runs: &Path,
 ) -> Result<Measured> {
-    let protocol_text = toml::to_string(spec).map_err(toml_ser_error(id, "protocol"))?;
     let protocol = protocol::from_spec(spec.clone(), "study").map_err(daq_error(id))?;
     let path = runs.join(format!("{id}.mcap"));
-    let partial = shearcell_daq::output::partial(&path);
-    let source = ProtocolSource {
-        source: "study",
-        text: &protocol_text,
-    };
-    let mut log =
-        create_run_log(&partial, &scene, scene_text, Some(&source)).map_err(daq_error(id))?;
-    let mut rig = DemRig::for_protocol(scene, &protocol).map_err(daq_error(id))?;
+    let mut rec = Recording::create(&path, scene, protocol, "study", RigStart::Fresh, |_| Ok(()))
+        .map_err(daq_error(id))?;
     // The thread's CPU time: what the run costs, whatever else the machine runs (`--jobs`, other
     // work); the engine runs on one thread here.
     let clock = shearcell_daq::clock::Clock::start(1);
-    let run = shearcell_daq::run::executor::execute(&protocol, &mut rig, &mut log);
+    let plan = rec.protocol.plan.clone();
+    let mut execution = shearcell_daq::run::executor::Execution::default();
+    let run = rec.execute(&plan, &mut execution);
     let cpu_s = clock.elapsed_s();
-    log.finish()
-        .map_err(|e| daq_error(id)(shearcell_daq::DaqError::from(e)))?;
+    rec.finish().1.map_err(daq_error(id))?;
     if let Err(e) = run {
         // An unstable run is a result of the study, not its failure.
         return Ok(Measured::refused(id, cpu_s, e.to_string()));
