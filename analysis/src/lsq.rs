@@ -1,10 +1,11 @@
 //! Weighted least squares on nalgebra, each with the parameter covariance (JᵀWJ)⁻¹: linear
 //! (solved through the SVD of the weighted design, so a near-degenerate design is a clear
-//! refusal, not a wild answer) and nonlinear (Levenberg–Marquardt, whose weights may follow the
-//! current parameters, for fits that weigh relative errors). The fits of [`crate::fit`] are
+//! refusal, not a wild answer) and nonlinear (the `levenberg-marquardt` crate, with weights that
+//! may follow the parameters, for fits that weigh relative errors). The fits of [`crate::fit`] are
 //! built on these two.
 
-use nalgebra::{DMatrix, DVector};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{DMatrix, DVector, Dyn, VecStorage, U1};
 
 /// A least-squares solution.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,10 +69,18 @@ pub(crate) fn linear(
 /// A model of one abscissa: its value and its gradient in the parameters at `x`.
 pub type Model<'a> = &'a dyn Fn(f64, &DVector<f64>) -> (f64, DVector<f64>);
 
-/// Minimise Σ w_i(p) (y_i − f(x_i; p))² by Levenberg–Marquardt from `start`; `weights` gives the
-/// weights at the current parameters (constant for known σ). Steps that leave the model
-/// non-finite are refused. None if it does not converge or the minimum does not determine
-/// every parameter.
+/// How many times the weights of [`nonlinear`] are renewed before it gives up.
+const MAX_REWEIGHTS: usize = 100;
+/// The relative change of every parameter under which renewed weights have settled.
+const SETTLED: f64 = 1e-12;
+
+/// Minimise Σ w_i(p) (y_i − f(x_i; p))² from `start`, `weights` giving the weights at the
+/// current parameters (constant for known σ): the weights are held, the `levenberg-marquardt`
+/// crate (MINPACK's trust-region LM) minimises, the weights are renewed at its minimum, until the
+/// parameters settle (for weights that follow the fit, the fixed point where the weights are the
+/// minimum's own, as relative errors need). A model non-finite at a trial step makes that step
+/// fail (the trust region shrinks). None if it does not converge or the minimum does not
+/// determine every parameter.
 pub(crate) fn nonlinear(
     x: &[f64],
     y: &[f64],
@@ -79,79 +88,99 @@ pub(crate) fn nonlinear(
     weights: &dyn Fn(&DVector<f64>) -> DVector<f64>,
     start: DVector<f64>,
 ) -> Option<Solution> {
-    let k = start.len();
-    let eval = |p: &DVector<f64>| -> Option<(DVector<f64>, DMatrix<f64>)> {
-        let mut r = DVector::zeros(x.len());
-        let mut j = DMatrix::zeros(x.len(), k);
-        for (i, (&xi, &yi)) in x.iter().zip(y).enumerate() {
-            let (f, g) = model(xi, p);
-            if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
+    let mut p = start;
+    for _ in 0..MAX_REWEIGHTS {
+        let w = weights(&p);
+        if w.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
+            return None;
+        }
+        let problem = Weighted {
+            x,
+            y,
+            model,
+            sqrt_w: w.map(f64::sqrt),
+            params: p.clone(),
+        };
+        let (solved, report) = LevenbergMarquardt::new().minimize(problem);
+        if !report.termination.was_successful() {
+            return None;
+        }
+        let next = solved.params;
+        let settled = next
+            .iter()
+            .zip(p.iter())
+            .all(|(a, b)| (a - b).abs() <= SETTLED * b.abs().max(SETTLED));
+        p = next;
+        if settled {
+            let w = weights(&p);
+            let problem = Weighted {
+                x,
+                y,
+                model,
+                sqrt_w: w.map(f64::sqrt),
+                params: p.clone(),
+            };
+            let r = problem.residuals()?;
+            let covariance = covariance(problem.jacobian()?)?;
+            return Some(Solution {
+                params: p,
+                covariance,
+                chi2: r.norm_squared(),
+            });
+        }
+    }
+    None
+}
+
+/// The weighted residuals √w (f(x; p) − y) of [`nonlinear`] with the weights held, as the
+/// `levenberg-marquardt` crate takes a problem.
+struct Weighted<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    model: Model<'a>,
+    sqrt_w: DVector<f64>,
+    params: DVector<f64>,
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for Weighted<'_> {
+    type ResidualStorage = VecStorage<f64, Dyn, U1>;
+    type JacobianStorage = VecStorage<f64, Dyn, Dyn>;
+    type ParameterStorage = VecStorage<f64, Dyn, U1>;
+
+    fn set_params(&mut self, p: &DVector<f64>) {
+        self.params.copy_from(p);
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.params.clone()
+    }
+
+    /// Infinite where the model is not finite: the solver then refuses the step.
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let mut r = DVector::zeros(self.x.len());
+        for (i, (&xi, &yi)) in self.x.iter().zip(self.y).enumerate() {
+            let (f, _) = (self.model)(xi, &self.params);
+            r[i] = if f.is_finite() {
+                self.sqrt_w[i] * (f - yi)
+            } else {
+                f64::INFINITY
+            };
+        }
+        Some(r)
+    }
+
+    /// None where the gradient is not finite (asked only at accepted parameters).
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let mut j = DMatrix::zeros(self.x.len(), self.params.len());
+        for (i, &xi) in self.x.iter().enumerate() {
+            let (_, g) = (self.model)(xi, &self.params);
+            if g.iter().any(|v| !v.is_finite()) {
                 return None;
             }
-            r[i] = yi - f;
-            j.set_row(i, &g.transpose());
+            j.set_row(i, &(g.transpose() * self.sqrt_w[i]));
         }
-        Some((r, j))
-    };
-    let chi2 = |r: &DVector<f64>, w: &DVector<f64>| r.zip_map(w, |r, w| w * r * r).sum();
-    let mut p = start;
-    let mut w = weights(&p);
-    let (mut r, mut j) = eval(&p)?;
-    let mut current = chi2(&r, &w);
-    let mut lambda = 1e-3;
-    let mut converged = false;
-    for _ in 0..500 {
-        let jw = weigh_rows(j.clone(), &w);
-        let h = jw.transpose() * &jw;
-        let g = jw.transpose() * r.zip_map(&w, |r, w| r * w.sqrt());
-        let mut damped = h.clone();
-        for d in 0..k {
-            damped[(d, d)] *= 1.0 + lambda;
-        }
-        let Some(step) = damped.lu().solve(&g) else {
-            break;
-        };
-        let trial = &p + &step;
-        match eval(&trial) {
-            Some((tr, tj)) if chi2(&tr, &w) <= current => {
-                let trial_chi2 = chi2(&tr, &w);
-                let small = step
-                    .iter()
-                    .zip(p.iter())
-                    .all(|(s, p)| s.abs() <= 1e-12 * p.abs().max(1e-12));
-                let improvement = current - trial_chi2;
-                p = trial;
-                (r, j) = (tr, tj);
-                lambda = (lambda * 0.3).max(1e-12);
-                // Weights that follow the fit are renewed at each accepted step.
-                w = weights(&p);
-                let renewed = chi2(&r, &w);
-                let settled = improvement <= 1e-15 * trial_chi2.max(1e-300);
-                current = renewed;
-                if small || settled {
-                    converged = true;
-                    break;
-                }
-            }
-            _ => {
-                lambda *= 10.0;
-                if lambda > 1e12 {
-                    // No step lowers χ²: at the minimum to machine precision.
-                    converged = true;
-                    break;
-                }
-            }
-        }
+        Some(j)
     }
-    if !converged {
-        return None;
-    }
-    let covariance = covariance(weigh_rows(j, &w))?;
-    Some(Solution {
-        params: p,
-        covariance,
-        chi2: current,
-    })
 }
 
 #[cfg(test)]

@@ -306,8 +306,10 @@ fn data_design(trajectories: usize, cycles: u32, x_rel_sd: f64, add_sd: f64) -> 
 
 /// Coverage at the data's designs on one seed base: every interval within 85% to 100% of
 /// seeds (the binomial spread at 200 seeds is 2.1%, so 85% is 2.4 spreads under nominal).
-/// Measured (200 seeds each, bases 1000 and 5000): the reproduction's design C 89.0/87.0%,
-/// collapse amplitude 93.0/91.5%, exponent 86.0/87.0%, finite-n a 90.5/96.5%; the convergence
+/// Measured (200 seeds each, bases 1000 and 5000): the reproduction's design C 88.0/86.0%,
+/// collapse amplitude 93.0/91.5%, exponent 86.0/87.0%, finite-n a 91.0/96.5% (with the
+/// hand-written LM solver before the `levenberg-marquardt` crate: C 89.0/87.0%, a 90.5/96.5%,
+/// the rest the same; the crate converges on resamples the old solver gave up on); the convergence
 /// campaign's C 99.5/99.5% (it overcovers: with noisy X_n the resamples' recursion fits spread
 /// wider than the estimate does), amplitude 93.0/88.5%, exponent 91.5/86.0%, a 93.0/90.0%; the
 /// decisive campaign's C 95.0/94.0%, amplitude 89.0/88.5%, exponent 88.5/89.0%, a 93.0/86.0%.
