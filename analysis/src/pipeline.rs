@@ -69,6 +69,8 @@ pub struct Training {
     pub c_inverse: Option<Estimate>,
     /// Its bootstrap interval.
     pub c_inverse_interval: Option<Interval>,
+    /// Whether that C is resolved ([`crate::resolution::of_c_inverse`]).
+    pub c_inverse_resolution: Resolution,
     /// Φ_∞(P_max): the largest n's Φ_n(P_max) (a lower bound; see the module doc).
     pub phi_inf_at_max: Option<Estimate>,
     /// Φ_∞(P_max) extrapolated with the free fit, Φ_N + Σ_{n ≥ N} a n^(−b), where b > 1 (else
@@ -272,6 +274,7 @@ fn training(
                 .map(|&(n, value)| SeriesPoint { n, value })
                 .collect();
         let c_resolution = resolution::of_c(&x, t.recursion.as_ref(), intervals.c[fi].as_ref());
+        let c_inverse_resolution = resolution::of_c_inverse(&x, intervals.c_inverse[fi].as_ref());
         out.push(Training {
             friction: family.friction,
             realizations: family.trajectories.iter().map(|t| t.name.clone()).collect(),
@@ -293,6 +296,7 @@ fn training(
                 count: f.points,
             }),
             c_inverse_interval: intervals.c_inverse[fi],
+            c_inverse_resolution,
             phi_inf_at_max,
             phi_inf_extrapolated,
         });

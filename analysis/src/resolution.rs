@@ -69,6 +69,31 @@ fn span_fails(name: &str, i: &Interval) -> Option<String> {
     }
 }
 
+/// Why the largest n's X_n leaves C unpinned, if it does: it is zero within
+/// [`ZERO_WITHIN_SE`] standard errors.
+fn stopped_compacting(x: &[SeriesPoint]) -> Option<Resolution> {
+    let last = x.last()?;
+    let v = &last.value;
+    (v.mean.abs() <= ZERO_WITHIN_SE * v.se).then(|| {
+        Resolution::not(format!(
+            "the largest n's X_{} = {:.2e} ± {:.1e} is zero within {ZERO_WITHIN_SE} standard errors (the pack stopped compacting, or noise hides it): C is not pinned",
+            last.n, v.mean, v.se
+        ))
+    })
+}
+
+/// C of the comparison law X_n = 1/(C n), from X_n and its interval: the rules of [`of_c`]
+/// without the recursion's n₀.
+pub fn of_c_inverse(x: &[SeriesPoint], interval: Option<&Interval>) -> Resolution {
+    if let Some(r) = stopped_compacting(x) {
+        return r;
+    }
+    let Some(i) = interval else {
+        return Resolution::not("C of 1/(C n) has no bootstrap interval".to_string());
+    };
+    span_fails("C of 1/(C n)", i).map_or(Resolution::Resolved, Resolution::not)
+}
+
 /// C of one μ's training, from its X_n, its recursion fit and C's interval.
 pub fn of_c(
     x: &[SeriesPoint],
@@ -78,14 +103,8 @@ pub fn of_c(
     let Some(r) = recursion else {
         return Resolution::not("no fit of X_n = 1/(C (n + n₀))".to_string());
     };
-    if let Some(last) = x.last() {
-        let v = &last.value;
-        if v.mean.abs() <= ZERO_WITHIN_SE * v.se {
-            return Resolution::not(format!(
-                "the largest n's X_{} = {:.2e} ± {:.1e} is zero within {ZERO_WITHIN_SE} standard errors (the pack stopped compacting, or noise hides it): C is not pinned",
-                last.n, v.mean, v.se
-            ));
-        }
+    if let Some(r) = stopped_compacting(x) {
+        return r;
     }
     if r.n0 <= -1.0 + N0_NEAR_MINUS_ONE {
         return Resolution::not(format!(
@@ -168,6 +187,22 @@ mod tests {
         assert!(matches!(&r, Resolution::NotResolved { why } if why.contains("reaches zero")));
         assert!(!of_c(&x, Some(&recursion(0.5)), None).is_resolved());
         assert!(!of_c(&x, None, Some(&interval(300.0, 600.0))).is_resolved());
+    }
+
+    /// The comparison law's C follows the same rules, less n₀ (the demo's μ = 0.1 figure had
+    /// quoted C = 24620 ± 41381 for it).
+    #[test]
+    fn the_inverse_laws_c_is_resolved_only_where_its_rules_hold() {
+        let x = [point(1, 2e-3, 2e-4), point(2, 1e-3, 2e-4)];
+        assert!(of_c_inverse(&x, Some(&interval(300.0, 600.0))).is_resolved());
+        let stopped = [point(1, 2e-3, 2e-4), point(2, 2.4e-5, 2.2e-5)];
+        let r = of_c_inverse(&stopped, Some(&interval(300.0, 600.0)));
+        assert!(
+            matches!(&r, Resolution::NotResolved { why } if why.contains("zero within 2 standard errors"))
+        );
+        let r = of_c_inverse(&x, Some(&interval(2000.0, 130000.0)));
+        assert!(matches!(&r, Resolution::NotResolved { why } if why.contains("C of 1/(C n)")));
+        assert!(!of_c_inverse(&x, None).is_resolved());
     }
 
     #[test]

@@ -462,6 +462,19 @@ fn the_scaling_figure_quotes_the_collapse_only_where_it_is_resolved() {
         let quoted = format!("all: {:.2} n^−{:.2}", c.fit.a, c.fit.b);
         assert_eq!(svg.contains(&quoted), resolved, "{quoted}");
         assert_eq!(svg.contains("all: not resolved"), !resolved);
+        // X_n's figure quotes each C only where that C is resolved.
+        let svg = std::fs::read_to_string(dir.join("x_n.svg")).unwrap();
+        let t = &a.training[0];
+        let inverse = t.c_inverse_resolution.is_resolved();
+        assert_eq!(
+            svg.contains("1/(C n), C ="),
+            inverse,
+            "{:?}",
+            t.c_inverse_resolution
+        );
+        assert_eq!(svg.contains("1/(C n): C not resolved"), !inverse);
+        let recursion = t.c_resolution.is_resolved();
+        assert_eq!(svg.contains("1/(C (n + n₀)), C ="), recursion);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

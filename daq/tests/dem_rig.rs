@@ -127,7 +127,11 @@ fn a_top_wall_that_does_not_fit_the_protocols_control_is_refused() {
     let scene = Scene::load(&data("dem-rig-small.toml")).unwrap();
     let refused = Recording::create(&out, scene, stage, "stage", RigStart::Fresh, |_| Ok(()));
     assert!(refused.is_err());
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "left a file");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "left a file"
+    );
 }
 
 /// A shear so fast that the top wall would jump more than 0.01 d a time step

@@ -182,7 +182,11 @@ fn x_n<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> PlotR
             chart
                 .draw_series(LineSeries::new(law_points(f, n_max), dashed))
                 .map_err(err)?
-                .label(format!("1/(C n), C = {:.0} ± {:.0}", c.mean, c.se))
+                .label(if t.c_inverse_resolution.is_resolved() {
+                    format!("1/(C n), C = {:.0} ± {:.0}", c.mean, c.se)
+                } else {
+                    "1/(C n): C not resolved".to_string()
+                })
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], dashed));
         }
         // The recursion form, which A uses: the thickest line.
@@ -477,23 +481,29 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
         }
     }
     if let Some(c) = &a.collapse {
-        // An unresolved collapse is drawn faint and not quoted beside the paper's (issue 32).
-        let (line, label) = if c.resolution.is_resolved() {
-            (
-                BLACK.stroke_width(3),
-                format!("all: {:.2} n^−{:.2}", c.fit.a, c.fit.b),
-            )
+        let points = law_points(&c.fit, n_max);
+        if c.resolution.is_resolved() {
+            let line = BLACK.stroke_width(3);
+            chart
+                .draw_series(LineSeries::new(points, line))
+                .map_err(err)?
+                .label(format!("all: {:.2} n^−{:.2}", c.fit.a, c.fit.b))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], line));
         } else {
-            (
-                BLACK.mix(0.3).stroke_width(2),
-                "all: not resolved (see the summary)".to_string(),
-            )
-        };
-        chart
-            .draw_series(LineSeries::new(law_points(&c.fit, n_max), line))
-            .map_err(err)?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], line));
+            // Unresolved: dashed, and not quoted beside the paper's (issue 32); the paper's line
+            // is the solid grey one.
+            let line = BLACK.mix(0.6).stroke_width(2);
+            chart
+                .draw_series(DashedLineSeries::new(points, 3, 5, line))
+                .map_err(err)?
+                .label("all: not resolved (see the summary)")
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new([(0, 0), (5, 0)], line)
+                        + PathElement::new([(9, 0), (14, 0)], line)
+                        + PathElement::new([(18, 0), (20, 0)], line)
+                });
+        }
     }
     let paper = PowerLaw {
         a: 1.18,
