@@ -103,3 +103,67 @@ fn each_protocol_step_re_derives_dt_and_the_log_shows_it() {
         "{table}"
     );
 }
+
+/// The shear's wall step is checked on the dt the shear runs with: the `MAX_WALL_STEP_D` check
+/// had run before the shear's retime, which re-derives a `dt_from_load` scene's dt at P_w (here
+/// it shortens it, 3.438e-4 → 3.386e-4, as the window's largest force counts; at another load it
+/// lengthens it). A drive speed between the two dts' limits is judged on the dt after the
+/// retime: the order decides the outcome, and the test fails with the old order.
+#[test]
+fn the_shears_wall_step_is_judged_on_the_retimed_dt() {
+    use shearcell_daq::run::executor::{execute_phases, Execution};
+    use shearcell_daq::run::rig::Rig;
+    use shearcell_daq::simulated::dem::{DemRig, MAX_WALL_STEP_D};
+    use shearcell_daq::DaqError;
+    let text = std::fs::read_to_string(data("dem-rig-small.toml")).unwrap();
+    let scene = Scene::from_toml(
+        &format!("{text}\ndt_from_load = {{}}\n"),
+        "dem-rig-small.toml",
+    )
+    .unwrap();
+    let protocol = protocol::load(&data("short-protocol.toml")).unwrap();
+    let shear = protocol
+        .plan
+        .iter()
+        .position(|p| p.kind == PhaseKind::Shear)
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut log = shearcell_format::LogWriter::create(
+        &dir.path().join("run.mcap"),
+        shearcell_format::LogOptions::default(),
+    )
+    .unwrap();
+    let mut rig = DemRig::for_protocol(scene.clone(), &protocol).unwrap();
+    let mut run = Execution::default();
+    execute_phases(
+        &protocol,
+        &protocol.plan[..shear],
+        &mut rig,
+        &mut log,
+        &mut run,
+    )
+    .unwrap();
+    let before = rig.dt();
+    // The dt after the retime, on a copy of the rig started with a slow drive.
+    let (sampling, control) = (protocol.spec.sampling, protocol.spec.training.control);
+    let mut probe =
+        DemRig::continue_from(scene.clone(), rig.checkpoint().unwrap(), sampling, control).unwrap();
+    probe.set_shear_speed(1e-9).unwrap();
+    let after = probe.dt();
+    assert!(after != before, "the retime must change dt here: {before}");
+    // A speed between the two limits: MAX_WALL_STEP_D / √(before · after) d per time unit.
+    let unit_m_per_s = scene.spec.units.velocity_m_per_s(1.0);
+    let speed_m_per_s = MAX_WALL_STEP_D / (before * after).sqrt() * unit_m_per_s;
+    let too_fast_after = speed_m_per_s / unit_m_per_s * after > MAX_WALL_STEP_D;
+    match rig.set_shear_speed(speed_m_per_s) {
+        Err(DaqError::Invalid { field, .. }) if too_fast_after => {
+            assert_eq!(field, "shear.rate_per_s");
+        }
+        Ok(()) if !too_fast_after => {}
+        other => panic!(
+            "dt {before} → {after}: a step of {} d after the retime, got {other:?}",
+            speed_m_per_s / unit_m_per_s * after
+        ),
+    }
+    log.finish().unwrap();
+}

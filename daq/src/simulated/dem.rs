@@ -278,6 +278,11 @@ impl DemRig {
         Ok(rig)
     }
 
+    /// The engine's time step now (engine units; with `dt_from_load` it follows the load).
+    pub fn dt(&self) -> f64 {
+        self.world.dt()
+    }
+
     /// The engine's observables now.
     pub fn observe(&self) -> shearcell_sim::Observables {
         self.world.observe()
@@ -547,6 +552,12 @@ impl Rig for DemRig {
     fn set_shear_speed(&mut self, speed_m_per_s: f64) -> Result<()> {
         let u = self.scene.spec.units;
         let v = speed_m_per_s / u.velocity_m_per_s(1.0);
+        if v != 0.0 {
+            // The shear starts (a protocol step): a `dt_from_load` scene re-derives its dt.
+            self.world
+                .retime(u.pressure_from_n_per_m(self.target_n_per_m));
+        }
+        // On the dt the shear runs with: the retime may have lengthened it.
         check_wall_step(
             speed_m_per_s,
             &u,
@@ -554,11 +565,6 @@ impl Rig for DemRig {
             "the protocol",
             &self.scene.source,
         )?;
-        if v != 0.0 {
-            // The shear starts (a protocol step): a `dt_from_load` scene re-derives its dt.
-            self.world
-                .retime(u.pressure_from_n_per_m(self.target_n_per_m));
-        }
         self.world
             .set_shear_velocity(WallRole::Top, v)
             .map_err(DaqError::engine(&self.scene.source))
