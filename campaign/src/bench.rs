@@ -194,10 +194,10 @@ pub fn measure(
         source,
     })?;
     let log_path = work.join(format!("bench-{}.mcap", std::process::id()));
-    let particles = c.scene(t)?.state.particles.len();
     let Recording {
         mut rig, mut log, ..
     } = task::open_recording(c, t, training.clone(), &log_path, None, RigStart::Fresh)?;
+    let particles = rig.scene().state.particles.len();
     let budget_s = options.time_units * c.scene_spec.units.time_s();
     let result = (|| -> Result<UnitCosts> {
         let [prepare, ..] = training.plan.as_slice() else {

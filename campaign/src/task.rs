@@ -190,7 +190,7 @@ pub fn train_until(
     {
         Ok((log, k)) => {
             let after_cycles = k.cycles;
-            let rec = Recording::continued(&path, log, c.scene(t)?, protocol, k.rig)?;
+            let rec = Recording::continued(log, c.scene(t)?, protocol, k.rig)?;
             (
                 rec,
                 k.run,
@@ -217,10 +217,10 @@ pub fn train_until(
     };
     let end = Campaign::branch_phase(t.cycles);
     let first = done.map_or(0, Campaign::branch_phase);
-    let plan = rec.protocol.plan.clone();
     let result = (|| -> Result<bool> {
-        for phase in &plan[first..end] {
-            rec.execute(std::slice::from_ref(phase), &mut run)?;
+        for k in first..end {
+            rec.execute(k..k + 1, &mut run)?;
+            let phase = &rec.protocol.plan[k];
             let cycles = match phase.kind {
                 PhaseKind::Prepare => 0,
                 PhaseKind::Decompress => phase.cycle,
@@ -256,13 +256,13 @@ pub fn train_until(
             return Err(e);
         }
     }
-    let (rig, finished) = rec.finish();
-    finished?;
+    let rig_time_s = rec.rig.time_s();
+    rec.finish()?;
     let summary = TrainingSummary {
         cycles: cycle_summaries(&run),
         steps: run.steps,
         unsettled_steps: run.unsettled_steps,
-        rig_time_s: rig.time_s(),
+        rig_time_s,
         wall_time_s: wall_before + started.elapsed().as_secs_f64(),
     };
     write_summary(&Layout::summary(&path), &summary)?;
@@ -344,12 +344,12 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
     }
     let snapshot = Snapshot::load(&snapshot_file).map_err(DaqError::engine(&m.id))?;
     let path = out.run_log(m);
-    let plan = protocol.plan[Campaign::branch_phase(m.n - 1)..].to_vec();
+    let phases = Campaign::branch_phase(m.n - 1)..protocol.plan.len();
     let mut rec = open_recording(c, t, protocol, &path, Some(m), RigStart::Snapshot(snapshot))?;
     let mut run = Execution::default();
-    let result = rec.execute(&plan, &mut run);
+    let result = rec.execute(phases, &mut run);
     let window = rec.protocol.spec.shear.averaging_window_s;
-    let (_, finished) = rec.finish();
+    let finished = rec.finish();
     result?;
     finished?;
     let before = run

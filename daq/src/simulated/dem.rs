@@ -278,6 +278,11 @@ impl DemRig {
         Ok(rig)
     }
 
+    /// The scene the rig runs.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
     /// The engine's time step now (engine units; with `dt_from_load` it follows the load).
     pub fn dt(&self) -> f64 {
         self.world.dt()

@@ -9,7 +9,8 @@
 //! are recorded as they are, and the cell may be the kinematic or analytic rig too), through the
 //! same [`super::record`] functions.
 
-use std::path::{Path, PathBuf};
+use std::ops::Range;
+use std::path::Path;
 
 use shearcell_format::writer::LogSummary;
 use shearcell_format::LogWriter;
@@ -20,7 +21,7 @@ use super::record::{create_run_log, ProtocolSource};
 use crate::error::{DaqError, Result};
 use crate::output;
 use crate::run::executor::{execute_phases, Execution};
-use crate::run::protocol::{Phase, Protocol};
+use crate::run::protocol::Protocol;
 
 /// Where the rig's run starts.
 pub enum RigStart {
@@ -50,9 +51,8 @@ pub struct Recording {
     pub protocol: Protocol,
     /// The rig.
     pub rig: DemRig,
-    /// The log, at the `.partial` of [`Recording::path`] until committed.
+    /// The log, at the `.partial` of the path it was created for until the caller commits it.
     pub log: LogWriter,
-    path: PathBuf,
 }
 
 impl Recording {
@@ -78,10 +78,10 @@ impl Recording {
         };
         let scene_text = as_toml("scene", toml::to_string(&scene.spec))?;
         let protocol_text = as_toml("protocol", toml::to_string(&protocol.spec))?;
-        let rig = rig_for(scene.clone(), &protocol, start)?;
+        let rig = rig_for(scene, &protocol, start)?;
         let mut log = create_run_log(
             &output::partial(path),
-            &scene,
+            rig.scene(),
             &scene_text,
             Some(&ProtocolSource {
                 source: protocol_source,
@@ -90,48 +90,31 @@ impl Recording {
         )?;
         records(&mut log)?;
         log.flush()?;
-        Ok(Recording {
-            protocol,
-            rig,
-            log,
-            path: path.to_path_buf(),
-        })
+        Ok(Recording { protocol, rig, log })
     }
 
-    /// Go on recording into `log`, the `.partial` of `path` that a training's checkpoint
-    /// continues, on the rig restored from that checkpoint.
+    /// Go on recording into `log`, the `.partial` log that a training's checkpoint continues, on
+    /// the rig restored from that checkpoint.
     pub fn continued(
-        path: &Path,
         log: LogWriter,
         scene: Scene,
         protocol: Protocol,
         checkpoint: RigCheckpoint,
     ) -> Result<Recording> {
         let rig = rig_for(scene, &protocol, RigStart::Checkpoint(checkpoint))?;
-        Ok(Recording {
-            protocol,
-            rig,
-            log,
-            path: path.to_path_buf(),
-        })
+        Ok(Recording { protocol, rig, log })
     }
 
-    /// The log's place once committed.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// Run `phases` of the protocol (a slice of its plan, or phases made from it), adding to
-    /// `run`.
-    pub fn execute(&mut self, phases: &[Phase], run: &mut Execution) -> Result<()> {
-        execute_phases(&self.protocol, phases, &mut self.rig, &mut self.log, run)
+    /// Run the phases `phases` (indices into the protocol's plan), adding to `run`.
+    pub fn execute(&mut self, phases: Range<usize>, run: &mut Execution) -> Result<()> {
+        let plan = &self.protocol.plan[phases];
+        execute_phases(&self.protocol, plan, &mut self.rig, &mut self.log, run)
     }
 
     /// Finish the log where it is (its `.partial`): what was recorded stays readable, whatever
-    /// ended the run. The rig is handed back (for its clock and state).
-    pub fn finish(self) -> (DemRig, Result<LogSummary>) {
-        let Recording { rig, log, .. } = self;
-        (rig, log.finish().map_err(DaqError::from))
+    /// ended the run.
+    pub fn finish(self) -> Result<LogSummary> {
+        self.log.finish().map_err(DaqError::from)
     }
 
     /// Leave the log unfinished, as a killed run leaves it (what a training stopped after its

@@ -34,11 +34,10 @@ pub(super) fn run_protocol(
     // The thread's CPU time: what the run costs, whatever else the machine runs (`--jobs`, other
     // work); the engine runs on one thread here.
     let clock = shearcell_daq::clock::Clock::start(1);
-    let plan = rec.protocol.plan.clone();
     let mut execution = shearcell_daq::run::executor::Execution::default();
-    let run = rec.execute(&plan, &mut execution);
+    let run = rec.execute(0..rec.protocol.plan.len(), &mut execution);
     let cpu_s = clock.elapsed_s();
-    rec.finish().1.map_err(daq_error(id))?;
+    rec.finish().map_err(daq_error(id))?;
     if let Err(e) = run {
         // An unstable run is a result of the study, not its failure.
         return Ok(Measured::refused(id, cpu_s, e.to_string()));
