@@ -88,20 +88,23 @@ pub(crate) fn nonlinear(
     weights: &dyn Fn(&DVector<f64>) -> DVector<f64>,
     start: DVector<f64>,
 ) -> Option<Solution> {
+    // The problem with the weights held at those of `p`; None where a weight is not a finite,
+    // non-negative number.
+    let weighted_at = |p: &DVector<f64>| {
+        let w = weights(p);
+        w.iter()
+            .all(|w| w.is_finite() && *w >= 0.0)
+            .then(|| Weighted {
+                x,
+                y,
+                model,
+                sqrt_w: w.map(f64::sqrt),
+                params: p.clone(),
+            })
+    };
     let mut p = start;
     for _ in 0..MAX_REWEIGHTS {
-        let w = weights(&p);
-        if w.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
-            return None;
-        }
-        let problem = Weighted {
-            x,
-            y,
-            model,
-            sqrt_w: w.map(f64::sqrt),
-            params: p.clone(),
-        };
-        let (solved, report) = LevenbergMarquardt::new().minimize(problem);
+        let (solved, report) = LevenbergMarquardt::new().minimize(weighted_at(&p)?);
         if !report.termination.was_successful() {
             return None;
         }
@@ -112,16 +115,9 @@ pub(crate) fn nonlinear(
             .all(|(a, b)| (a - b).abs() <= SETTLED * b.abs().max(SETTLED));
         p = next;
         if settled {
-            let w = weights(&p);
-            let problem = Weighted {
-                x,
-                y,
-                model,
-                sqrt_w: w.map(f64::sqrt),
-                params: p.clone(),
-            };
-            let r = problem.residuals()?;
-            let covariance = covariance(problem.jacobian()?)?;
+            let at_minimum = weighted_at(&p)?;
+            let r = at_minimum.residuals()?;
+            let covariance = covariance(at_minimum.jacobian()?)?;
             return Some(Solution {
                 params: p,
                 covariance,
