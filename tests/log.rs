@@ -11,7 +11,7 @@ use shearcell_format::read_log;
 
 mod common;
 
-use common::{bin, run_protocol, scratch};
+use common::{bin, run_protocol, run_protocol_args, scratch, text, workspace};
 
 fn scene(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -191,12 +191,8 @@ fn read_and_recover(run: &Path, fixed: &Path) -> shearcell_format::Log {
         .args(["recover", run.to_str().unwrap(), fixed.to_str().unwrap()])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(String::from_utf8_lossy(&out.stdout).contains("recovered"));
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("recovered"));
     let whole = read_log(fixed).unwrap();
     assert!(whole.truncated.is_none());
     assert_eq!(whole.messages, log.messages);
@@ -243,23 +239,11 @@ fn a_killed_recording_reads_back_and_recover_makes_it_whole() {
 fn a_killed_protocol_run_recovers_with_its_protocol_record() {
     let dir = scratch("killed-protocol");
     let run = dir.join("killed.mcap");
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let (scene, protocol) = (
-        root.join("campaigns/reproduction/scene.toml"),
-        root.join("campaigns/reproduction/protocol.toml"),
+        workspace("campaigns/reproduction/scene.toml"),
+        workspace("campaigns/reproduction/protocol.toml"),
     );
-    let args = [
-        "run",
-        "--rig",
-        "sim",
-        "--scene",
-        scene.to_str().unwrap(),
-        "--protocol",
-        protocol.to_str().unwrap(),
-        "--out",
-        run.to_str().unwrap(),
-    ];
-    killed_after(&args, 2500);
+    killed_after(&run_protocol_args(&scene, &protocol, &run), 2500);
     let log = read_and_recover(&run, &dir.join("fixed.mcap"));
     assert!(log.metadata("protocol").is_some());
     let _ = std::fs::remove_dir_all(dir);

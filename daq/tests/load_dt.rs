@@ -14,15 +14,19 @@ use shearcell_format::messages::{
 };
 use shearcell_sim::Scene;
 
-#[test]
-fn each_protocol_step_re_derives_dt_and_the_log_shows_it() {
+/// The small DEM test scene with `dt_from_load` on (the file ends with its [integration] table).
+fn small_scene_with_dt_from_load() -> Scene {
     let text = std::fs::read_to_string(data("dem-rig-small.toml")).unwrap();
-    // The file ends with its [integration] table.
-    let scene = Scene::from_toml(
+    Scene::from_toml(
         &format!("{text}\ndt_from_load = {{}}\n"),
         "dem-rig-small.toml",
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn each_protocol_step_re_derives_dt_and_the_log_shows_it() {
+    let scene = small_scene_with_dt_from_load();
     let fixed_dt_s = scene.spec.units.t_s(scene.config.dt());
     let protocol = protocol::load(&data("short-protocol.toml")).unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -115,12 +119,7 @@ fn the_shears_wall_step_is_judged_on_the_retimed_dt() {
     use shearcell_daq::run::rig::Rig;
     use shearcell_daq::simulated::dem::{DemRig, MAX_WALL_STEP_D};
     use shearcell_daq::DaqError;
-    let text = std::fs::read_to_string(data("dem-rig-small.toml")).unwrap();
-    let scene = Scene::from_toml(
-        &format!("{text}\ndt_from_load = {{}}\n"),
-        "dem-rig-small.toml",
-    )
-    .unwrap();
+    let scene = small_scene_with_dt_from_load();
     let protocol = protocol::load(&data("short-protocol.toml")).unwrap();
     let shear = protocol
         .plan

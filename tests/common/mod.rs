@@ -14,9 +14,9 @@ pub fn shearcell(args: &[&str]) -> Output {
     bin().args(args).output().expect("run shearcell")
 }
 
-/// `shearcell run --rig sim --scene SCENE --protocol PROTOCOL --out OUT`.
-pub fn run_protocol(scene: &Path, protocol: &Path, out: &Path) -> Output {
-    shearcell(&[
+/// The arguments of `shearcell run --rig sim --scene SCENE --protocol PROTOCOL --out OUT`.
+pub fn run_protocol_args<'a>(scene: &'a Path, protocol: &'a Path, out: &'a Path) -> [&'a str; 9] {
+    [
         "run",
         "--rig",
         "sim",
@@ -26,7 +26,12 @@ pub fn run_protocol(scene: &Path, protocol: &Path, out: &Path) -> Output {
         protocol.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-    ])
+    ]
+}
+
+/// `shearcell run --rig sim --scene SCENE --protocol PROTOCOL --out OUT`.
+pub fn run_protocol(scene: &Path, protocol: &Path, out: &Path) -> Output {
+    shearcell(&run_protocol_args(scene, protocol, out))
 }
 
 /// A fresh scratch folder for one test.
