@@ -24,7 +24,7 @@ use crate::contact::neighbor::{Disks, EntryArrays, ListGeometry, Rebuild};
 use crate::contact::{ContactStats, NeighborList};
 use crate::error::{Result, SimError};
 use crate::state::Particles;
-use crate::state::{take, GrainChunk};
+use crate::state::{take, GrainChunk, PerWorker};
 
 /// Run `f` inside `pool` (so that the serial stages of a step loop run on a worker and no
 /// thread hand-off happens per step), or right here without one.
@@ -364,7 +364,7 @@ impl Threads {
         &self,
         particles: &mut Particles,
         work: impl Fn(GrainChunk<'_>) -> R + Sync + Send,
-    ) -> Vec<R> {
+    ) -> PerWorker<R> {
         let chunks = particles.grain_chunks(&self.grain_ranges);
         over_workers(self.pool.as_deref(), chunks, &work)
     }
@@ -377,7 +377,7 @@ impl Threads {
         particles: &mut Particles,
         list: &NeighborList,
         work: impl Fn(&mut GrainChunk<'_>) -> R + Sync + Send,
-    ) -> Vec<R> {
+    ) -> PerWorker<R> {
         if particles.torque.is_empty() {
             self.sum_then::<false, R>(particles, list, work)
         } else {
@@ -390,7 +390,7 @@ impl Threads {
         particles: &mut Particles,
         list: &NeighborList,
         work: impl Fn(&mut GrainChunk<'_>) -> R + Sync + Send,
-    ) -> Vec<R> {
+    ) -> PerWorker<R> {
         let (entries, start) = (&list.entries, &list.start[..]);
         let n_grains = particles.n_grains;
         let n = particles.len();
@@ -414,7 +414,7 @@ impl Threads {
         let (chunks, [mut wall_fx, mut wall_fy, mut wall_torque]) =
             particles.grain_chunks_and_wall_forces(&self.grain_ranges);
         let mut wall_scratch = walls_as_neighbor;
-        let mut items = Vec::with_capacity(chunks.len());
+        let mut items = PerWorker::with_capacity(chunks.len());
         for (chunk, cut) in chunks.into_iter().zip(wall_cuts.windows(2)) {
             let scratch = rest.each_mut().map(|v| take(v, 0, chunk.len()));
             // The wall particles own no entries: only their shares as neighbours.
@@ -473,7 +473,7 @@ impl Threads {
         let (start, neighbors, pair) = (&list.start, &list.neighbors, &list.pair);
         // Each worker owns a contiguous range of grains, so their entries' springs and forces
         // split alike.
-        let mut shares = Vec::with_capacity(self.ranges.len());
+        let mut shares = PerWorker::with_capacity(self.ranges.len());
         let mut history: &mut [f64] = &mut list.history;
         let mut rows: &mut [[f64; 4]] = &mut list.entries.rows;
         let mut force_rows: &mut [[f64; 2]] = &mut list.entries.force_rows;
@@ -517,6 +517,9 @@ impl Threads {
     }
 }
 
+/// Offsets into the wall particles, one more than the workers (inline up to 4 workers).
+type WallCuts = smallvec::SmallVec<[usize; 5]>;
+
 /// Which wall particles (of `walls`, the disks after the grains) each of the grain stage's
 /// `workers` sums: a wall particle goes to the worker whose contact range (`contact_ranges`)
 /// holds the owner of its first entry as a neighbour, the worker that computed its rows.
@@ -529,10 +532,15 @@ fn wall_cuts(
     walls: Range<usize>,
     contact_ranges: &[Range<usize>],
     workers: usize,
-) -> Vec<usize> {
+) -> WallCuts {
     let n_walls = walls.len();
     let last_worker = workers.max(1) - 1;
-    let mut cuts = vec![0; last_worker + 2];
+    let mut cuts = WallCuts::from_elem(0, last_worker + 2);
+    if last_worker == 0 {
+        // One worker sums every wall particle: nothing to look up.
+        cuts[1] = n_walls;
+        return cuts;
+    }
     let home = |d: usize| {
         let first = *entries.incoming_start.get(d)? as usize;
         let last = *entries.incoming_start.get(d + 1)? as usize;
@@ -559,9 +567,9 @@ fn wall_cuts(
 /// order.
 fn over_workers<T: Send, R: Send>(
     pool: Option<&rayon::ThreadPool>,
-    items: Vec<T>,
+    items: PerWorker<T>,
     work: &(impl Fn(T) -> R + Sync),
-) -> Vec<R> {
+) -> PerWorker<R> {
     match pool {
         Some(p) => p.install(|| split_map(items, work)),
         None => items.into_iter().map(work).collect(),
@@ -604,19 +612,21 @@ fn join_spinning<RA: Send, RB: Send>(
 /// `work` on every item, the halves in parallel by `join_spinning` (a step's stages are tens of
 /// microseconds: a parallel iterator's splitting and collecting cost a measurable part of that,
 /// a join of two closures almost nothing). Results in the items' order.
-fn split_map<T: Send, R: Send>(items: Vec<T>, work: &(impl Fn(T) -> R + Sync)) -> Vec<R> {
+fn split_map<T: Send, R: Send>(
+    mut items: PerWorker<T>,
+    work: &(impl Fn(T) -> R + Sync),
+) -> PerWorker<R> {
     if items.len() <= 1 {
         return items.into_iter().map(work).collect();
     }
     // Two workers: no vector is allocated on the other thread and freed on this one.
-    let mut items = match <[T; 2]>::try_from(items) {
-        Ok([a, b]) => {
+    if items.len() == 2 {
+        if let (Some(b), Some(a)) = (items.pop(), items.pop()) {
             let (ra, rb) = join_spinning(|| work(a), || work(b));
-            return vec![ra, rb];
+            return [ra, rb].into_iter().collect();
         }
-        Err(items) => items,
-    };
-    let back = items.split_off(items.len() / 2);
+    }
+    let back: PerWorker<T> = items.drain(items.len() / 2..).collect();
     let (mut front, back) = join_spinning(|| split_map(items, work), || split_map(back, work));
     front.extend(back);
     front
@@ -638,16 +648,22 @@ mod tests {
         entries.prepare(&start, &neighbors, &[0.5; 8], true);
         let walls = 4..8;
         assert_eq!(
-            wall_cuts(&entries, walls.clone(), &[0..2, 2..4], 2),
+            wall_cuts(&entries, walls.clone(), &[0..2, 2..4], 2)[..],
             [0, 3, 4]
         );
         // One worker sums them all.
         let one_worker = std::iter::once(0..4).collect::<Vec<_>>();
-        assert_eq!(wall_cuts(&entries, walls.clone(), &one_worker, 1), [0, 4]);
+        assert_eq!(
+            wall_cuts(&entries, walls.clone(), &one_worker, 1)[..],
+            [0, 4]
+        );
         let three = [0..1, 1..2, 2..4];
-        assert_eq!(wall_cuts(&entries, walls.clone(), &three, 3), [0, 1, 3, 4]);
+        assert_eq!(
+            wall_cuts(&entries, walls.clone(), &three, 3)[..],
+            [0, 1, 3, 4]
+        );
         // As many cuts as the grain stage has workers, whatever the contact ranges hold.
-        assert_eq!(wall_cuts(&entries, walls, &three, 2), [0, 1, 4]);
+        assert_eq!(wall_cuts(&entries, walls, &three, 2)[..], [0, 1, 4]);
     }
 
     /// The peer scene at 2 × 60 disks (friction, rotation, gravity, damping, periodic x, a

@@ -6,7 +6,7 @@ use std::ops::Range;
 
 mod chunk;
 pub(crate) use chunk::take;
-pub use chunk::GrainChunk;
+pub use chunk::{GrainChunk, PerWorker};
 
 /// Index of a wall body in [`State::bodies`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

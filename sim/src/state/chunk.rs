@@ -4,7 +4,14 @@
 
 use std::ops::Range;
 
+use smallvec::SmallVec;
+
 use super::Particles;
+
+/// One value per worker of the step, inline up to 4 workers: the step splits its stages into
+/// these several times a step, and on a small scene a heap vector each time was a measurable
+/// part of the step (about 8% of the 100-disk demo, in malloc and free; docs/engine.md).
+pub type PerWorker<T> = SmallVec<[T; 4]>;
 
 /// Mutable views of one contiguous range of grains.
 pub struct GrainChunk<'a> {
@@ -57,7 +64,7 @@ pub(crate) fn take<'a, T>(rest: &mut &'a mut [T], skip: usize, len: usize) -> &'
 
 impl Particles {
     /// Views of the grains in `ranges` (consecutive, ascending, within the grains).
-    pub fn grain_chunks(&mut self, ranges: &[Range<usize>]) -> Vec<GrainChunk<'_>> {
+    pub fn grain_chunks(&mut self, ranges: &[Range<usize>]) -> PerWorker<GrainChunk<'_>> {
         self.grain_chunks_and_wall_forces(ranges).0
     }
 
@@ -66,7 +73,7 @@ impl Particles {
     pub(crate) fn grain_chunks_and_wall_forces(
         &mut self,
         ranges: &[Range<usize>],
-    ) -> (Vec<GrainChunk<'_>>, [&mut [f64]; 3]) {
+    ) -> (PerWorker<GrainChunk<'_>>, [&mut [f64]; 3]) {
         let rotation = !self.omega.is_empty();
         let (mass, inv_mass, inv_inertia) = (&self.mass, &self.inv_mass, &self.inv_inertia);
         let mut rest = [
@@ -79,7 +86,7 @@ impl Particles {
         ];
         let mut rest_rotation = [&mut self.omega[..], &mut self.torque[..]];
         let mut at = 0;
-        let mut chunks = Vec::with_capacity(ranges.len());
+        let mut chunks = PerWorker::with_capacity(ranges.len());
         for r in ranges {
             let (skip, len) = (r.start - at, r.len());
             let [x, y, vx, vy, fx, fy] = rest.each_mut().map(|v| take(v, skip, len));
