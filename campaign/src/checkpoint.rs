@@ -23,10 +23,17 @@ use shearcell_daq::simulated::dem::RigCheckpoint;
 use shearcell_format::reader::{stream_log, ChannelInfo, Visitor};
 use shearcell_format::LogError;
 use shearcell_format::{LogOptions, LogWriter};
+use shearcell_sim::stored::FileKind;
 
-/// File magic of a checkpoint; the last byte is the layout's version (an older file is refused
-/// and the training starts over, never misread).
-const MAGIC: &[u8; 8] = b"SCCKPT\0\x01";
+/// A checkpoint file: its tag and its layout's versions (a file of another version is refused
+/// and the training starts over, never misread); 1 was written in bincode, 2 is the same layout
+/// in postcard.
+const FILE: FileKind = FileKind {
+    tag: b"SCCKPT\0",
+    name: "checkpoint",
+    version: 2,
+    bincode_version: 1,
+};
 
 /// Where a training stood after a cycle.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -48,23 +55,17 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// Write to `path` through its `.partial` (a kill never leaves half a checkpoint).
     pub fn save(&self, path: &Path) -> Result<()> {
-        let mut bytes = MAGIC.to_vec();
-        bincode::serialize_into(&mut bytes, self).map_err(|e| {
-            DaqError::invalid(&path.display().to_string(), "checkpoint", e.to_string())
-        })?;
+        let bytes = FILE
+            .encode(self)
+            .map_err(|e| DaqError::invalid(&path.display().to_string(), "checkpoint", e))?;
         shearcell_daq::output::write_atomically(path, &bytes)
     }
 
     /// Read `path`; why not, as text, if it cannot be used (the training then starts over).
     pub fn load(path: &Path) -> std::result::Result<Checkpoint, String> {
         let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let Some(body) = bytes.strip_prefix(MAGIC.as_slice()) else {
-            return Err(format!(
-                "{}: not a checkpoint of this version of shearcell",
-                path.display()
-            ));
-        };
-        bincode::deserialize(body).map_err(|e| format!("{}: corrupt: {e}", path.display()))
+        FILE.decode(&bytes)
+            .map_err(|e| format!("{}: {e}", path.display()))
     }
 }
 

@@ -7,6 +7,7 @@
 mod common;
 use common::data;
 
+use shearcell_campaign::checkpoint::Checkpoint;
 use shearcell_campaign::layout::Layout;
 use shearcell_campaign::schedule::{run_one, Task};
 use shearcell_campaign::task::{train_until, Start, StopAfter, TrainingSummary};
@@ -33,6 +34,27 @@ fn summary(path: &std::path::Path) -> TrainingSummary {
 
 #[test]
 fn a_training_interrupted_after_cycle_1_resumes_to_the_uninterrupted_result() {
+    interrupted_after_cycle_1_then_resumed(false);
+}
+
+/// The checkpoints a campaign committed before they were written in postcard (version 1, bincode
+/// 1.3) still resume it, to the same result.
+#[test]
+fn a_checkpoint_written_in_bincode_resumes_the_training_alike() {
+    interrupted_after_cycle_1_then_resumed(true);
+}
+
+/// `checkpoint` rewritten as the bincode era wrote it: tag, version 1, bincode's default
+/// encoding of the same value.
+fn rewrite_in_bincode(checkpoint: &std::path::Path) {
+    let value = Checkpoint::load(checkpoint).unwrap();
+    let mut bytes = b"SCCKPT\0\x01".to_vec();
+    bincode::serialize_into(&mut bytes, &value).unwrap();
+    assert_ne!(std::fs::read(checkpoint).unwrap(), bytes);
+    std::fs::write(checkpoint, bytes).unwrap();
+}
+
+fn interrupted_after_cycle_1_then_resumed(legacy_checkpoint: bool) {
     // The small campaign's scene and protocol with n = 1 and 3: 2 training cycles, snapshots
     // after the preparation and after cycle 2.
     let dir = tempfile::tempdir().unwrap();
@@ -64,6 +86,9 @@ fn a_training_interrupted_after_cycle_1_resumes_to_the_uninterrupted_result() {
     assert!(resumed.checkpoint(t).is_file());
     assert!(!resumed.training_log(t).exists());
     assert!(!resumed.snapshot(t, 2).exists());
+    if legacy_checkpoint {
+        rewrite_in_bincode(&resumed.checkpoint(t));
+    }
     assert_eq!(
         run_one(&c, &resumed, Task::Train(0)).unwrap(),
         Some(Start::Resumed { after_cycles: 1 })

@@ -26,6 +26,7 @@ mod parallel;
 pub mod scene;
 pub mod snapshot;
 pub mod state;
+pub mod stored;
 pub mod timestep;
 pub mod toml_input;
 pub mod units;

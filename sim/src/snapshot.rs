@@ -9,11 +9,18 @@ use crate::config::EngineConfig;
 use crate::contact::NeighborList;
 use crate::error::{Result, SimError};
 use crate::state::State;
+use crate::stored::FileKind;
 use crate::world::World;
 
-/// File magic of a snapshot; its last byte is the format version, bumped whenever a stored type
-/// changes (an old file is then refused, never misread).
-const MAGIC: &[u8; 8] = b"SCSNAP\0\x04";
+/// A snapshot file: its tag and its format versions. The version is bumped whenever a stored
+/// type changes (a file of another version is then refused, never misread); 4 was the last
+/// written in bincode, 5 is the same types in postcard.
+const FILE: FileKind = FileKind {
+    tag: b"SCSNAP\0",
+    name: "snapshot",
+    version: 5,
+    bincode_version: 4,
+};
 
 /// Everything needed to continue a run exactly.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -83,8 +90,7 @@ impl Snapshot {
             path: path.display().to_string(),
             message,
         };
-        let mut bytes = MAGIC.to_vec();
-        bincode::serialize_into(&mut bytes, self).map_err(|e| err(e.to_string()))?;
+        let bytes = FILE.encode(self).map_err(err)?;
         std::fs::write(path, bytes).map_err(|e| err(e.to_string()))
     }
 
@@ -95,11 +101,6 @@ impl Snapshot {
             message,
         };
         let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
-        let Some(body) = bytes.strip_prefix(MAGIC.as_slice()) else {
-            return Err(err(
-                "not a shearcell snapshot (or of another version)".to_string()
-            ));
-        };
-        bincode::deserialize(body).map_err(|e| err(format!("corrupt snapshot: {e}")))
+        FILE.decode(&bytes).map_err(err)
     }
 }

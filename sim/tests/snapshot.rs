@@ -9,6 +9,17 @@ use shearcell_sim::{Snapshot, World};
 
 #[test]
 fn restored_run_continues_bit_identically() {
+    restored_run_continues_bit_identically_from(false);
+}
+
+/// The snapshots a campaign committed before they were written in postcard (version 4,
+/// bincode 1.3) still continue their runs bit for bit.
+#[test]
+fn a_snapshot_written_in_bincode_continues_bit_identically() {
+    restored_run_continues_bit_identically_from(true);
+}
+
+fn restored_run_continues_bit_identically_from(legacy_file: bool) {
     let extra = "[[effect]]\nkind = \"piston\"\nmass = 20.0\npressure = 1.0\n[[effect]]\nkind = \"damping\"\nrate = 0.5";
     let toml = common::pile_toml(40, 10.0, 25.0, 0.5, extra);
     let mut uninterrupted = common::world(&toml);
@@ -20,6 +31,12 @@ fn restored_run_continues_bit_identically() {
     let dir = tempfile_dir();
     let path = dir.join("branch.snap");
     first.snapshot().save(&path).unwrap();
+    if legacy_file {
+        // As the bincode era wrote it: tag, version 4, bincode's default encoding.
+        let mut bytes = b"SCSNAP\0\x04".to_vec();
+        bincode::serialize_into(&mut bytes, &first.snapshot()).unwrap();
+        std::fs::write(&path, bytes).unwrap();
+    }
     drop(first);
     let mut restored = World::restore(Snapshot::load(&path).unwrap()).unwrap();
     restored.run_steps(5000).unwrap();
@@ -64,10 +81,19 @@ fn a_corrupt_snapshot_is_refused_with_its_path() {
     std::fs::write(&path, b"SCSNAP\0\x04garbage").unwrap();
     let err = Snapshot::load(&path).unwrap_err().to_string();
     assert!(err.contains("bad.snap") && err.contains("corrupt"), "{err}");
+    std::fs::write(&path, b"SCSNAP\0\x05garbage").unwrap();
+    let err = Snapshot::load(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("bad.snap") && err.contains("corrupt snapshot (version 5)"),
+        "{err}"
+    );
     // Version 3 (before the load window of `dt_from_load` was kept) is another version.
     std::fs::write(&path, b"SCSNAP\0\x03garbage").unwrap();
     let err = Snapshot::load(&path).unwrap_err().to_string();
-    assert!(err.contains("another version"), "{err}");
+    assert!(
+        err.contains("format version 3; this shearcell reads versions 4 (bincode) and 5"),
+        "{err}"
+    );
     std::fs::write(&path, b"not a snapshot").unwrap();
     let err = Snapshot::load(&path).unwrap_err().to_string();
     assert!(err.contains("not a shearcell snapshot"), "{err}");
