@@ -10,7 +10,7 @@ use super::Particles;
 
 /// One value per worker of the step, inline up to 4 workers: the step splits its stages into
 /// these several times a step, and on a small scene a heap vector each time was a measurable
-/// part of the step (about 8% of the 100-disk demo, in malloc and free; docs/engine.md).
+/// part of the step (docs/engine.md, "Where a small scene's step goes").
 pub type PerWorker<T> = SmallVec<[T; 4]>;
 
 /// Mutable views of one contiguous range of grains.
