@@ -13,9 +13,7 @@ use serde::Serialize;
 use shearcell_format::messages::{
     decode, DisplacementBatch, ProtocolPhase, SimParticles, StagePosition, Topic,
 };
-use shearcell_format::metadata::{
-    CampaignMeta, MetadataRecord, ProtocolSummary, RunMeta, SampleMeta, SourceText,
-};
+use shearcell_format::metadata::{CampaignMeta, MetadataRecord, RunMeta, SampleMeta, SourceText};
 use shearcell_format::{PhaseEvent, PhaseKind, PhiGeometry};
 
 use crate::error::{AnalysisError, Result};
@@ -181,27 +179,15 @@ impl RunBuilder {
                     return Err(self.err("the protocol metadata record has no text"));
                 }
                 let text = SourceText::from_entries(entries).text;
-                let p = ProtocolSummary::parse(&text)
+                let p = shearcell_format::protocol::parse_spec(&text)
                     .map_err(|e| self.err(format!("the protocol metadata does not parse: {e}")))?;
-                let missing =
-                    |field: &str| self.err(format!("the protocol metadata has no {field}"));
-                let (t, sh) = (&p.training, &p.shear);
                 self.protocol = Some(ProtocolInfo {
-                    cycles: t.cycles.ok_or_else(|| missing("training.cycles"))?,
-                    max_pressure_n_per_m: t
-                        .max_pressure_n_per_m
-                        .ok_or_else(|| missing("training.max_pressure_n_per_m"))?,
-                    working_pressure_n_per_m: sh
-                        .working_pressure_n_per_m
-                        .ok_or_else(|| missing("shear.working_pressure_n_per_m"))?,
-                    shear_rate_per_s: sh.rate_per_s.ok_or_else(|| missing("shear.rate_per_s"))?,
-                    averaging_window_s: match self.window_override {
-                        Some(w) => w,
-                        None => sh
-                            .averaging_window_s
-                            .ok_or_else(|| missing("shear.averaging_window_s"))?,
-                    },
-                    shear_duration_s: sh.duration_s.ok_or_else(|| missing("shear.duration_s"))?,
+                    cycles: p.training.cycles,
+                    max_pressure_n_per_m: p.training.max_pressure_n_per_m,
+                    working_pressure_n_per_m: p.shear.working_pressure_n_per_m,
+                    shear_rate_per_s: p.shear.rate_per_s,
+                    averaging_window_s: self.window_override.unwrap_or(p.shear.averaging_window_s),
+                    shear_duration_s: p.shear.duration_s,
                 });
             }
             SampleMeta::NAME => {

@@ -18,6 +18,7 @@ pub mod messages;
 pub mod metadata;
 pub mod partial;
 pub mod phi;
+pub mod protocol;
 pub mod reader;
 pub mod scene;
 pub mod writer;

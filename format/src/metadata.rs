@@ -6,8 +6,6 @@
 use std::collections::BTreeMap;
 use std::str::FromStr;
 
-use serde::Deserialize;
-
 use crate::error::MetadataError;
 use crate::phi::PhiGeometry;
 
@@ -250,51 +248,11 @@ impl SourceText {
 
 /// The `scene` record's name (a [`SourceText`]).
 pub const SCENE: &str = "scene";
-/// The `protocol` record's name (a [`SourceText`]: read its fields with [`ProtocolSummary`]).
+/// The `protocol` record's name (a [`SourceText`] whose text is a [`crate::protocol::ProtocolSpec`]
+/// as TOML: read it back with [`crate::protocol::parse_spec`]).
 pub const PROTOCOL: &str = "protocol";
 /// The `rig` record's name (a [`SourceText`]: rig.toml as read).
 pub const RIG: &str = "rig";
-
-/// What readers of a log use of its protocol record's text (the protocol file, TOML): training
-/// cycles and P_max, the shear. Every field is optional here; each reader says which it needs.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
-pub struct ProtocolSummary {
-    /// `[training]`.
-    #[serde(default)]
-    pub training: TrainingSummary,
-    /// `[shear]`.
-    #[serde(default)]
-    pub shear: ShearSummary,
-}
-
-/// `[training]` of a protocol.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
-pub struct TrainingSummary {
-    /// Training cycles.
-    pub cycles: Option<u32>,
-    /// P_max, N/m.
-    pub max_pressure_n_per_m: Option<f64>,
-}
-
-/// `[shear]` of a protocol.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
-pub struct ShearSummary {
-    /// P_w, N/m.
-    pub working_pressure_n_per_m: Option<f64>,
-    /// The shear's duration, s.
-    pub duration_s: Option<f64>,
-    /// γ̇, 1/s.
-    pub rate_per_s: Option<f64>,
-    /// The averaging window, s after shear start.
-    pub averaging_window_s: Option<[f64; 2]>,
-}
-
-impl ProtocolSummary {
-    /// Read a protocol record's text; the error is TOML's (line, column, field).
-    pub fn parse(text: &str) -> Result<ProtocolSummary, String> {
-        toml::from_str(text).map_err(|e| e.to_string())
-    }
-}
 
 /// What a campaign task does.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,8 @@ use shearcell_format::messages::{
     SimParticles, StagePosition, DISPLACEMENT, PRESSURE, PROTOCOL_PHASE, RIG_STATE, SHEAR_DRIVE,
     SIM_DIAGNOSTICS, SIM_PARTICLES, STAGE_POSITION,
 };
-use shearcell_format::metadata::{ProtocolSummary, SampleMeta, PROTOCOL};
+use shearcell_format::metadata::{SampleMeta, PROTOCOL};
+use shearcell_format::protocol::parse_spec;
 use shearcell_format::{Log, PhaseEvent, PhiGeometry};
 
 use crate::error::Result;
@@ -91,8 +92,7 @@ impl Timeline {
         let protocol = log
             .metadata(PROTOCOL)
             .and_then(|m| m.get("text"))
-            .and_then(|t| ProtocolSummary::parse(t).ok())
-            .unwrap_or_default();
+            .and_then(|t| parse_spec(t).ok());
         let phi = log
             .record::<SampleMeta>()
             .and_then(|r| r.ok())
@@ -101,8 +101,8 @@ impl Timeline {
             source: source.to_string(),
             records,
             end_s,
-            cycles: protocol.training.cycles,
-            shear_duration_s: protocol.shear.duration_s,
+            cycles: protocol.as_ref().map(|p| p.training.cycles),
+            shear_duration_s: protocol.as_ref().map(|p| p.shear.duration_s),
             phi,
             truncated: log.truncated.clone(),
         })

@@ -76,19 +76,6 @@ pub fn parse_toml<T: DeserializeOwned>(text: &str) -> Result<T, TomlError> {
     })
 }
 
-/// `deserialize_with` for a `[f64; 2]` written as a TOML array of exactly two numbers (serde's
-/// array impl would take the first two of a longer one and drop the rest without a word).
-pub fn exactly_two<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
-    let v: Vec<f64> = serde::Deserialize::deserialize(d)?;
-    match v[..] {
-        [a, b] => Ok([a, b]),
-        _ => Err(serde::de::Error::invalid_length(
-            v.len(),
-            &"two numbers, [start, end]",
-        )),
-    }
-}
-
 /// A number as an error message echoes it: plainly where that is short, in scientific notation
 /// where it is not (Rust writes 1e300 with 300 digits).
 pub fn number(v: f64) -> String {

@@ -13,148 +13,11 @@ use crate::error::{DaqError, Result};
 use shearcell_sim::scene::limits::at_most;
 use shearcell_sim::toml_input::number;
 
-/// A protocol file.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ProtocolSpec {
-    /// Free-text name.
-    #[serde(default)]
-    pub name: String,
-    /// Before training.
-    pub preparation: Preparation,
-    /// The compression–decompression cycles.
-    pub training: Training,
-    /// When a step is at rest.
-    pub equilibrium: Equilibrium,
-    /// The shear measurement after training.
-    pub shear: Shear,
-    /// Sampling rates.
-    #[serde(default)]
-    pub sampling: Sampling,
-}
-
-/// Before training: a small pressure to close the cell, then settling.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Preparation {
-    /// The small initial pressure, N/m.
-    pub initial_pressure_n_per_m: f64,
-}
-
-/// The training cycles.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Training {
-    /// Number of full compression–decompression cycles (n − 1 for the paper's measurement n).
-    pub cycles: u32,
-    /// P_max, N/m.
-    pub max_pressure_n_per_m: f64,
-    /// How the compression boundary is driven.
-    pub control: Control,
-}
-
-/// How the compression boundary reaches each pressure step.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Control {
-    /// The paper's simulation: a free piston under a prescribed pressure, raised and lowered in
-    /// steps of `step_n_per_m`.
-    PressureSteps {
-        /// Pressure step, N/m.
-        step_n_per_m: f64,
-    },
-    /// The lab: the stage moves in steps of `step_m` (1 µm) under force feedback until the gauge
-    /// reads the next pressure target, `pressure_step_n_per_m` apart.
-    StageSteps {
-        /// Stage step, m.
-        step_m: f64,
-        /// Stage speed, m/s.
-        speed_m_per_s: f64,
-        /// Spacing of the pressure targets at which the stage holds for equilibrium, N/m.
-        pressure_step_n_per_m: f64,
-    },
-}
-
-/// When a step counts as relaxed to mechanical equilibrium.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Equilibrium {
-    /// The criterion.
-    pub criterion: Criterion,
-    /// How often it is checked, s.
-    pub check_interval_s: f64,
-    /// Longest wait for it; a step that times out is logged as such and the protocol goes on, s.
-    pub timeout_s: f64,
-}
-
-/// Equilibrium criteria.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Criterion {
-    /// Simulation: kinetic energy per grain below `per_grain_j`.
-    KineticEnergy {
-        /// Threshold, J per grain.
-        per_grain_j: f64,
-    },
-    /// Lab: the gauge stays within `tolerance_n_per_m` of its mean over `window_s`.
-    ForceStable {
-        /// Tolerance, N/m.
-        tolerance_n_per_m: f64,
-        /// Window, s.
-        window_s: f64,
-    },
-}
-
-/// The shear measurement.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Shear {
-    /// P_w, N/m.
-    pub working_pressure_n_per_m: f64,
-    /// γ̇, 1/s.
-    pub rate_per_s: f64,
-    /// How long the shear lasts, s.
-    pub duration_s: f64,
-    /// The window of ⟨δ⟩ and its spectrum, s after shear start.
-    #[serde(deserialize_with = "shearcell_sim::toml_input::exactly_two")]
-    pub averaging_window_s: [f64; 2],
-    /// Clamp the compression boundary before shearing (the lab's electromagnetic clamps). Default false.
-    #[serde(default)]
-    pub clamp_compression_boundary: bool,
-}
-
-/// Sampling rates, Hz.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Sampling {
-    /// Displacement sensor. Default 10 000.
-    #[serde(default = "default_displacement_hz")]
-    pub displacement_hz: f64,
-    /// Stage position. Default 100.
-    #[serde(default = "default_slow_hz")]
-    pub stage_hz: f64,
-    /// Force gauge. Default 100.
-    #[serde(default = "default_slow_hz")]
-    pub pressure_hz: f64,
-    /// Simulated rigs: record every particle on `/sim/particles` this often, s (for pictures
-    /// of the packing). Default: never.
-    #[serde(default)]
-    pub particles_interval_s: Option<f64>,
-    /// The largest log this protocol may write, GB (10⁹ bytes), as projected from its rates
-    /// and longest duration before anything runs. Default 8.
-    #[serde(default = "default_max_log_gb")]
-    pub max_log_gb: f64,
-}
-
-fn default_displacement_hz() -> f64 {
-    10_000.0
-}
-fn default_slow_hz() -> f64 {
-    100.0
-}
-fn default_max_log_gb() -> f64 {
-    8.0
-}
+/// The protocol file's schema: one type, in the format crate, since every reader of a log reads
+/// its `protocol` record back into it.
+pub use shearcell_format::protocol::{
+    Control, Criterion, Equilibrium, Preparation, ProtocolSpec, Sampling, Shear, Training,
+};
 
 /// Sampling rates accepted, Hz: from one sample in 1000 s to the sensor's 10 kHz × 100.
 pub const RATE_RANGE_HZ: [f64; 2] = [1e-3, 1e6];
@@ -197,18 +60,6 @@ impl Bounds {
             steps,
             rig_time_s,
             log_bytes,
-        }
-    }
-}
-
-impl Default for Sampling {
-    fn default() -> Self {
-        Sampling {
-            displacement_hz: default_displacement_hz(),
-            stage_hz: default_slow_hz(),
-            pressure_hz: default_slow_hz(),
-            particles_interval_s: None,
-            max_log_gb: default_max_log_gb(),
         }
     }
 }
