@@ -172,9 +172,18 @@ TOML
 "$bin" campaign "$resume/campaign.toml" --out "$resume/cluster" --slurm > /dev/null 2>&1
 mkfifo "$resume/cluster/snapshots/r000-c02.snap.partial"
 bash "$resume/cluster/slurm/submit.sh" > /dev/null
-# The checkpoint's cycle count is the u32 after its 8-byte magic (bincode, little-endian).
+# The checkpoint's cycle count is the first field after its 7-byte tag and version byte: a
+# postcard varint (7 bits a byte, low first; sim/src/stored.rs).
 checkpoint_cycles() {
-  python3 -c 'import struct, sys; print(struct.unpack("<I", open(sys.argv[1], "rb").read()[8:12])[0])' "$1" 2> /dev/null || echo -1
+  python3 -c '
+import sys
+b = open(sys.argv[1], "rb").read()[8:]
+v = 0
+for i, x in enumerate(b[:5]):
+    v |= (x & 0x7F) << (7 * i)
+    if x < 0x80:
+        break
+print(v)' "$1" 2> /dev/null || echo -1
 }
 for _ in $(seq 300); do
   [ "$(checkpoint_cycles "$resume/cluster/training/r000.checkpoint")" = 1 ] && break
