@@ -24,7 +24,7 @@ use crate::contact::neighbor::{Disks, EntryArrays, ListGeometry, Rebuild};
 use crate::contact::{ContactStats, NeighborList};
 use crate::error::{Result, SimError};
 use crate::state::Particles;
-use crate::state::{take, GrainChunk, PerWorker};
+use crate::state::{take, GrainChunk, PerWorker, INLINE_WORKERS};
 
 /// Run `f` inside `pool` (so that the serial stages of a step loop run on a worker and no
 /// thread hand-off happens per step), or right here without one.
@@ -517,8 +517,8 @@ impl Threads {
     }
 }
 
-/// Offsets into the wall particles, one more than the workers (inline up to 4 workers).
-type WallCuts = smallvec::SmallVec<[usize; 5]>;
+/// Offsets into the wall particles, one more than the workers (inline as [`PerWorker`] is).
+type WallCuts = smallvec::SmallVec<[usize; INLINE_WORKERS + 1]>;
 
 /// Which wall particles (of `walls`, the disks after the grains) each of the grain stage's
 /// `workers` sums: a wall particle goes to the worker whose contact range (`contact_ranges`)

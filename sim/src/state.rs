@@ -6,7 +6,7 @@ use std::ops::Range;
 
 mod chunk;
 pub(crate) use chunk::take;
-pub use chunk::{GrainChunk, PerWorker};
+pub use chunk::{GrainChunk, PerWorker, INLINE_WORKERS};
 
 /// Index of a wall body in [`State::bodies`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -11,7 +11,10 @@ use super::Particles;
 /// One value per worker of the step, inline up to 4 workers: the step splits its stages into
 /// these several times a step, and on a small scene a heap vector each time was a measurable
 /// part of the step (docs/engine.md, "Where a small scene's step goes").
-pub type PerWorker<T> = SmallVec<[T; 4]>;
+pub type PerWorker<T> = SmallVec<[T; INLINE_WORKERS]>;
+
+/// Workers whose per-worker values [`PerWorker`] keeps inline (more spill to the heap).
+pub const INLINE_WORKERS: usize = 4;
 
 /// Mutable views of one contiguous range of grains.
 pub struct GrainChunk<'a> {
