@@ -14,6 +14,7 @@ use shearcell_format::messages::{
     decode, DisplacementBatch, ProtocolPhase, SimParticles, StagePosition, Topic,
 };
 use shearcell_format::metadata::{CampaignMeta, MetadataRecord, RunMeta, SampleMeta, SourceText};
+use shearcell_format::window::ShearWindow;
 use shearcell_format::{PhaseEvent, PhaseKind, PhiGeometry};
 
 use crate::error::{AnalysisError, Result};
@@ -141,11 +142,8 @@ pub struct RunBuilder {
     steps: Vec<(u32, Option<bool>, f64, f64)>,
     shear_start_s: Option<f64>,
     gap0_m: Option<f64>,
-    /// Gap sum and count inside the window.
-    window_gap: (f64, usize),
-    displacement_zero: Option<f64>,
-    /// Sum and count of δ inside the window.
-    dilation: (f64, usize),
+    /// The shear's averaging window (from its start): ⟨δ⟩ and the mean gap.
+    window: Option<ShearWindow>,
     welch: Option<crate::spectrum::Welch>,
     trace: Vec<Option<(f64, f64)>>,
     rate_hz: f64,
@@ -212,23 +210,14 @@ impl RunBuilder {
         (d > 0.0).then(|| d / TRACE_BUCKETS as f64)
     }
 
-    fn window(&self) -> Option<(f64, f64)> {
-        let start = self.shear_start_s?;
-        let [w0, w1] = self.protocol?.averaging_window_s;
-        Some((start + w0, start + w1))
-    }
-
     /// A message on `topic` (JSON, as logged). Topics the analysis does not use are skipped.
     pub fn message(&mut self, topic: &str, data: &[u8]) -> Result<()> {
         match topic {
             StagePosition::TOPIC => {
                 let g: StagePosition = self.decode(data)?;
                 self.last_gap_m = Some(g.position_m);
-                if let Some((from, to)) = self.window() {
-                    if (from..=to).contains(&g.t_s) {
-                        self.window_gap.0 += g.position_m;
-                        self.window_gap.1 += 1;
-                    }
+                if let Some(w) = self.window.as_mut() {
+                    w.gap(g.t_s, g.position_m);
                 }
             }
             ProtocolPhase::TOPIC => {
@@ -246,12 +235,13 @@ impl RunBuilder {
                     self.steps
                         .push((cycle, compressing, e.target_pressure_n_per_m, gap));
                 } else if e.phase == PhaseKind::Shear && e.event == PhaseEvent::Start {
-                    if self.protocol.is_none() {
+                    let Some(protocol) = self.protocol else {
                         return Err(self.err(
                             "the shear starts before the protocol metadata record: cannot place its averaging window",
                         ));
-                    }
+                    };
                     self.shear_start_s = Some(e.t_s);
+                    self.window = Some(ShearWindow::new(e.t_s, protocol.averaging_window_s));
                     self.gap0_m = self.last_gap_m;
                 }
             }
@@ -264,9 +254,6 @@ impl RunBuilder {
                 };
                 let b: DisplacementBatch = self.decode(data)?;
                 self.rate_hz = b.sample_rate_hz;
-                let Some((from, to)) = self.window() else {
-                    return Ok(());
-                };
                 if let (None, Some(p)) = (&self.welch, self.protocol) {
                     // One segment for a window up to MAX_SEGMENT samples, so that every run of a
                     // measurement shares the grid: the fewest samples the window can hold, from
@@ -276,15 +263,16 @@ impl RunBuilder {
                     let segment = samples.clamp(8, crate::spectrum::MAX_SEGMENT);
                     self.welch = Some(crate::spectrum::Welch::new(segment, b.sample_rate_hz));
                 }
+                let bucket_s = self.bucket_s();
+                let Some(window) = self.window.as_mut() else {
+                    return Ok(());
+                };
                 for (t, v) in b.samples() {
-                    if t < start {
+                    let Some(d) = window.displacement(t, v) else {
                         continue;
-                    }
-                    let zero = *self.displacement_zero.get_or_insert(v);
-                    let delta = v - zero;
-                    if (from..=to).contains(&t) {
-                        self.dilation.0 += delta;
-                        self.dilation.1 += 1;
+                    };
+                    let delta = d.delta_m;
+                    if d.in_window {
                         if let Some(w) = self.welch.as_mut() {
                             w.push(delta).map_err(|e| AnalysisError::Run {
                                 run: self.source.clone(),
@@ -292,7 +280,7 @@ impl RunBuilder {
                             })?;
                         }
                     }
-                    let bucket = self.bucket_s().map(|w| ((t - start) / w) as usize);
+                    let bucket = bucket_s.map(|w| ((t - start) / w) as usize);
                     if let Some(k) = bucket.filter(|&k| k < TRACE_BUCKETS) {
                         if self.trace.len() <= k {
                             self.trace.resize(k + 1, None);
@@ -365,23 +353,23 @@ impl RunBuilder {
                 None => phi_before = Some(f),
             }
         }
-        let shear = match (self.shear_start_s, self.gap0_m) {
-            (Some(_), Some(gap0_m)) => {
-                let (sum, count) = self.window_gap;
-                if count == 0 || self.dilation.1 == 0 {
+        let shear = match (&self.window, self.gap0_m) {
+            (Some(window), Some(gap0_m)) => {
+                let (Some(mean_gap_m), Some(mean_dilation_m)) =
+                    (window.mean_gap_m(), window.mean_dilation_m())
+                else {
                     return Err(self.err(format!(
                         "no sample in the averaging window {:?} s after shear start (a run cut short?)",
                         protocol.averaging_window_s
                     )));
-                }
+                };
                 let phi_before = phi_before
                     .ok_or_else(|| self.err("no pressure step before the shear: no Φ_n(P_w)"))?;
-                let mean_dilation_m = self.dilation.0 / self.dilation.1 as f64;
                 let bucket_s = self.bucket_s().unwrap_or(0.0);
                 Some(ShearRecord {
                     gap0_m,
                     phi_before,
-                    phi_sheared: phi(sum / count as f64)?,
+                    phi_sheared: phi(mean_gap_m)?,
                     mean_dilation_m,
                     sample_rate_hz: self.rate_hz,
                     spectrum: self.welch.as_ref().and_then(|w| w.finish()),

@@ -16,9 +16,8 @@ use shearcell_daq::run::protocol::{PhaseKind, Protocol};
 use shearcell_daq::run::rig::Rig;
 use shearcell_daq::simulated::dem::DemRig;
 use shearcell_daq::simulated::recording::{Recording, RigStart};
-use shearcell_format::messages::{SimDiagnostics, StagePosition, SIM_DIAGNOSTICS, STAGE_POSITION};
 use shearcell_format::metadata::{CampaignMeta, CampaignTask};
-use shearcell_format::{read_log, LogWriter};
+use shearcell_format::LogWriter;
 
 /// One training cycle at its two turning points.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -50,19 +49,16 @@ pub struct TrainingSummary {
     pub wall_time_s: f64,
 }
 
-/// What a shear measurement measured.
+/// What a shear measurement did and cost. What it measured over the averaging window (⟨δ⟩,
+/// Φ*_n, D_n) is the analysis's to say, from the log (`shearcell analyze`), by the format's one
+/// estimator ([`shearcell_format::window`]); summaries written before this had those three
+/// fields too, computed another way, and still read (serde skips them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MeasurementSummary {
     /// L_y(0), the gap when shear started, m.
     pub shear_gap_m: f64,
     /// Φ_n(P_w): the packing fraction at P_w before shear.
     pub packing_fraction_before_shear: Option<f64>,
-    /// ⟨δ⟩ = ⟨L_y(t)⟩ − L_y(0) over the protocol's averaging window, m.
-    pub mean_dilation_m: f64,
-    /// Φ*_n: the mean packing fraction over the window.
-    pub mean_packing_fraction_sheared: Option<f64>,
-    /// D_n = Φ_n(P_w)/Φ*_n − 1.
-    pub dilatancy: Option<f64>,
     /// Pressure steps held (the compression to P_w).
     pub steps: usize,
     /// Steps whose equilibrium criterion timed out.
@@ -348,7 +344,6 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
     let mut rec = open_recording(c, t, protocol, &path, Some(m), RigStart::Snapshot(snapshot))?;
     let mut run = Execution::default();
     let result = rec.execute(phases, &mut run);
-    let window = rec.protocol.spec.shear.averaging_window_s;
     let finished = rec.finish();
     result?;
     finished?;
@@ -357,20 +352,9 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
         .iter()
         .rfind(|r| r.kind == PhaseKind::CompressToWorking)
         .and_then(|r| r.packing_fraction);
-    let (mean_gap_m, mean_phi) = window_means(
-        &layout::partial(&path),
-        run.shear_start_t_s + window[0],
-        run.shear_start_t_s + window[1],
-    )?;
-    let mean_packing_fraction_sheared = mean_phi;
     let summary = MeasurementSummary {
         shear_gap_m: run.shear_gap_m,
         packing_fraction_before_shear: before,
-        mean_dilation_m: mean_gap_m - run.shear_gap_m,
-        mean_packing_fraction_sheared,
-        dilatancy: before
-            .zip(mean_packing_fraction_sheared)
-            .map(|(phi_n, phi_star)| shearcell_format::phi::dilatancy(phi_n, phi_star)),
         steps: run.steps,
         unsettled_steps: run.unsettled_steps,
         wall_time_s: started.elapsed().as_secs_f64(),
@@ -380,39 +364,37 @@ pub fn measure(c: &Campaign, m: &Measurement, out: &Layout) -> Result<Measuremen
     Ok(summary)
 }
 
-/// Mean gap (from /stage/position) and mean packing fraction (from /sim/diagnostics) over
-/// `[from_s, to_s]` of the log's clock, read back from the file written.
-fn window_means(path: &std::path::Path, from_s: f64, to_s: f64) -> Result<(f64, Option<f64>)> {
-    let log = read_log(path)?;
-    let decode_err = |topic: &str, e: serde_json::Error| DaqError::Message {
-        path: path.display().to_string(),
-        topic: topic.to_string(),
-        message: e.to_string(),
-    };
-    let inside = |t: f64| (from_s..=to_s).contains(&t);
-    let mut gaps = Vec::new();
-    for m in log.topic(STAGE_POSITION) {
-        let s: StagePosition =
-            serde_json::from_slice(&m.data).map_err(|e| decode_err(STAGE_POSITION, e))?;
-        if inside(s.t_s) {
-            gaps.push(s.position_m);
-        }
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_measurement_summary_written_with_the_old_window_means_still_reads() {
+        // As the binaries before the one window estimator wrote them (campaigns/paper-mu0.1's
+        // first measurements): ⟨δ⟩, Φ* and D beside what the summary keeps.
+        let old = r#"{
+  "shear_gap_m": 0.25,
+  "packing_fraction_before_shear": 0.83,
+  "mean_dilation_m": 1e-4,
+  "mean_packing_fraction_sheared": 0.829,
+  "dilatancy": 0.0012,
+  "steps": 1,
+  "unsettled_steps": 0,
+  "wall_time_s": 12.5
+}"#;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.json");
+        std::fs::write(&path, old).unwrap();
+        let s: MeasurementSummary = read_summary(&path).unwrap();
+        assert_eq!(
+            s,
+            MeasurementSummary {
+                shear_gap_m: 0.25,
+                packing_fraction_before_shear: Some(0.83),
+                steps: 1,
+                unsettled_steps: 0,
+                wall_time_s: 12.5,
+            }
+        );
     }
-    let mut phis = Vec::new();
-    for m in log.topic(SIM_DIAGNOSTICS) {
-        let d: SimDiagnostics =
-            serde_json::from_slice(&m.data).map_err(|e| decode_err(SIM_DIAGNOSTICS, e))?;
-        if inside(d.t_s) {
-            phis.push(d.packing_fraction);
-        }
-    }
-    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
-    let gap = mean(&gaps).ok_or_else(|| {
-        DaqError::invalid(
-            &path.display().to_string(),
-            STAGE_POSITION,
-            format!("no sample in the averaging window [{from_s}, {to_s}] s"),
-        )
-    })?;
-    Ok((gap, mean(&phis)))
 }

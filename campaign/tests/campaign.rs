@@ -112,7 +112,11 @@ fn a_branched_measurement_is_the_uninterrupted_protocols_shear_sample_for_sample
         .position_m;
     // Stage samples are 10 ms apart; the gap moves by far less than 1% in that time at rest.
     assert!((summary.shear_gap_m - gap_at_start).abs() < 1e-3 * gap_at_start);
-    assert!(summary.dilatancy.unwrap().is_finite());
+    let phi_before = summary.packing_fraction_before_shear.unwrap();
+    assert!(
+        phi_before > 0.5 && phi_before < 0.95,
+        "Φ_n(P_w) = {phi_before}"
+    );
 }
 
 /// Write a campaign file into `dir` whose scene and protocol are the test data's, with `body`

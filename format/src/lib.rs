@@ -7,7 +7,8 @@
 //!   `SceneUpdate`.
 //! - [`metadata`]: the typed `run`, `sample`, `campaign` records and the file records (`scene`,
 //!   `protocol`, `rig`), each to and from its MCAP string map in one place.
-//! - [`phi`]: Φ from the gap, the one formula.
+//! - [`phi`]: Φ from the gap and D, the one formulas; [`window`]: ⟨δ⟩ and the mean gap over
+//!   the shear's averaging window, the one estimator.
 //! - [`writer`]: [`LogWriter`] over any `Write + Seek`, and the live stream [`Tap`].
 //! - [`reader`]: the sans-I/O [`reader::LogParser`] (bytes in, records out) and, over files,
 //!   [`read_log`], [`stream_log`], [`salvage`], [`recover`]; [`export`]: a topic as CSV or JSON.
@@ -21,6 +22,7 @@ pub mod phi;
 pub mod protocol;
 pub mod reader;
 pub mod scene;
+pub mod window;
 pub mod writer;
 
 pub use error::{LogError, MetadataError, Result};

@@ -23,8 +23,8 @@ impl PhiGeometry {
 }
 
 /// The paper's dilatancy D = Φ_n(P_w) / Φ*_n − 1: the packing fraction before the shear over its
-/// mean in the averaging window, less one. The one formula of it (campaign summaries, the
-/// analysis, the dashboard, the accuracy study).
+/// mean in the averaging window, less one. The one formula of it (the analysis, the dashboard,
+/// the accuracy study).
 pub fn dilatancy(phi_before: f64, phi_sheared: f64) -> f64 {
     phi_before / phi_sheared - 1.0
 }
