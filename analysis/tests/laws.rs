@@ -56,6 +56,9 @@ struct Truth {
     /// Noise of one D measurement, and of a trajectory's offset shared by its measurements.
     d_noise: f64,
     d_offset: f64,
+    /// Shear rates per μ (groups of a family: 1 or 2) and μ values (families: 1 or 2).
+    rates: usize,
+    frictions: usize,
 }
 
 const TRUTH: Truth = Truth {
@@ -67,6 +70,8 @@ const TRUTH: Truth = Truth {
     phi_noise: 5e-5,
     d_noise: 2e-4,
     d_offset: 1e-3,
+    rates: 2,
+    frictions: 2,
 };
 
 fn x_true(t: &Truth, n: f64) -> f64 {
@@ -74,16 +79,13 @@ fn x_true(t: &Truth, n: f64) -> f64 {
 }
 
 fn campaign(t: &Truth, rng: &mut ChaCha8Rng) -> Family {
-    let groups = vec![
-        GroupKey {
-            shear_rate_per_s: 0.1,
+    let groups = [0.1, 0.4][..t.rates]
+        .iter()
+        .map(|&shear_rate_per_s| GroupKey {
+            shear_rate_per_s,
             working_pressure_n_per_m: 5.0,
-        },
-        GroupKey {
-            shear_rate_per_s: 0.4,
-            working_pressure_n_per_m: 5.0,
-        },
-    ];
+        })
+        .collect();
     let trajectories = (0..t.trajectories)
         .map(|k| {
             let offset = 1e-3 * normal(rng);
@@ -98,7 +100,7 @@ fn campaign(t: &Truth, rng: &mut ChaCha8Rng) -> Family {
                 .map(|(&n, &p)| (n, p + t.phi_noise * normal(rng)))
                 .collect();
             let d_offset = t.d_offset * normal(rng);
-            let shear = (0..2)
+            let shear = (0..t.rates)
                 .map(|g| {
                     let by_n = phi_true
                         .iter()
@@ -133,14 +135,16 @@ fn campaign(t: &Truth, rng: &mut ChaCha8Rng) -> Family {
     }
 }
 
-/// Two μ of the same truth (the collapse needs groups from more than one family to be the
-/// paper's; here it pools four groups).
+/// `t.frictions` μ of the same truth: two pool four groups into the collapse, as the paper's
+/// figure does; one is the decisive campaign's (μ = 0.1 alone, one rate).
 fn families(t: &Truth, rng: &mut ChaCha8Rng) -> Vec<Family> {
-    let mut a = campaign(t, rng);
-    let mut b = campaign(t, rng);
-    a.friction = Some(0.1);
-    b.friction = Some(1.0);
-    vec![a, b]
+    [0.1, 1.0][..t.frictions]
+        .iter()
+        .map(|&mu| Family {
+            friction: Some(mu),
+            ..campaign(t, rng)
+        })
+        .collect()
 }
 
 #[test]
@@ -312,7 +316,11 @@ fn data_design(trajectories: usize, cycles: u32, x_rel_sd: f64, add_sd: f64) -> 
 /// the rest the same; the crate converges on resamples the old solver gave up on); the convergence
 /// campaign's C 99.5/99.5% (it overcovers: with noisy X_n the resamples' recursion fits spread
 /// wider than the estimate does), amplitude 93.0/88.5%, exponent 91.5/86.0%, a 93.0/90.0%; the
-/// decisive campaign's C 95.0/94.0%, amplitude 89.0/88.5%, exponent 88.5/89.0%, a 93.0/86.0%.
+/// decisive campaign's design as it runs (campaigns/paper-mu0.1: μ = 0.1 alone at one rate, so the
+/// collapse has one group of 10 points, not the four pooled groups of the rows above) C
+/// 95.5/94.0%, amplitude 90.5/92.5%, exponent 90.5/91.0%, a 90.0/92.0%. (Until 2026-12-25 that row
+/// drew two μ at two rates each, which is not the campaign's design: C 95.0/94.0%, amplitude
+/// 89.0/88.5%, exponent 88.5/89.0%, a 93.0/86.0%.)
 fn assert_coverage_at_the_datas_designs(base: u64) {
     for (name, t) in [
         (
@@ -324,8 +332,12 @@ fn assert_coverage_at_the_datas_designs(base: u64) {
             data_design(6, 9, 0.6, 0.8),
         ),
         (
-            "paper-mu0.1: 12 trajectories, n ≤ 10",
-            data_design(12, 9, 0.2, 0.2),
+            "paper-mu0.1: 1 μ, 1 rate, 12 trajectories, n ≤ 10",
+            Truth {
+                frictions: 1,
+                rates: 1,
+                ..data_design(12, 9, 0.2, 0.2)
+            },
         ),
     ] {
         for (what, k, of) in coverage(&t, 200, base) {
