@@ -84,7 +84,10 @@ pub(super) fn size_rows(
         let phi: Vec<f64> = ok.iter().filter_map(|m| m.phi_max).collect();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         let cpu_s: f64 = ms.iter().map(|m| m.cpu_s).sum();
-        let se = spread(&d) / (d.len() as f64).sqrt();
+        // The workspace's one standard error; unknown (NaN) below two values, as the spread is.
+        let se = shearcell_analysis::stats::estimate(&d)
+            .filter(|e| e.count > 1)
+            .map_or(f64::NAN, |e| e.se);
         out.push(SizeRow {
             grains: g,
             runs: ms.len(),
