@@ -162,10 +162,14 @@ pub struct Collapse {
     pub from_n2_a_interval: Option<Interval>,
     /// Its exponent's interval.
     pub from_n2_b_interval: Option<Interval>,
+    /// Whether the law without n = 1 is resolved ([`crate::resolution::of_collapse_from_n2`]).
+    pub from_n2_resolution: Resolution,
     /// The finite-n form a/(n + n₀), n₀ each μ's from X_n (the derivation predicts a ≈ 1).
     pub finite_n: Option<laws::FiniteNLaw>,
     /// Its amplitude's interval.
     pub finite_n_a_interval: Option<Interval>,
+    /// Whether the finite-n form is resolved ([`crate::resolution::of_finite_n`]).
+    pub finite_n_resolution: Resolution,
     /// AIC = χ² + 2k of the free law (k = 2) and of the finite-n form (k = 1) on the same
     /// points and weights: the lower is the form the data prefer (the rule fixed in
     /// [`crate::laws::CollapseForms`]).
@@ -232,7 +236,13 @@ fn analyze_with(runs: &[RecordedRun], options: bootstrap::Options) -> Analysis {
     let intervals = bootstrap::bootstrap(&families, &estimated, options);
     let training = training(&families, &estimated, &intervals);
     let shear = shear(runs, &mut notes);
-    let (scaling, collapse) = scaling(&families, &estimated, &intervals, &shear, &mut notes);
+    let (scaling, mut collapse) = scaling(&families, &estimated, &intervals, &shear, &mut notes);
+    if let Some(c) = collapse.as_mut() {
+        let frictions: Vec<Option<f64>> = scaling.iter().map(|s| s.friction).collect();
+        if let Some(why) = resolution::of_scale(&training, &frictions) {
+            resolution::unscaled(c, &why, scaling.len());
+        }
+    }
     Analysis {
         runs: runs.iter().map(|r| r.source.clone()).collect(),
         training,
@@ -492,13 +502,17 @@ fn scaling(
             from_n2: forms.from_n2,
             from_n2_a_interval: intervals.from_n2_a,
             from_n2_b_interval: intervals.from_n2_b,
+            from_n2_resolution: Resolution::Resolved,
             finite_n: forms.finite_n,
             finite_n_a_interval: intervals.finite_n_a,
+            finite_n_resolution: Resolution::Resolved,
             aic_free: forms.aic_free,
             aic_finite_n: forms.aic_finite_n,
             finite_n_preferred_share: intervals.finite_n_preferred,
         };
         c.resolution = resolution::of_collapse(&c);
+        c.from_n2_resolution = resolution::of_collapse_from_n2(&c);
+        c.finite_n_resolution = resolution::of_finite_n(&c);
         c
     });
     if intervals.collapse_failures > 0 {

@@ -65,27 +65,44 @@ pub fn table(a: &Analysis) -> String {
         }
         let _ = writeln!(o, "  X_n fit, b free: {}", law(&t.x_fit));
         let _ = writeln!(o, "  X_n fit, b = 1:  {}", law(&t.x_inverse_fit));
-        if let (Some(r), Some(c)) = (t.x_recursion_fit, t.c) {
-            let _ = writeln!(
-                o,
-                "  C from X_n = 1/(C (n + n₀)) (used for A): {}, 90% interval {}, n₀ = {:.2} ± {:.2} [χ²/dof {:.2}]",
-                pm(&c, 1.0, 1),
-                interval(&t.c_interval, 1.0, 1),
-                r.n0,
-                r.n0_se,
-                r.reduced_chi2
-            );
+        // An estimate that is not resolved is reported by why, not by its value (the value
+        // stays in results.json, beside its resolution).
+        match (&t.c_resolution, t.x_recursion_fit, t.c) {
+            (Resolution::NotResolved { why }, _, _) => {
+                let _ = writeln!(
+                    o,
+                    "  C from X_n = 1/(C (n + n₀)) (used for A): not resolved: {why}"
+                );
+            }
+            (Resolution::Resolved, Some(r), Some(c)) => {
+                let _ = writeln!(
+                    o,
+                    "  C from X_n = 1/(C (n + n₀)) (used for A): {}, 90% interval {}, n₀ = {:.2} ± {:.2} [χ²/dof {:.2}]",
+                    pm(&c, 1.0, 1),
+                    interval(&t.c_interval, 1.0, 1),
+                    r.n0,
+                    r.n0_se,
+                    r.reduced_chi2
+                );
+            }
+            _ => {}
         }
-        if let Resolution::NotResolved { why } = &t.c_resolution {
-            let _ = writeln!(o, "  C not resolved: {why}");
-        }
-        if let Some(c) = t.c_inverse {
-            let _ = writeln!(
-                o,
-                "  C from X_n = 1/(C n) (large-n law): {}, 90% interval {}",
-                pm(&c, 1.0, 1),
-                interval(&t.c_inverse_interval, 1.0, 1)
-            );
+        match (&t.c_inverse_resolution, t.c_inverse) {
+            (Resolution::NotResolved { why }, Some(_)) => {
+                let _ = writeln!(
+                    o,
+                    "  C from X_n = 1/(C n) (large-n law): not resolved: {why}"
+                );
+            }
+            (_, Some(c)) => {
+                let _ = writeln!(
+                    o,
+                    "  C from X_n = 1/(C n) (large-n law): {}, 90% interval {}",
+                    pm(&c, 1.0, 1),
+                    interval(&t.c_inverse_interval, 1.0, 1)
+                );
+            }
+            _ => {}
         }
         if let Some(p) = t.phi_inf_at_max {
             let _ = writeln!(
@@ -139,14 +156,28 @@ pub fn table(a: &Analysis) -> String {
         }
     }
     for s in &a.scaling {
+        // A = Φ_∞ C/(1 + D_∞) is as resolved as its μ's C.
+        let c_resolved = a
+            .training
+            .iter()
+            .find(|t| t.friction == s.friction)
+            .is_none_or(|t| t.c_resolution.is_resolved());
+        let a_text = if c_resolved {
+            format!(
+                "A = {}, 90% interval {}",
+                pm(&s.a, 1.0, 2),
+                interval(&s.a_interval, 1.0, 2)
+            )
+        } else {
+            "A = Φ_∞ C/(1 + D_∞) not resolved (its μ's C is not), so neither are the points' scale"
+                .to_string()
+        };
         let _ = writeln!(
             o,
-            "\nA[D_(n+1) − D_n], μ = {}, γ̇ = {} 1/s, P_w = {} N/m: A = {}, 90% interval {}",
+            "\nA[D_(n+1) − D_n], μ = {}, γ̇ = {} 1/s, P_w = {} N/m: {a_text}",
             mu(s.friction),
             s.shear_rate_per_s,
             s.working_pressure_n_per_m,
-            pm(&s.a, 1.0, 2),
-            interval(&s.a_interval, 1.0, 2)
         );
         for (k, p) in s.points.iter().enumerate() {
             let _ = writeln!(
@@ -164,6 +195,11 @@ pub fn table(a: &Analysis) -> String {
                 o,
                 "  the derivation's step: Φ_(n+1)(P_w) − Φ_n(P_w) against X_n (it assumes them equal)"
             );
+            let _ = writeln!(
+                o,
+                "{:>4} {:>26} {:>26}",
+                "n", "Φ_(n+1)(P_w) − Φ_n(P_w)", "X_n"
+            );
             for p in &s.phi_w_steps {
                 let _ = writeln!(
                     o,
@@ -176,25 +212,47 @@ pub fn table(a: &Analysis) -> String {
         }
     }
     if let Some(c) = &a.collapse {
-        let _ = writeln!(
-            o,
-            "\nall groups together: {}\n  90% intervals over trajectories: amplitude {}, exponent {}",
-            law(&Some(c.fit)),
-            interval(&c.a_interval, 1.0, 3),
-            interval(&c.b_interval, 1.0, 3)
-        );
-        if let Resolution::NotResolved { why } = &c.resolution {
-            let _ = writeln!(o, "  the collapse is not resolved: {why}");
-        }
-        let _ = writeln!(
-            o,
-            "  without n = 1: {}, 90% intervals: amplitude {}, exponent {}",
-            law(&c.from_n2),
-            interval(&c.from_n2_a_interval, 1.0, 3),
-            interval(&c.from_n2_b_interval, 1.0, 3)
-        );
-        let _ = match c.finite_n {
-            Some(f) => writeln!(
+        let _ = match &c.resolution {
+            Resolution::NotResolved { why } => {
+                writeln!(o, "\nall groups together: not resolved: {why}")
+            }
+            Resolution::ExponentOnly { why } => writeln!(
+                o,
+                "\nall groups together: ∝ n^−{:.3}, exponent's 90% interval {}; the amplitude is not resolved: {why}",
+                c.fit.b,
+                interval(&c.b_interval, 1.0, 3)
+            ),
+            Resolution::Resolved => writeln!(
+                o,
+                "\nall groups together: {}\n  90% intervals over trajectories: amplitude {}, exponent {}",
+                law(&Some(c.fit)),
+                interval(&c.a_interval, 1.0, 3),
+                interval(&c.b_interval, 1.0, 3)
+            ),
+        };
+        let _ = match (&c.from_n2_resolution, c.from_n2) {
+            (Resolution::NotResolved { why }, _) => {
+                writeln!(o, "  without n = 1: not resolved: {why}")
+            }
+            (Resolution::ExponentOnly { why }, Some(f)) => writeln!(
+                o,
+                "  without n = 1: ∝ n^−{:.3}, exponent's 90% interval {}; the amplitude is not resolved: {why}",
+                f.b,
+                interval(&c.from_n2_b_interval, 1.0, 3)
+            ),
+            _ => writeln!(
+                o,
+                "  without n = 1: {}, 90% intervals: amplitude {}, exponent {}",
+                law(&c.from_n2),
+                interval(&c.from_n2_a_interval, 1.0, 3),
+                interval(&c.from_n2_b_interval, 1.0, 3)
+            ),
+        };
+        let _ = match (&c.finite_n_resolution, c.finite_n) {
+            (Resolution::NotResolved { why } | Resolution::ExponentOnly { why }, _) => {
+                writeln!(o, "  a/(n + n₀), n₀ from X_n: not resolved: {why}")
+            }
+            (Resolution::Resolved, Some(f)) => writeln!(
                 o,
                 "  a/(n + n₀), n₀ from X_n: a = {:.3} ± {:.3}, 90% interval {} (the derivation predicts 1) [{} points, χ²/dof {:.2}]",
                 f.a,
@@ -203,7 +261,7 @@ pub fn table(a: &Analysis) -> String {
                 f.points,
                 f.reduced_chi2
             ),
-            None => writeln!(o, "  a/(n + n₀): no fit"),
+            (Resolution::Resolved, None) => writeln!(o, "  a/(n + n₀): no fit"),
         };
         if let (Some(free), Some(finite)) = (c.aic_free, c.aic_finite_n) {
             let _ = writeln!(
@@ -278,6 +336,18 @@ pub fn laws_summary(a: &Analysis) -> String {
             resolution: Resolution::NotResolved { why },
             ..
         }) => writeln!(o, "  A[D_(n+1) − D_n]: not resolved: {why}"),
+        Some(Collapse {
+            resolution: Resolution::ExponentOnly { why },
+            fit,
+            b_interval,
+            ..
+        }) => writeln!(
+            o,
+            "  A[D_(n+1) − D_n] ∝ n^−{:.2}, exponent {}, from {} points; amplitude not resolved: {why}   (paper: 1.18 n^−1.03 in simulation)",
+            fit.b,
+            interval(b_interval, 1.0, 2),
+            fit.points
+        ),
         Some(c) => writeln!(
             o,
             "  A[D_(n+1) − D_n] = {:.2} n^−{:.2}, amplitude {}, exponent {}, from {} points   (paper: 1.18 n^−1.03 in simulation)",

@@ -7,15 +7,27 @@
 //!   errors: the recursion then runs to n₀ → −1 and C → ∞); where n₀ is within
 //!   [`N0_NEAR_MINUS_ONE`] of −1 (the same degeneracy, seen in the fit); where C's interval
 //!   reaches zero or spans more than a factor [`MAX_SPAN_FACTOR`].
-//! - **The collapse a n^(−b)**: not resolved without its intervals; where the amplitude's
-//!   interval reaches zero or spans more than a factor [`MAX_SPAN_FACTOR`]; where the exponent's
-//!   interval is wider than [`MAX_EXPONENT_WIDTH`] (it cannot tell n^−0.5 from n^−1.5).
+//! - **The collapse a n^(−b)**, and its form without n = 1: not resolved without its intervals;
+//!   where the amplitude's interval reaches zero or spans more than a factor [`MAX_SPAN_FACTOR`];
+//!   where the exponent's interval is wider than [`MAX_EXPONENT_WIDTH`] (it cannot tell n^−0.5
+//!   from n^−1.5).
+//! - **The finite-n form a/(n + n₀)**: not resolved without a fit or an interval of a, or where
+//!   a's interval reaches zero or spans more than a factor [`MAX_SPAN_FACTOR`].
+//!
+//! - **Every form of the collapse** also needs the C of every μ it scales: its points are D
+//!   differences times A = Φ_∞ C/(1 + D_∞), so where C is not resolved neither is their scale.
+//!   With a single group a scale does not change the exponent, so a power law whose exponent
+//!   passes its rule is then resolved in its exponent only ([`Resolution::ExponentOnly`]); with
+//!   several groups their relative scales shape the pooled fit, and the law is not resolved.
+//!
+//! The rules for the form without n = 1, the finite-n form and the scale were added on
+//! 2026-12-25, before the decisive campaign (campaigns/paper-mu0.1) had a result.
 
 use serde::Serialize;
 
 use crate::bootstrap::Interval;
 use crate::fit::RecursionLaw;
-use crate::pipeline::{Collapse, SeriesPoint};
+use crate::pipeline::{Collapse, SeriesPoint, Training};
 
 /// An interval spanning more than this factor leaves its estimate unresolved.
 pub const MAX_SPAN_FACTOR: f64 = 10.0;
@@ -35,6 +47,13 @@ pub enum Resolution {
     /// A rule fails: the value is not quoted.
     NotResolved {
         /// Which rule, with the numbers.
+        why: String,
+    },
+    /// A power law whose exponent is resolved and whose amplitude is not (a single group's
+    /// collapse where C is not resolved: its scale does not change the exponent). The exponent
+    /// may be quoted, the amplitude not.
+    ExponentOnly {
+        /// Why the amplitude is not resolved.
         why: String,
     },
 }
@@ -118,21 +137,91 @@ pub fn of_c(
     span_fails("C", i).map_or(Resolution::Resolved, Resolution::not)
 }
 
-/// The collapse, from its intervals.
-pub fn of_collapse(c: &Collapse) -> Resolution {
-    let (Some(a), Some(b)) = (&c.a_interval, &c.b_interval) else {
-        return Resolution::not("the collapse has no bootstrap interval".to_string());
+/// A power law a n^(−b) named `name`, from its amplitude's and exponent's intervals.
+fn of_power_law(name: &str, a: Option<&Interval>, b: Option<&Interval>) -> Resolution {
+    let (Some(a), Some(b)) = (a, b) else {
+        return Resolution::not(format!("{name} has no bootstrap interval"));
     };
     if let Some(why) = span_fails("the amplitude", a) {
         return Resolution::not(why);
     }
-    if b.hi - b.lo > MAX_EXPONENT_WIDTH {
-        return Resolution::not(format!(
+    exponent_fails(b).map_or(Resolution::Resolved, Resolution::not)
+}
+
+/// The collapse, from its intervals.
+pub fn of_collapse(c: &Collapse) -> Resolution {
+    of_power_law("the collapse", c.a_interval.as_ref(), c.b_interval.as_ref())
+}
+
+/// The collapse's free law without n = 1, from its intervals (the collapse's rules).
+pub fn of_collapse_from_n2(c: &Collapse) -> Resolution {
+    if c.from_n2.is_none() {
+        return Resolution::not("no fit without n = 1".to_string());
+    }
+    of_power_law(
+        "the law without n = 1",
+        c.from_n2_a_interval.as_ref(),
+        c.from_n2_b_interval.as_ref(),
+    )
+}
+
+/// Every form of the collapse `c` where its scale is not resolved ([`of_scale`]'s `why`), over
+/// `groups` groups: the finite-n amplitude is not resolved; a power law over one group is
+/// resolved in its exponent only, if that passes its rule; over several, neither is resolved.
+pub fn unscaled(c: &mut Collapse, why: &str, groups: usize) {
+    let power_law = |fitted: bool, b: Option<&Interval>| {
+        if groups != 1 || !fitted {
+            return Resolution::not(why.to_string());
+        }
+        match b {
+            None => Resolution::not("the exponent has no bootstrap interval".to_string()),
+            Some(b) => exponent_fails(b).map_or_else(
+                || Resolution::ExponentOnly {
+                    why: why.to_string(),
+                },
+                Resolution::not,
+            ),
+        }
+    };
+    c.resolution = power_law(true, c.b_interval.as_ref());
+    c.from_n2_resolution = power_law(c.from_n2.is_some(), c.from_n2_b_interval.as_ref());
+    c.finite_n_resolution = Resolution::not(why.to_string());
+}
+
+/// Why an exponent's interval leaves its law unresolved, if it does: wider than
+/// [`MAX_EXPONENT_WIDTH`].
+fn exponent_fails(b: &Interval) -> Option<String> {
+    (b.hi - b.lo > MAX_EXPONENT_WIDTH).then(|| {
+        format!(
             "the exponent's 90% interval [{:.2}, {:.2}] is wider than {MAX_EXPONENT_WIDTH}",
             b.lo, b.hi
-        ));
+        )
+    })
+}
+
+/// Why the collapse's scale is not resolved, if it is not: the first of `frictions` (the μ of
+/// its groups) whose training's C is not resolved.
+pub fn of_scale(training: &[Training], frictions: &[Option<f64>]) -> Option<String> {
+    frictions.iter().find_map(|mu| {
+        let t = training.iter().find(|t| t.friction == *mu)?;
+        (!t.c_resolution.is_resolved()).then(|| {
+            format!(
+                "C of {} is not resolved (see its training), so neither is A = Φ_∞ C/(1 + D_∞), which scales the points",
+                mu.map_or_else(|| "μ unknown".to_string(), |m| format!("μ = {m}"))
+            )
+        })
+    })
+}
+
+/// The finite-n form a/(n + n₀), from a's interval.
+pub fn of_finite_n(c: &Collapse) -> Resolution {
+    if c.finite_n.is_none() {
+        return Resolution::not("no fit of a/(n + n₀)".to_string());
     }
-    Resolution::Resolved
+    let Some(i) = &c.finite_n_a_interval else {
+        return Resolution::not("a of a/(n + n₀) has no bootstrap interval".to_string());
+    };
+    span_fails("a", i).map_or(Resolution::Resolved, Resolution::not)
 }
 
 #[cfg(test)]
@@ -223,8 +312,10 @@ mod tests {
             from_n2: None,
             from_n2_a_interval: None,
             from_n2_b_interval: None,
+            from_n2_resolution: Resolution::Resolved,
             finite_n: None,
             finite_n_a_interval: None,
+            finite_n_resolution: Resolution::Resolved,
             aic_free: None,
             aic_finite_n: None,
             finite_n_preferred_share: None,
@@ -239,5 +330,63 @@ mod tests {
         let amp = collapse(Some(interval(0.1, 4.0)), Some(interval(0.9, 1.2)));
         assert!(!of_collapse(&amp).is_resolved());
         assert!(!of_collapse(&collapse(None, Some(interval(0.9, 1.2)))).is_resolved());
+
+        // The other forms by the same rules: the law without n = 1 by the collapse's, the
+        // finite-n a by the span of its interval; without a fit, neither is resolved.
+        let mut forms = ok.clone();
+        assert!(!of_collapse_from_n2(&forms).is_resolved());
+        assert!(!of_finite_n(&forms).is_resolved());
+        forms.from_n2 = Some(ok.fit);
+        forms.from_n2_a_interval = Some(interval(1.0, 1.4));
+        forms.from_n2_b_interval = Some(interval(0.9, 1.2));
+        forms.finite_n = Some(crate::laws::FiniteNLaw {
+            a: 1.2,
+            a_se: 0.1,
+            points: 9,
+            reduced_chi2: 1.0,
+        });
+        forms.finite_n_a_interval = Some(interval(1.0, 1.5));
+        assert!(of_collapse_from_n2(&forms).is_resolved());
+        assert!(of_finite_n(&forms).is_resolved());
+        // The demo's μ = 0.5 alone: without n = 1, amplitude [8.0, 15267] and exponent [3.3,
+        // 143]; a in [1.6, 4.5] resolves, [0.1, 4.5] does not.
+        forms.from_n2_a_interval = Some(interval(7.995, 15266.6));
+        assert!(
+            matches!(of_collapse_from_n2(&forms), Resolution::NotResolved { why } if why.contains("spans a factor"))
+        );
+        forms.from_n2_a_interval = Some(interval(1.0, 1.4));
+        forms.from_n2_b_interval = Some(interval(3.307, 143.36));
+        assert!(
+            matches!(of_collapse_from_n2(&forms), Resolution::NotResolved { why } if why.contains("wider than 1"))
+        );
+        forms.finite_n_a_interval = Some(interval(1.596, 4.521));
+        assert!(of_finite_n(&forms).is_resolved());
+        forms.finite_n_a_interval = Some(interval(0.1, 4.521));
+        assert!(
+            matches!(of_finite_n(&forms), Resolution::NotResolved { why } if why.contains("a's 90% interval"))
+        );
+        forms.finite_n_a_interval = None;
+        assert!(!of_finite_n(&forms).is_resolved());
+
+        // An unresolved scale (C): one group keeps a narrow exponent only, a wide one is not
+        // resolved for its own reason; pooled groups are not resolved at all; a never is.
+        let exponent_only =
+            |r: &Resolution| matches!(r, Resolution::ExponentOnly { why } if why == "no C");
+        let mut one = ok.clone();
+        one.from_n2 = Some(ok.fit);
+        one.from_n2_b_interval = Some(interval(3.3, 143.0));
+        unscaled(&mut one, "no C", 1);
+        assert!(exponent_only(&one.resolution), "{:?}", one.resolution);
+        assert!(
+            matches!(&one.from_n2_resolution, Resolution::NotResolved { why } if why.contains("wider than 1"))
+        );
+        assert!(!one.finite_n_resolution.is_resolved() && !exponent_only(&one.finite_n_resolution));
+        let mut pooled = ok.clone();
+        unscaled(&mut pooled, "no C", 4);
+        assert_eq!(pooled.resolution, Resolution::not("no C".to_string()));
+        assert_eq!(
+            pooled.from_n2_resolution,
+            Resolution::not("no C".to_string())
+        );
     }
 }

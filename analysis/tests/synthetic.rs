@@ -375,6 +375,12 @@ fn degenerate_input_is_a_clear_error_or_a_note() {
 /// Five trajectories trained 6 cycles to X_n = 1/(C n) (C = 50) and measured at n = 1 … 5, Φ*
 /// drawn with an SD of `phi_star_sd` per measurement.
 fn noisy_campaign(seed: u64, phi_star_sd: f64) -> Vec<RecordedRun> {
+    campaign_compacting_to(seed, phi_star_sd, 6)
+}
+
+/// [`noisy_campaign`] whose Φ_n(P_max) stops compacting after cycle `last_compacting` (X_n = 0
+/// beyond, so C is not resolved), while Φ_n(P_w) and so D_n go on as before.
+fn campaign_compacting_to(seed: u64, phi_star_sd: f64, last_compacting: u32) -> Vec<RecordedRun> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let c = 50.0;
     let phi_star = 0.79;
@@ -386,8 +392,14 @@ fn noisy_campaign(seed: u64, phi_star_sd: f64) -> Vec<RecordedRun> {
         t.step("prepare", 0, 0.1, 0.75);
         for n in 1..=6 {
             let noise = 3e-4 * normal(&mut rng);
-            t.step("compress", n, 100.0, phi_n(0.82, c, n) + offset + noise);
-            t.step("decompress", n, 0.0, phi_n(0.80, c, n) + offset);
+            let compacted = n.min(last_compacting);
+            t.step(
+                "compress",
+                n,
+                100.0,
+                phi_n(0.82, c, compacted) + offset + noise,
+            );
+            t.step("decompress", n, 0.0, phi_n(0.80, c, compacted) + offset);
         }
         runs.push(t.finish());
         for n in 1..=5 {
@@ -477,4 +489,50 @@ fn the_scaling_figure_quotes_the_collapse_only_where_it_is_resolved() {
         assert_eq!(svg.contains("1/(C (n + n₀)), C ="), recursion);
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An unresolved law is reported by why, never by its value (issue 32, items 3 and 5), in the
+/// table as in the demo's summary: a campaign whose Φ* scatter hides the steps of D_n has no
+/// collapse printed; one whose pack stops compacting has no C, hence no A and no amplitude, but
+/// with a single group its collapse keeps its exponent, which no scale changes.
+#[test]
+fn the_report_gives_why_instead_of_an_unresolved_value() {
+    use shearcell_analysis::report::{laws_summary, table};
+    use shearcell_analysis::resolution::Resolution;
+    let noisy = analyze(&noisy_campaign(11, 2e-2));
+    let text = table(&noisy);
+    assert!(
+        text.contains("all groups together: not resolved: "),
+        "{text}"
+    );
+    assert!(!text.contains("all groups together: ("), "{text}");
+
+    let runs = campaign_compacting_to(11, 2e-5, 3);
+    let a = analyze(&runs);
+    let t = &a.training[0];
+    assert!(
+        matches!(&t.c_resolution, Resolution::NotResolved { why } if why.contains("stopped compacting")),
+        "{:?}",
+        t.c_resolution
+    );
+    let c = a.collapse.as_ref().expect("a collapse");
+    assert!(
+        matches!(&c.resolution, Resolution::ExponentOnly { why } if why.contains("C of μ = 0.5")),
+        "{:?}",
+        c.resolution
+    );
+    assert!(!c.finite_n_resolution.is_resolved());
+    let text = table(&a);
+    for line in [
+        "C from X_n = 1/(C (n + n₀)) (used for A): not resolved: ",
+        "A = Φ_∞ C/(1 + D_∞) not resolved",
+        "all groups together: ∝ n^−",
+        "a/(n + n₀), n₀ from X_n: not resolved: ",
+    ] {
+        assert!(text.contains(line), "{line} in {text}");
+    }
+    assert!(!text.contains("all groups together: ("), "{text}");
+    let summary = laws_summary(&a);
+    assert!(summary.contains("amplitude not resolved"), "{summary}");
+    assert!(summary.contains(&format!("n^−{:.2}", c.fit.b)), "{summary}");
 }

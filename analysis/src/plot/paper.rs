@@ -496,7 +496,12 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
             chart
                 .draw_series(DashedLineSeries::new(points, 3, 5, line))
                 .map_err(err)?
-                .label("all: not resolved (see the summary)")
+                .label(match c.resolution {
+                    crate::resolution::Resolution::ExponentOnly { .. } => {
+                        format!("all: ∝ n^−{:.2}, amplitude not resolved", c.fit.b)
+                    }
+                    _ => "all: not resolved (see the summary)".to_string(),
+                })
                 .legend(move |(x, y)| {
                     EmptyElement::at((x, y))
                         + PathElement::new([(0, 0), (5, 0)], line)
