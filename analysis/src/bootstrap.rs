@@ -67,6 +67,8 @@ pub struct Intervals {
     pub c: Vec<Option<Interval>>,
     /// C of the 1/(C n) law, per family.
     pub c_inverse: Vec<Option<Interval>>,
+    /// The free exponent b of X_n = a n^(−b), per family (the paper's law has b = 1).
+    pub x_exponent: Vec<Option<Interval>>,
     /// A, per family and group.
     pub a: Vec<Vec<Option<Interval>>>,
     /// A[D_{n+1} − D_n], per family, group and point (in the order of the laws' points).
@@ -182,6 +184,7 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
     };
     let mut c = vec![Samples::default(); families.len()];
     let mut c_inverse = vec![Samples::default(); families.len()];
+    let mut x_exponent = vec![Samples::default(); families.len()];
     let mut a = shape(&|_, _| 1);
     let mut points = shape(&|fi, gi| laws.groups[fi][gi].points.len());
     let (mut collapse_a, mut collapse_b) = (Samples::default(), Samples::default());
@@ -189,13 +192,16 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
     let (mut from_n2_a, mut from_n2_b) = (Samples::default(), Samples::default());
     let mut finite_n_a = Samples::default();
     let (mut finite_n_wins, mut compared) = (0usize, 0usize);
+    // X_n's free fit, only where the data had one (its exponent's interval).
+    let with_free = laws.training.iter().any(|t| t.free.is_some());
     for _ in 0..options.resamples {
         let drawn = resample(families, &mut rng);
         let mut ignored = Vec::new();
-        let r = estimate_laws(&drawn, false, &mut ignored);
+        let r = estimate_laws(&drawn, with_free, &mut ignored);
         for (fi, t) in r.training.iter().enumerate() {
             c[fi].push(t.c());
             c_inverse[fi].push(t.c_inverse());
+            x_exponent[fi].push(t.free.map(|f| f.b));
         }
         for (fi, groups) in laws.groups.iter().enumerate() {
             for (gi, g) in groups.iter().enumerate() {
@@ -261,6 +267,11 @@ pub fn bootstrap(families: &[Family], laws: &Laws, options: Options) -> Interval
             .map(|(fi, s)| finish(s, fi))
             .collect(),
         c_inverse: c_inverse
+            .into_iter()
+            .enumerate()
+            .map(|(fi, s)| finish(s, fi))
+            .collect(),
+        x_exponent: x_exponent
             .into_iter()
             .enumerate()
             .map(|(fi, s)| finish(s, fi))

@@ -54,6 +54,10 @@ pub struct Training {
     pub x: Vec<SeriesPoint>,
     /// X_n = a n^(−b), b free.
     pub x_fit: Option<PowerLaw>,
+    /// The bootstrap interval of its exponent b (the paper's law: b = 1).
+    pub x_exponent_interval: Option<Interval>,
+    /// Whether that exponent is resolved ([`crate::resolution::of_x_exponent`]).
+    pub x_exponent_resolution: Resolution,
     /// X_n = a/n, C = 1/a.
     pub x_inverse_fit: Option<PowerLaw>,
     /// X_n = 1/(C (n + n₀)).
@@ -285,12 +289,16 @@ fn training(
                 .collect();
         let c_resolution = resolution::of_c(&x, t.recursion.as_ref(), intervals.c[fi].as_ref());
         let c_inverse_resolution = resolution::of_c_inverse(&x, intervals.c_inverse[fi].as_ref());
+        let x_exponent_resolution =
+            resolution::of_x_exponent(&x, t.free.as_ref(), intervals.x_exponent[fi].as_ref());
         out.push(Training {
             friction: family.friction,
             realizations: family.trajectories.iter().map(|t| t.name.clone()).collect(),
             phi_at_max,
             x,
             x_fit: t.free,
+            x_exponent_interval: intervals.x_exponent[fi],
+            x_exponent_resolution,
             x_inverse_fit: t.inverse,
             x_recursion_fit: t.recursion,
             c: t.recursion.map(|r| Estimate {

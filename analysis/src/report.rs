@@ -63,7 +63,17 @@ pub fn table(a: &Analysis) -> String {
                 x.map_or_else(|| "-".to_string(), |x| pm(&x.value, 1.0, 6))
             );
         }
-        let _ = writeln!(o, "  X_n fit, b free: {}", law(&t.x_fit));
+        let _ = match &t.x_exponent_resolution {
+            Resolution::NotResolved { why } | Resolution::ExponentOnly { why } => {
+                writeln!(o, "  X_n fit, b free: not resolved: {why}")
+            }
+            Resolution::Resolved => writeln!(
+                o,
+                "  X_n fit, b free: {}, exponent's 90% interval {}",
+                law(&t.x_fit),
+                interval(&t.x_exponent_interval, 1.0, 3)
+            ),
+        };
         let _ = writeln!(o, "  X_n fit, b = 1:  {}", law(&t.x_inverse_fit));
         // An estimate that is not resolved is reported by why, not by its value (the value
         // stays in results.json, beside its resolution).
@@ -310,6 +320,22 @@ pub fn laws_summary(a: &Analysis) -> String {
         "the laws ({trajectories} training trajectories per μ; 90% intervals over trajectories):"
     );
     for t in &a.training {
+        let _ = match (&t.x_exponent_resolution, t.x_fit) {
+            (Resolution::Resolved, Some(f)) => writeln!(
+                o,
+                "  X_n = a n^−b, μ = {}: b = {:.2} {}, from {} X_n   (paper: X_n ≈ 1/(C n), b = 1)",
+                mu(t.friction),
+                f.b,
+                interval(&t.x_exponent_interval, 1.0, 2),
+                f.points
+            ),
+            (Resolution::NotResolved { why } | Resolution::ExponentOnly { why }, _) => writeln!(
+                o,
+                "  X_n = a n^−b, μ = {}: not resolved: {why}",
+                mu(t.friction)
+            ),
+            (Resolution::Resolved, None) => Ok(()),
+        };
         if let Resolution::NotResolved { why } = &t.c_resolution {
             let _ = writeln!(
                 o,

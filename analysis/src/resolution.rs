@@ -7,6 +7,9 @@
 //!   errors: the recursion then runs to n₀ → −1 and C → ∞); where n₀ is within
 //!   [`N0_NEAR_MINUS_ONE`] of −1 (the same degeneracy, seen in the fit); where C's interval
 //!   reaches zero or spans more than a factor [`MAX_SPAN_FACTOR`].
+//! - **The free exponent b of X_n = a n^(−b)** (the paper's Fig. 2: b = 1): not resolved
+//!   without a fit or an interval, where the pack stopped compacting (as for C), or where the
+//!   interval is wider than [`MAX_EXPONENT_WIDTH`].
 //! - **The collapse a n^(−b)**, and its form without n = 1: not resolved without its intervals;
 //!   where the amplitude's interval reaches zero or spans more than a factor [`MAX_SPAN_FACTOR`];
 //!   where the exponent's interval is wider than [`MAX_EXPONENT_WIDTH`] (it cannot tell n^−0.5
@@ -20,8 +23,8 @@
 //!   passes its rule is then resolved in its exponent only ([`Resolution::ExponentOnly`]); with
 //!   several groups their relative scales shape the pooled fit, and the law is not resolved.
 //!
-//! The rules for the form without n = 1, the finite-n form and the scale were added on
-//! 2026-12-25, before the decisive campaign (campaigns/paper-mu0.1) had a result.
+//! The rules for X_n's free exponent, the form without n = 1, the finite-n form and the scale
+//! were added on 2026-12-25, before the decisive campaign (campaigns/paper-mu0.1) had a result.
 
 use serde::Serialize;
 
@@ -90,12 +93,12 @@ fn span_fails(name: &str, i: &Interval) -> Option<String> {
 
 /// Why the largest n's X_n leaves C unpinned, if it does: it is zero within
 /// [`ZERO_WITHIN_SE`] standard errors.
-fn stopped_compacting(x: &[SeriesPoint]) -> Option<Resolution> {
+fn stopped_compacting(x: &[SeriesPoint], consequence: &str) -> Option<Resolution> {
     let last = x.last()?;
     let v = &last.value;
     (v.mean.abs() <= ZERO_WITHIN_SE * v.se).then(|| {
         Resolution::not(format!(
-            "the largest n's X_{} = {:.2e} ± {:.1e} is zero within {ZERO_WITHIN_SE} standard errors (the pack stopped compacting, or noise hides it): C is not pinned",
+            "the largest n's X_{} = {:.2e} ± {:.1e} is zero within {ZERO_WITHIN_SE} standard errors (the pack stopped compacting, or noise hides it): {consequence}",
             last.n, v.mean, v.se
         ))
     })
@@ -104,13 +107,31 @@ fn stopped_compacting(x: &[SeriesPoint]) -> Option<Resolution> {
 /// C of the comparison law X_n = 1/(C n), from X_n and its interval: the rules of [`of_c`]
 /// without the recursion's n₀.
 pub fn of_c_inverse(x: &[SeriesPoint], interval: Option<&Interval>) -> Resolution {
-    if let Some(r) = stopped_compacting(x) {
+    if let Some(r) = stopped_compacting(x, "C is not pinned") {
         return r;
     }
     let Some(i) = interval else {
         return Resolution::not("C of 1/(C n) has no bootstrap interval".to_string());
     };
     span_fails("C of 1/(C n)", i).map_or(Resolution::Resolved, Resolution::not)
+}
+
+/// The free exponent of one μ's X_n, from X_n, the free fit and the exponent's interval.
+pub fn of_x_exponent(
+    x: &[SeriesPoint],
+    free: Option<&crate::fit::PowerLaw>,
+    interval: Option<&Interval>,
+) -> Resolution {
+    if free.is_none() {
+        return Resolution::not("no fit of X_n = a n^(−b)".to_string());
+    }
+    if let Some(r) = stopped_compacting(x, "X_n's decay is not followed to its end") {
+        return r;
+    }
+    let Some(i) = interval else {
+        return Resolution::not("X_n's exponent has no bootstrap interval".to_string());
+    };
+    exponent_fails(i).map_or(Resolution::Resolved, Resolution::not)
 }
 
 /// C of one μ's training, from its X_n, its recursion fit and C's interval.
@@ -122,7 +143,7 @@ pub fn of_c(
     let Some(r) = recursion else {
         return Resolution::not("no fit of X_n = 1/(C (n + n₀))".to_string());
     };
-    if let Some(r) = stopped_compacting(x) {
+    if let Some(r) = stopped_compacting(x, "C is not pinned") {
         return r;
     }
     if r.n0 <= -1.0 + N0_NEAR_MINUS_ONE {

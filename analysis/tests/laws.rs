@@ -22,6 +22,8 @@
 //! own standard error 79.0, 74.5, 69.5% (that error ignores the points' correlations, so it is
 //! no pivot). Left as it is, and said here: the shortfall is two points of coverage at this
 //! low noise; at the data's noise the exponent covers 86–91.5% (below).
+//! X_n's free exponent (truth 1 where n₀ = 0) covered 93.0% (base 1000): conservative, as at
+//! the data's designs below (94.5–98.5%).
 //! The finite-n form a/(n + n₀) (issue 32, item 2; truth a = 1): its amplitude's interval
 //! covered 87.5% and 90.5% (bases 1000, 5000), and AIC preferred it to the free power law in
 //! 89.5% and 90.5% of seeds.
@@ -192,7 +194,7 @@ fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
     };
     // Coverage counts: C, A, the points, the collapse (with n₀ = 0 the collapse is 1/n exactly).
     let (mut c_in, mut a_in, mut p_in, mut p_total) = (0, 0, 0, 0);
-    let (mut ca_in, mut cb_in) = (0, 0);
+    let (mut ca_in, mut cb_in, mut xb_in) = (0, 0, 0);
     // The finite-n form a/(n + n₀) (truth a = 1 with n₀ = 1) and how often AIC prefers it.
     let (mut fa_in, mut finite_preferred) = (0, 0);
     let collapse_truth = Truth { n0: 0.0, ..TRUTH };
@@ -213,10 +215,11 @@ fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
             p_total += 1;
         }
         let f = families(&collapse_truth, &mut rng);
-        let laws = estimate_laws(&f, false, &mut Vec::new());
+        let laws = estimate_laws(&f, true, &mut Vec::new());
         let iv = bootstrap(&f, &laws, options(seed));
         ca_in += usize::from(iv.collapse_a.unwrap().contains(1.0));
         cb_in += usize::from(iv.collapse_b.unwrap().contains(1.0));
+        xb_in += usize::from(iv.x_exponent[0].unwrap().contains(1.0));
     }
     let share = |k: usize, of: usize| k as f64 / of as f64;
     for (what, k, of) in [
@@ -226,6 +229,7 @@ fn bootstrap_intervals_cover_the_truth_at_their_nominal_rate() {
         ("collapse amplitude", ca_in, seeds as usize),
         ("collapse exponent", cb_in, seeds as usize),
         ("a of a/(n + n₀)", fa_in, seeds as usize),
+        ("X_n exponent", xb_in, seeds as usize),
     ] {
         eprintln!("{what}: covered in {:.1}%", 100.0 * share(k, of));
         assert!(
@@ -258,15 +262,16 @@ fn a_rerun_gives_the_same_intervals() {
 }
 
 /// Coverage of the nominal 90% intervals at one design: C (first μ), the collapse's amplitude
-/// and exponent (truth 1/n: n₀ = 0) and the finite-n amplitude (truth 1 with n₀ = 1), and the
+/// and exponent and X_n's free exponent (truth 1/n: n₀ = 0), the finite-n amplitude (truth 1
+/// with n₀ = 1), and the
 /// seeds in which an interval could not be formed, over `seeds` seeds from `base`.
-fn coverage(t: &Truth, seeds: u64, base: u64) -> [(&'static str, usize, usize); 4] {
+fn coverage(t: &Truth, seeds: u64, base: u64) -> [(&'static str, usize, usize); 5] {
     let options = |seed| Options {
         resamples: 200,
         seed,
         level: 0.9,
     };
-    let mut counts = [(0usize, 0usize); 4];
+    let mut counts = [(0usize, 0usize); 5];
     let mut tally = |k: usize, i: Option<shearcell_analysis::bootstrap::Interval>, truth: f64| {
         counts[k].1 += 1;
         counts[k].0 += usize::from(i.is_some_and(|i| i.contains(truth)));
@@ -279,16 +284,19 @@ fn coverage(t: &Truth, seeds: u64, base: u64) -> [(&'static str, usize, usize); 
         tally(0, iv.c[0], t.c);
         tally(3, iv.finite_n_a, 1.0);
         let f = families(&Truth { n0: 0.0, ..*t }, &mut rng);
-        let laws = estimate_laws(&f, false, &mut Vec::new());
+        let laws = estimate_laws(&f, true, &mut Vec::new());
         let iv = bootstrap(&f, &laws, options(seed));
         tally(1, iv.collapse_a, 1.0);
         tally(2, iv.collapse_b, 1.0);
+        // With n₀ = 0, X_n = 1/(C n): the free exponent's truth is 1.
+        tally(4, iv.x_exponent[0], 1.0);
     }
     let names = [
         "C",
         "collapse amplitude",
         "collapse exponent",
         "a of a/(n + n₀)",
+        "X_n exponent",
     ];
     std::array::from_fn(|k| (names[k], counts[k].0, counts[k].1))
 }
@@ -308,19 +316,22 @@ fn data_design(trajectories: usize, cycles: u32, x_rel_sd: f64, add_sd: f64) -> 
     }
 }
 
-/// Coverage at the data's designs on one seed base: every interval within 85% to 100% of
-/// seeds (the binomial spread at 200 seeds is 2.1%, so 85% is 2.4 spreads under nominal).
-/// Measured (200 seeds each, bases 1000 and 5000): the reproduction's design C 88.0/86.0%,
-/// collapse amplitude 93.0/91.5%, exponent 86.0/87.0%, finite-n a 91.0/96.5% (with the
-/// hand-written LM solver before the `levenberg-marquardt` crate: C 89.0/87.0%, a 90.5/96.5%,
-/// the rest the same; the crate converges on resamples the old solver gave up on); the convergence
+/// Coverage at the data's designs on one seed base: every interval within 85% to 100% of seeds
+/// (the binomial spread at 200 seeds is 2.1%, so 85% is 2.4 spreads under nominal). Measured
+/// (200 seeds each, bases 1000 and 5000): the reproduction's design C 88.0/86.0%, collapse
+/// amplitude 93.0/91.5%, exponent 86.0/87.0%, finite-n a 91.0/96.5% (with the hand-written LM
+/// solver before the `levenberg-marquardt` crate: C 89.0/87.0%, a 90.5/96.5%, the rest the
+/// same; the crate converges on resamples the old solver gave up on); the convergence
 /// campaign's C 99.5/99.5% (it overcovers: with noisy X_n the resamples' recursion fits spread
 /// wider than the estimate does), amplitude 93.0/88.5%, exponent 91.5/86.0%, a 93.0/90.0%; the
-/// decisive campaign's design as it runs (campaigns/paper-mu0.1: μ = 0.1 alone at one rate, so the
-/// collapse has one group of 10 points, not the four pooled groups of the rows above) C
-/// 95.5/94.0%, amplitude 90.5/92.5%, exponent 90.5/91.0%, a 90.0/92.0%. (Until 2026-12-25 that row
-/// drew two μ at two rates each, which is not the campaign's design: C 95.0/94.0%, amplitude
-/// 89.0/88.5%, exponent 88.5/89.0%, a 93.0/86.0%.)
+/// X_n's free exponent covers 95.5/94.5% (reproduction), 98.5/96.0% (convergence) and
+/// 94.0/96.0% (decisive), conservatively (the bootstrap of noisy X_n spreads the fit's exponent
+/// wider than its estimate's error). The decisive campaign's design as it runs
+/// (campaigns/paper-mu0.1: μ = 0.1 alone at one rate, so the collapse has one group of 10
+/// points, not the four pooled groups of the rows above) C 95.5/94.0%, amplitude 90.5/92.5%,
+/// exponent 90.5/91.0%, a 90.0/92.0%. (Until 2026-12-25 that row drew two μ at two rates each,
+/// which is not the campaign's design: C 95.0/94.0%, amplitude 89.0/88.5%, exponent 88.5/89.0%,
+/// a 93.0/86.0%.)
 fn assert_coverage_at_the_datas_designs(base: u64) {
     for (name, t) in [
         (

@@ -506,6 +506,14 @@ fn the_report_gives_why_instead_of_an_unresolved_value() {
         "{text}"
     );
     assert!(!text.contains("all groups together: ("), "{text}");
+    // Its X_n are clean (the training is not what is noisy): the free exponent is quoted.
+    assert!(
+        noisy.training[0].x_exponent_resolution.is_resolved(),
+        "{:?}",
+        noisy.training[0].x_exponent_resolution
+    );
+    assert!(text.contains("exponent's 90% interval"), "{text}");
+    assert!(laws_summary(&noisy).contains("X_n = a n^−b, μ = 0.5: b = "));
 
     let runs = campaign_compacting_to(11, 2e-5, 3);
     let a = analyze(&runs);
@@ -528,6 +536,7 @@ fn the_report_gives_why_instead_of_an_unresolved_value() {
         "A = Φ_∞ C/(1 + D_∞) not resolved",
         "all groups together: ∝ n^−",
         "a/(n + n₀), n₀ from X_n: not resolved: ",
+        "X_n fit, b free: not resolved: ",
     ] {
         assert!(text.contains(line), "{line} in {text}");
     }
