@@ -487,6 +487,8 @@ fn the_scaling_figure_quotes_the_collapse_only_where_it_is_resolved() {
         assert_eq!(svg.contains("1/(C n): C not resolved"), !inverse);
         let recursion = t.c_resolution.is_resolved();
         assert_eq!(svg.contains("1/(C (n + n₀)), C ="), recursion);
+        let free = t.x_exponent_resolution.is_resolved();
+        assert_eq!(svg.contains("a n^−b: b not resolved"), !free);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -541,6 +543,15 @@ fn the_report_gives_why_instead_of_an_unresolved_value() {
         assert!(text.contains(line), "{line} in {text}");
     }
     assert!(!text.contains("all groups together: ("), "{text}");
+    // The figures say the same: neither X_n's exponent nor the collapse's amplitude quoted.
+    let dir = std::env::temp_dir().join(format!("shearcell-unresolved-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    shearcell_analysis::plot::write_plots(&a, &runs, &dir).unwrap();
+    let x_n = std::fs::read_to_string(dir.join("x_n.svg")).unwrap();
+    assert!(x_n.contains("a n^−b: b not resolved"));
+    let scaling = std::fs::read_to_string(dir.join("scaling.svg")).unwrap();
+    assert!(scaling.contains("amplitude not resolved"));
+    let _ = std::fs::remove_dir_all(&dir);
     let summary = laws_summary(&a);
     assert!(summary.contains("amplitude not resolved"), "{summary}");
     assert!(summary.contains(&format!("n^−{:.2}", c.fit.b)), "{summary}");

@@ -174,7 +174,11 @@ fn x_n<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> PlotR
             chart
                 .draw_series(LineSeries::new(law_points(f, n_max), col.stroke_width(2)))
                 .map_err(err)?
-                .label(format!("{:.3} n^−{:.2}", f.a, f.b))
+                .label(if t.x_exponent_resolution.is_resolved() {
+                    format!("{:.3} n^−{:.2}", f.a, f.b)
+                } else {
+                    "a n^−b: b not resolved".to_string()
+                })
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
         }
         if let (Some(f), Some(c)) = (&t.x_inverse_fit, &t.c_inverse) {
@@ -475,9 +479,27 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
             )
             .map_err(err)?;
         if let Some(f) = &s.fit {
-            chart
-                .draw_series(LineSeries::new(law_points(f, n_max), col.stroke_width(2)))
-                .map_err(err)?;
+            // The group's fit, dashed where its μ's C (so A, its scale) is not resolved.
+            let scaled = a
+                .training
+                .iter()
+                .find(|t| t.friction == s.friction)
+                .is_none_or(|t| t.c_resolution.is_resolved());
+            let points = law_points(f, n_max);
+            if scaled {
+                chart
+                    .draw_series(LineSeries::new(points, col.stroke_width(2)))
+                    .map_err(err)?;
+            } else {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        points,
+                        3,
+                        5,
+                        col.mix(0.6).stroke_width(2),
+                    ))
+                    .map_err(err)?;
+            }
         }
     }
     if let Some(c) = &a.collapse {
