@@ -16,7 +16,6 @@
 //!   from n^−1.5).
 //! - **The finite-n form a/(n + n₀)**: not resolved without a fit or an interval of a, or where
 //!   a's interval reaches zero or spans more than a factor [`MAX_SPAN_FACTOR`].
-//!
 //! - **Every form of the collapse** also needs the C of every μ it scales: its points are D
 //!   differences times A = Φ_∞ C/(1 + D_∞), so where C is not resolved neither is their scale.
 //!   With a single group a scale does not change the exponent, so a power law whose exponent
@@ -62,7 +61,7 @@ pub enum Resolution {
 }
 
 impl Resolution {
-    /// True when resolved.
+    /// True when resolved in full (an exponent-only verdict is not).
     pub fn is_resolved(&self) -> bool {
         matches!(self, Resolution::Resolved)
     }
