@@ -240,13 +240,9 @@ fn analyze_with(runs: &[RecordedRun], options: bootstrap::Options) -> Analysis {
     let intervals = bootstrap::bootstrap(&families, &estimated, options);
     let training = training(&families, &estimated, &intervals);
     let shear = shear(runs, &mut notes);
-    let (scaling, mut collapse) = scaling(&families, &estimated, &intervals, &shear, &mut notes);
-    if let Some(c) = collapse.as_mut() {
-        let frictions: Vec<Option<f64>> = scaling.iter().map(|s| s.friction).collect();
-        if let Some(why) = resolution::of_scale(&training, &frictions) {
-            resolution::unscaled(c, &why, scaling.len());
-        }
-    }
+    let (scaling, collapse) = scaling(
+        &families, &estimated, &intervals, &training, &shear, &mut notes,
+    );
     Analysis {
         runs: runs.iter().map(|r| r.source.clone()).collect(),
         training,
@@ -424,6 +420,7 @@ fn scaling(
     families: &[Family],
     estimated: &laws::Laws,
     intervals: &bootstrap::Intervals,
+    training: &[Training],
     shear: &[ShearGroup],
     notes: &mut Vec<String>,
 ) -> (Vec<Scaling>, Option<Collapse>) {
@@ -521,6 +518,10 @@ fn scaling(
         c.resolution = resolution::of_collapse(&c);
         c.from_n2_resolution = resolution::of_collapse_from_n2(&c);
         c.finite_n_resolution = resolution::of_finite_n(&c);
+        let frictions: Vec<Option<f64>> = out.iter().map(|s: &Scaling| s.friction).collect();
+        if let Some(why) = resolution::of_scale(training, &frictions) {
+            resolution::unscaled(&mut c, &why, out.len());
+        }
         c
     });
     if intervals.collapse_failures > 0 {

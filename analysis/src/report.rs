@@ -166,13 +166,7 @@ pub fn table(a: &Analysis) -> String {
         }
     }
     for s in &a.scaling {
-        // A = Φ_∞ C/(1 + D_∞) is as resolved as its μ's C.
-        let c_resolved = a
-            .training
-            .iter()
-            .find(|t| t.friction == s.friction)
-            .is_none_or(|t| t.c_resolution.is_resolved());
-        let a_text = if c_resolved {
+        let a_text = if crate::resolution::scale_resolved(&a.training, s.friction) {
             format!(
                 "A = {}, 90% interval {}",
                 pm(&s.a, 1.0, 2),

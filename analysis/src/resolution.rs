@@ -219,18 +219,27 @@ fn exponent_fails(b: &Interval) -> Option<String> {
     })
 }
 
+/// Whether the C of μ = `friction` is resolved, so that A = Φ_∞ C/(1 + D_∞), the scale of its
+/// groups' A[D_{n+1} − D_n], is (true for a μ without a training, which has no C to judge).
+pub fn scale_resolved(training: &[Training], friction: Option<f64>) -> bool {
+    training
+        .iter()
+        .find(|t| t.friction == friction)
+        .is_none_or(|t| t.c_resolution.is_resolved())
+}
+
 /// Why the collapse's scale is not resolved, if it is not: the first of `frictions` (the μ of
-/// its groups) whose training's C is not resolved.
+/// its groups) whose C is not resolved.
 pub fn of_scale(training: &[Training], frictions: &[Option<f64>]) -> Option<String> {
-    frictions.iter().find_map(|mu| {
-        let t = training.iter().find(|t| t.friction == *mu)?;
-        (!t.c_resolution.is_resolved()).then(|| {
+    frictions
+        .iter()
+        .find(|&&mu| !scale_resolved(training, mu))
+        .map(|mu| {
             format!(
                 "C of {} is not resolved (see its training), so neither is A = Φ_∞ C/(1 + D_∞), which scales the points",
                 mu.map_or_else(|| "μ unknown".to_string(), |m| format!("μ = {m}"))
             )
         })
-    })
 }
 
 /// The finite-n form a/(n + n₀), from a's interval.

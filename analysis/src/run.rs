@@ -140,7 +140,6 @@ pub struct RunBuilder {
     last_gap_m: Option<f64>,
     /// (cycle, compressing, pressure, gap) of every step.
     steps: Vec<(u32, Option<bool>, f64, f64)>,
-    shear_start_s: Option<f64>,
     gap0_m: Option<f64>,
     /// The shear's averaging window (from its start): ⟨δ⟩ and the mean gap.
     window: Option<ShearWindow>,
@@ -240,7 +239,6 @@ impl RunBuilder {
                             "the shear starts before the protocol metadata record: cannot place its averaging window",
                         ));
                     };
-                    self.shear_start_s = Some(e.t_s);
                     self.window = Some(ShearWindow::new(e.t_s, protocol.averaging_window_s));
                     self.gap0_m = self.last_gap_m;
                 }
@@ -249,7 +247,7 @@ impl RunBuilder {
                 self.particles = Some(self.decode(data)?);
             }
             DisplacementBatch::TOPIC => {
-                let Some(start) = self.shear_start_s else {
+                let Some(start) = self.window.as_ref().map(ShearWindow::start_s) else {
                     return Ok(());
                 };
                 let b: DisplacementBatch = self.decode(data)?;

@@ -65,6 +65,11 @@ impl ShearWindow {
         }
     }
 
+    /// When the shear started (the log's clock, s).
+    pub fn start_s(&self) -> f64 {
+        self.start_s
+    }
+
     /// Whether `t_s` lies in the window.
     pub fn contains(&self, t_s: f64) -> bool {
         (self.from_s..=self.to_s).contains(&t_s)

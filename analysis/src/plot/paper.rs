@@ -480,13 +480,8 @@ fn scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> P
             .map_err(err)?;
         if let Some(f) = &s.fit {
             // The group's fit, dashed where its μ's C (so A, its scale) is not resolved.
-            let scaled = a
-                .training
-                .iter()
-                .find(|t| t.friction == s.friction)
-                .is_none_or(|t| t.c_resolution.is_resolved());
             let points = law_points(f, n_max);
-            if scaled {
+            if crate::resolution::scale_resolved(&a.training, s.friction) {
                 chart
                     .draw_series(LineSeries::new(points, col.stroke_width(2)))
                     .map_err(err)?;
